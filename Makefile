@@ -1,0 +1,36 @@
+# volskel: `make demo` runs the main job on the bundled example, `make test` runs the test suite.
+# Both create .venv on first use; nothing needs to be installed by hand.
+PYTHON ?= python3
+VENV   ?= .venv
+BIN     = $(VENV)/bin
+OUT    ?= out
+EXAMPLE = examples/soup_humanoid.glb
+
+.PHONY: demo test install dev bench clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+
+$(VENV)/.installed: pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install -q -e .
+	touch $@
+
+$(VENV)/.installed-dev: pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install -q -e '.[dev]'
+	touch $@ $(VENV)/.installed
+
+install: $(VENV)/.installed
+dev: $(VENV)/.installed-dev
+
+demo: $(VENV)/.installed
+	$(BIN)/volskel features $(EXAMPLE) -o $(OUT)/demo.features.npz --png $(OUT)/demo_features.png -v
+	@echo "open $(OUT)/demo_features.png to see the channels' mid cross-sections"
+
+test: $(VENV)/.installed-dev
+	$(BIN)/python -m pytest
+
+bench: $(VENV)/.installed-dev
+	$(BIN)/python bench/features.py
+
+clean:
+	rm -rf $(VENV) $(OUT) .pytest_cache

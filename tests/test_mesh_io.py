@@ -1,0 +1,147 @@
+"""Mesh input: every format, scene transforms, soups, and every kind of bad input."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import trimesh
+
+from volskel.errors import InputError
+from volskel.io.mesh import clean_soup, load_mesh
+
+
+@pytest.mark.parametrize("ext", ["obj", "ply", "stl", "off", "glb", "gltf"])
+def test_trimesh_formats_load(tmp_path, ext):
+    box = trimesh.creation.box([1, 2, 3])
+    path = tmp_path / f"box.{ext}"
+    box.export(path)
+    m = load_mesh(path)
+    assert len(m.faces) == 12
+    np.testing.assert_allclose(np.ptp(m.vertices, axis=0), [1, 2, 3], atol=1e-6)
+
+
+def test_gltf_scene_applies_node_transforms_and_keeps_all_meshes(tmp_path):
+    scene = trimesh.Scene()
+    a = trimesh.creation.box([1, 1, 1])
+    scene.add_geometry(a, node_name="a", transform=trimesh.transformations.translation_matrix([10, 0, 0]))
+    scene.add_geometry(trimesh.creation.icosphere(1), node_name="b",
+                       transform=trimesh.transformations.scale_matrix(2.0))
+    path = tmp_path / "scene.glb"
+    scene.export(path)
+    m = load_mesh(path)
+    assert len(m.faces) == 12 + 80
+    assert m.vertices[:, 0].max() == pytest.approx(10.5, abs=1e-5)
+    assert m.vertices[:, 1].min() == pytest.approx(-2.0, abs=1e-3)
+
+
+def test_obj_keeps_vertex_order(tmp_path):
+    rng = np.random.default_rng(0)
+    v = rng.random((50, 3))
+    f = rng.integers(0, 50, (40, 3))
+    f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])]
+    path = tmp_path / "m.obj"
+    path.write_text("".join(f"v {a} {b} {c}\n" for a, b, c in v) + "".join(f"f {a+1} {b+1} {c+1}\n" for a, b, c in f))
+    m = load_mesh(path)
+    np.testing.assert_allclose(m.vertices, v, atol=1e-12)
+    np.testing.assert_array_equal(m.faces, f)
+
+
+def test_assimp_formats_load(tmp_path):
+    pyassimp = pytest.importorskip("pyassimp")  # skipped only where libassimp is not installed
+    src = tmp_path / "box.obj"
+    trimesh.creation.box([1, 2, 3]).export(src)
+    with pyassimp.load(str(src)) as scene:
+        pyassimp.export(scene, str(tmp_path / "box.dae"), "collada")
+        pyassimp.export(scene, str(tmp_path / "box.x"), "x")
+    for ext in ("dae", "x"):
+        m = load_mesh(tmp_path / f"box.{ext}")
+        assert len(m.faces) == 12
+        np.testing.assert_allclose(sorted(np.ptp(m.vertices, axis=0)), [1, 2, 3], atol=1e-5)
+
+
+def test_soup_with_degenerate_and_duplicate_faces_is_cleaned(tmp_path):
+    box = trimesh.creation.box()
+    v = np.concatenate([box.vertices, box.vertices])  # duplicate every vertex
+    f = np.concatenate([box.faces, box.faces + 8, [[0, 0, 1], [2, 2, 2]]])  # a duplicate shell, two degenerate faces
+    path = tmp_path / "soup.obj"
+    path.write_text("".join(f"v {a} {b} {c}\n" for a, b, c in v) + "".join(f"f {a+1} {b+1} {c+1}\n" for a, b, c in f))
+    m = load_mesh(path)
+    assert len(m.faces) == 26
+    cv, cf = clean_soup(m)
+    assert len(cf) == 24 and len(cv) == 16
+
+
+def _write_bad(tmp_path, kind):
+    p = tmp_path / {"unknown": "m.xyz", "nofaces": "m.obj", "degenerate": "m.obj", "nan": "m.obj",
+                    "inf": "m.obj", "corrupt_glb": "m.glb", "corrupt_stl": "m.stl", "corrupt_ply": "m.ply",
+                    "empty": "m.obj", "bigfaces": "m.obj", "badindex": "m.off"}[kind]
+    box = trimesh.creation.box()
+    if kind == "unknown":
+        p.write_text("hello")
+    elif kind == "nofaces":
+        p.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\n")
+    elif kind == "degenerate":
+        p.write_text("v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\nf 1 1 2\n")
+    elif kind == "nan":
+        p.write_text("v 0 0 0\nv 1 0 0\nv nan 1 0\nf 1 2 3\n")
+    elif kind == "inf":
+        p.write_text("v 0 0 0\nv 1 0 0\nv inf 1 0\nf 1 2 3\n")
+    elif kind == "corrupt_glb":
+        box.export(p)
+        p.write_bytes(p.read_bytes()[: len(p.read_bytes()) // 2])
+    elif kind == "corrupt_stl":
+        p.write_bytes(np.random.default_rng(0).bytes(3000))
+    elif kind == "corrupt_ply":
+        box.export(p)
+        p.write_bytes(p.read_bytes()[:-40])
+    elif kind == "empty":
+        p.write_bytes(b"")
+    elif kind == "bigfaces":
+        box.export(p)
+    elif kind == "badindex":
+        p.write_text("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n")
+    return p
+
+
+BAD_INPUTS = {
+    "missing": "no such file",
+    "unknown": "unknown mesh format",
+    "nofaces": "no faces",
+    "degenerate": "degenerate",
+    "nan": "NaN",
+    "inf": "NaN or Inf",
+    "corrupt_glb": "corrupted",
+    "corrupt_stl": "corrupted",
+    "corrupt_ply": "corrupted",
+    "empty": "empty file",
+    "bigfaces": "--max-faces",
+    "badindex": "",
+}
+
+
+@pytest.mark.parametrize("kind", sorted(BAD_INPUTS))
+def test_bad_input_one_line_exit_2_no_output(tmp_path, run_cli, kind):
+    path = tmp_path / "missing.obj" if kind == "missing" else _write_bad(tmp_path, kind)
+    out = tmp_path / "out.npz"
+    extra = ["--max-faces", "5"] if kind == "bigfaces" else []
+    code, stdout, stderr = run_cli("features", path, "-o", out, "--grid", 32, *extra)
+    assert code == 2
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("volskel: error: "), stderr
+    assert BAD_INPUTS[kind] in lines[0]
+    assert not out.exists()
+    assert not list(tmp_path.glob(".out.npz*")), "temporary file left behind"
+
+
+def test_bad_input_from_a_real_process_has_no_traceback(tmp_path):
+    p = _write_bad(tmp_path, "nan")
+    r = subprocess.run([sys.executable, "-m", "volskel", "features", str(p), "-o", str(tmp_path / "o.npz")],
+                       capture_output=True, text=True)
+    assert r.returncode == 2
+    assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_load_mesh_raises_input_error(tmp_path):
+    with pytest.raises(InputError):
+        load_mesh(tmp_path / "nothing.obj")

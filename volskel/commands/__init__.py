@@ -1,0 +1,3 @@
+"""Subcommands beyond ``features``; each module has ``register(subparsers, common_parent)``."""
+
+REGISTRY: list = []

@@ -1,0 +1,1 @@
+"""Datasets, procedural creatures, training targets and augmentation."""

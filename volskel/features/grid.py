@@ -1,0 +1,69 @@
+"""A cubic voxel grid over the canonical frame. Arrays are indexed ``[x, y, z]``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Voxels left empty on every side of the model's bounding box (room for the SDF outside the
+#: surface and for the network's 5³ receptive fields at the border).
+GRID_MARGIN = 4
+
+
+@dataclass(frozen=True)
+class Grid:
+    """size: N voxels per side; origin: (3,) canonical coordinates of the centre of voxel
+    [0, 0, 0]; voxel_size: edge length of a voxel in canonical units."""
+
+    size: int
+    origin: np.ndarray
+    voxel_size: float
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return (self.size,) * 3
+
+    def to_voxel(self, points: np.ndarray) -> np.ndarray:
+        """(P,3) canonical points -> (P,3) float continuous voxel coordinates (centres at integers)."""
+        return (np.asarray(points, dtype=np.float64) - self.origin) / self.voxel_size
+
+    def to_canonical(self, voxel_coords: np.ndarray) -> np.ndarray:
+        """(P,3) continuous voxel coordinates -> (P,3) canonical points."""
+        return np.asarray(voxel_coords, dtype=np.float64) * self.voxel_size + self.origin
+
+    def voxel_index(self, points: np.ndarray) -> np.ndarray:
+        """(P,3) int64 index of the voxel containing each point, clipped to the grid."""
+        return np.clip(np.rint(self.to_voxel(points)), 0, self.size - 1).astype(np.int64)
+
+    def flat_index(self, points: np.ndarray) -> np.ndarray:
+        """(P,) int64 raveled index of the voxel containing each point."""
+        return np.ravel_multi_index(self.voxel_index(points).T, self.shape)
+
+    def centers(self, flat_indices: np.ndarray | None = None) -> np.ndarray:
+        """(M,3) canonical centres of the given raveled voxels (all N³ voxels when None)."""
+        if flat_indices is None:
+            flat_indices = np.arange(self.size**3)
+        ijk = np.stack(np.unravel_index(flat_indices, self.shape), axis=1)
+        return self.to_canonical(ijk)
+
+
+def grid_for_bounds(bounds: np.ndarray, size: int = 88, margin: int = GRID_MARGIN) -> Grid:
+    """The N³ grid centred on a (2,3) bounding box whose longest side spans ``size - 2*margin``
+    voxels, leaving ``margin`` empty voxels on each side along that axis."""
+    bounds = np.asarray(bounds, dtype=np.float64)
+    if size <= 2 * margin + 1:
+        raise ValueError(f"grid size {size} is too small for a margin of {margin} voxels")
+    voxel_size = float(np.ptp(bounds, axis=0).max()) / (size - 2 * margin)
+    center = bounds.mean(axis=0)
+    return Grid(size, center - voxel_size * (size - 1) / 2.0, voxel_size)
+
+
+def trilinear(volume: np.ndarray, voxel_coords: np.ndarray) -> np.ndarray:
+    """Sample (N,N,N[,C]) ``volume`` at (P,3) continuous voxel coordinates; edges are clamped."""
+    from scipy.ndimage import map_coordinates
+
+    coords = np.asarray(voxel_coords, dtype=np.float64).T
+    if volume.ndim == 3:
+        return map_coordinates(volume, coords, order=1, mode="nearest")
+    return np.stack([map_coordinates(volume[..., c], coords, order=1, mode="nearest") for c in range(volume.shape[-1])], -1)

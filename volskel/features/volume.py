@@ -1,0 +1,121 @@
+"""``compute_features``: the paper's 5-channel volumetric representation of a mesh."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import trimesh
+from scipy.spatial import cKDTree
+
+from ..io.mesh import clean_soup
+from ..io.normalize import Normalization, fit_normalization
+from ..util import Timer, atomic_path
+from .curvature import patch_radius, principal_curvatures
+from .density import mean_edge_length, vertex_density
+from .diameter import ray_scene, shape_diameter
+from .grid import Grid, grid_for_bounds
+from .sdf import orient_faces, signed_distance, winding_occupancy
+from .surface import SurfaceSamples, first_per_voxel, orient_normals, sample_surface
+
+CHANNELS = ("sdf", "k1", "k2", "diameter", "density")
+#: Curvature patches fitted per surface voxel (their mean is the voxel's value).
+CURVATURE_CENTERS_PER_VOXEL = 2
+#: Shape-diameter ray cones cast per surface voxel.
+DIAMETER_POINTS_PER_VOXEL = 3
+
+
+@dataclass
+class Features:
+    """The volumetric representation of one mesh.
+
+    channels: (5,N,N,N) float32, in CHANNELS order, indexed [c, x, y, z]:
+        sdf       signed distance, voxel units, negative inside;
+        k1, k2    principal curvatures k1 >= k2, 1/canonical units, mean over the voxel's surface; 0 off the surface;
+        diameter  local shape diameter, canonical units, mean over the voxel's surface; 0 off the surface;
+        density   vertex KDE, fraction of vertices per canonical unit³.
+    mask: (N,N,N) bool, interior or surface voxels.
+    grid: the voxel grid in the canonical frame; normalization: input frame -> canonical frame.
+    samples: the dense surface samples (canonical) with outward normals, kept for later stages
+        (granularity, skinning); diameter_points/diameter_values: where the shape diameter was measured.
+    """
+
+    channels: np.ndarray
+    mask: np.ndarray
+    grid: Grid
+    normalization: Normalization
+    samples: SurfaceSamples | None = None
+    diameter_points: np.ndarray | None = None
+    diameter_values: np.ndarray | None = None
+    seconds: dict = field(default_factory=dict)
+
+    @property
+    def surface(self) -> np.ndarray:
+        """(N,N,N) bool voxels that contain surface samples."""
+        return self.channels[3] > 0
+
+    def save(self, path: str | Path) -> None:
+        """Write ``features``, ``mask``, ``origin``, ``voxel_size`` (+ ``normalization``, ``channels``) to an .npz, atomically."""
+        with atomic_path(path) as tmp:
+            with open(tmp, "wb") as fh:
+                np.savez_compressed(
+                    fh, features=self.channels, mask=self.mask, origin=self.grid.origin,
+                    voxel_size=np.float64(self.grid.voxel_size), normalization=self.normalization.matrix(),
+                    channel_names=np.array(CHANNELS))
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Features":
+        with np.load(path) as z:
+            ch = z["features"]
+            m = z["normalization"]
+            scale = float(np.cbrt(np.linalg.det(m[:3, :3])))
+            norm = Normalization(m[:3, :3] / scale, scale, m[:3, 3])
+            return cls(ch, z["mask"], Grid(ch.shape[1], z["origin"], float(z["voxel_size"])), norm)
+
+
+def compute_features(mesh: trimesh.Trimesh, grid: int = 88, up: str = "+y", front: str = "+z",
+                     normalization: Normalization | None = None, seed: int = 0) -> Features:
+    """Normalize a (possibly soup) mesh and compute its (5,N,N,N) features on an N³ grid.
+
+    The grid is centred on the normalized bounding box, whose longest side spans N − 8 voxels
+    (a margin of GRID_MARGIN = 4 empty voxels each side). Deterministic for a given ``seed``.
+    """
+    timer = Timer()
+    with timer("normalize"):
+        v_in, faces = clean_soup(mesh)
+        norm = normalization or fit_normalization(v_in, faces, up, front)
+        vertices = norm.to_canonical(v_in)
+        g = grid_for_bounds(np.stack([vertices.min(0), vertices.max(0)]), grid)
+        n_vox = g.size**3
+    with timer("sample surface"):
+        samples = sample_surface(vertices, faces, g, seed=seed)
+        surface = np.zeros(g.shape, bool)
+        surface.flat[samples.voxel] = True
+        tree = cKDTree(samples.points)
+    with timer("sdf: orient faces"):
+        faces = orient_faces(vertices, faces)
+    with timer("sdf: winding number"):
+        inside = winding_occupancy(vertices, faces, g, surface)
+    with timer("sdf: fast marching"):
+        sdf = signed_distance(g, inside, tree, surface)
+        orient_normals(samples, sdf, g)
+    with timer("curvature"):
+        centers = first_per_voxel(samples.voxel, CURVATURE_CENTERS_PER_VOXEL, seed)
+        radius = patch_radius(g.voxel_size, mean_edge_length(vertices, faces))
+        curv = principal_curvatures(samples.points[centers], samples.normals[centers], samples.points, samples.normals, tree, radius, seed=seed)
+        sub = SurfaceSamples(samples.points[centers], samples.normals[centers], samples.voxel[centers])
+        k1, _ = sub.per_voxel_mean(curv[:, 0], n_vox)
+        k2, _ = sub.per_voxel_mean(curv[:, 1], n_vox)
+    with timer("shape diameter"):
+        dpts = first_per_voxel(samples.voxel, DIAMETER_POINTS_PER_VOXEL, seed + 1)
+        scene = ray_scene(vertices, faces)
+        diam = shape_diameter(scene, samples.points[dpts], samples.normals[dpts], g.voxel_size, seed)
+        dsub = SurfaceSamples(samples.points[dpts], samples.normals[dpts], samples.voxel[dpts])
+        diameter, _ = dsub.per_voxel_mean(diam, n_vox)
+        # a surface voxel whose rays all missed (an open sheet) still marks the surface: use one voxel
+        diameter[surface.ravel() & (diameter <= 0)] = g.voxel_size
+    with timer("density"):
+        density = vertex_density(vertices, faces, g)
+    channels = np.stack([sdf, k1.reshape(g.shape), k2.reshape(g.shape), diameter.reshape(g.shape), density]).astype(np.float32)
+    return Features(channels, inside | surface, g, norm, samples, samples.points[dpts], diam, timer.seconds)

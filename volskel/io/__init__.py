@@ -1,0 +1,1 @@
+"""Input and output: meshes, the normalization frame, rig formats."""

@@ -1,0 +1,168 @@
+"""Loading polygon meshes of any format into one triangle soup, with strict input checks.
+
+Every loader returns a ``trimesh.Trimesh`` built with ``process=False``: vertex order is the
+file's (skin weights and RigNet ``skin`` lines index it), duplicates and degenerate faces are
+kept for output, and :func:`clean_soup` gives the arrays the feature stages compute on.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from ..errors import InputError, MissingDependencyError
+
+#: Formats trimesh reads natively (scene formats are flattened with node transforms applied).
+TRIMESH_FORMATS = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
+#: Formats read through the assimp C library (Debian package ``libassimp5``) via pyassimp.
+ASSIMP_FORMATS = (".fbx", ".dae", ".x", ".b3d", ".3ds", ".blend", ".lwo", ".ms3d", ".ase", ".ac", ".md5mesh", ".smd", ".x3d")
+MESH_FORMATS = TRIMESH_FORMATS + ASSIMP_FORMATS
+
+DEFAULT_MAX_FACES = 5_000_000
+
+
+def import_pyassimp():
+    """Import pyassimp, turning a missing shared library into a one-line, actionable error."""
+    try:
+        import pyassimp  # noqa: F401
+        import pyassimp.postprocess  # noqa: F401
+    except Exception as exc:  # pyassimp raises AssimpError at import when libassimp.so is absent
+        raise MissingDependencyError(
+            "this format is read through the assimp library, which is not installed "
+            "(Debian/Ubuntu: apt-get install libassimp5; other systems: install assimp 5)"
+        ) from exc
+    return pyassimp
+
+
+def load_mesh(path: str | os.PathLike, max_faces: int = DEFAULT_MAX_FACES) -> trimesh.Trimesh:
+    """Read every triangle of a mesh file into one ``trimesh.Trimesh`` in the file's own frame.
+
+    Raises :class:`InputError` (one-line message) for: missing file, unknown format, unreadable or
+    corrupted data, no faces, only degenerate faces, NaN/Inf coordinates, more than ``max_faces``.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise InputError(f"no such file: {path}")
+    if not path.is_file():
+        raise InputError(f"not a file: {path}")
+    ext = path.suffix.lower()
+    if ext not in MESH_FORMATS:
+        raise InputError(
+            f"unknown mesh format '{ext or path.name}' for {path.name} (supported: {' '.join(f[1:] for f in MESH_FORMATS)})"
+        )
+    if path.stat().st_size == 0:
+        raise InputError(f"empty file: {path}")
+    try:
+        if ext in TRIMESH_FORMATS:
+            vertices, faces = _load_trimesh(path)
+        else:
+            vertices, faces = _load_assimp(path)
+    except (InputError, MissingDependencyError):
+        raise
+    except Exception as exc:  # any parser failure means the file is corrupt or not what it claims
+        detail = str(exc).splitlines()[0][:120] if str(exc) else type(exc).__name__
+        raise InputError(f"could not read {path.name}: corrupted or unsupported file ({detail})") from exc
+    return validated_mesh(vertices, faces, name=path.name, max_faces=max_faces)
+
+
+def validated_mesh(vertices, faces, name: str = "mesh", max_faces: int = DEFAULT_MAX_FACES) -> trimesh.Trimesh:
+    """Check raw arrays and wrap them, unprocessed, in a Trimesh. See :func:`load_mesh` for the checks."""
+    vertices = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
+    faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    if len(faces) == 0:
+        raise InputError(f"{name}: the mesh has no faces")
+    if len(faces) > max_faces:
+        raise InputError(f"{name}: {len(faces)} faces is more than --max-faces {max_faces}")
+    if not np.isfinite(vertices).all():
+        raise InputError(f"{name}: vertex coordinates contain NaN or Inf")
+    if faces.min() < 0 or faces.max() >= len(vertices):
+        raise InputError(f"{name}: face indices out of range (corrupted file)")
+    if not (triangle_areas(vertices, faces) > 0).any():
+        raise InputError(f"{name}: every face is degenerate (zero area)")
+    extent = np.ptp(vertices[np.unique(faces)], axis=0).max()
+    if not extent > 0:
+        raise InputError(f"{name}: the mesh has zero size")
+    return trimesh.Trimesh(vertices, faces, process=False, validate=False)
+
+
+def triangle_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(F,) float64 area of each triangle."""
+    tri = vertices[faces]
+    return 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+
+
+def clean_soup(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray]:
+    """Arrays for geometry processing: non-degenerate faces only, unreferenced vertices dropped.
+
+    Duplicate vertices, inconsistent winding, holes and overlapping shells are left as they are:
+    every feature stage is written to be robust to them.
+    Returns vertices (V,3) float64 and faces (F,3) int64.
+    """
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    f = np.asarray(mesh.faces, dtype=np.int64)
+    area = triangle_areas(v, f)
+    # relative threshold: slivers below 1e-12 of the bounding box area carry no surface
+    f = f[area > 1e-12 * max(np.ptp(v, axis=0).max() ** 2, 1e-300)]
+    used, inverse = np.unique(f, return_inverse=True)
+    return v[used], inverse.reshape(-1, 3).astype(np.int64)
+
+
+def _check_stl(path: Path) -> None:
+    """A binary STL states its triangle count; text that is not ASCII STL and whose size does
+    not match that count is corrupt (trimesh would otherwise read it as an empty ASCII file)."""
+    size = path.stat().st_size
+    with open(path, "rb") as fh:
+        head = fh.read(84)
+    binary_ok = len(head) == 84 and size == 84 + 50 * int.from_bytes(head[80:84], "little")
+    if not binary_ok and not head.lstrip().lower().startswith(b"solid"):
+        raise InputError(f"could not read {path.name}: corrupted binary STL (size does not match its triangle count)")
+
+
+def _load_trimesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    if path.suffix.lower() == ".stl":
+        _check_stl(path)
+    kwargs = {"process": False}
+    if path.suffix.lower() == ".obj":
+        kwargs.update(maintain_order=True, group_material=False, skip_materials=True)
+    loaded = trimesh.load(str(path), force="scene", **kwargs)
+    meshes = _scene_meshes(loaded)
+    if not meshes:
+        raise InputError(f"{path.name}: the mesh has no faces")
+    if len(meshes) == 1:
+        return np.asarray(meshes[0].vertices), np.asarray(meshes[0].faces)
+    offsets = np.cumsum([0] + [len(m.vertices) for m in meshes[:-1]])
+    return (np.concatenate([m.vertices for m in meshes]),
+            np.concatenate([np.asarray(m.faces) + o for m, o in zip(meshes, offsets)]))
+
+
+def _scene_meshes(scene: trimesh.Scene) -> list[trimesh.Trimesh]:
+    """Every triangle mesh instance of a scene, with its node transform applied, in graph order."""
+    out = []
+    for node in scene.graph.nodes_geometry:
+        transform, geom_name = scene.graph[node]
+        geom = scene.geometry[geom_name]
+        if isinstance(geom, trimesh.Trimesh) and len(geom.faces):
+            v = trimesh.transform_points(np.asarray(geom.vertices, dtype=np.float64), transform)
+            out.append(trimesh.Trimesh(v, np.asarray(geom.faces), process=False, validate=False))
+    return out
+
+
+def _load_assimp(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    pyassimp = import_pyassimp()
+    pp = pyassimp.postprocess
+    flags = pp.aiProcess_Triangulate | pp.aiProcess_PreTransformVertices
+    with pyassimp.load(str(path), processing=flags) as scene:
+        verts, faces, offset = [], [], 0
+        for m in scene.meshes:
+            f = np.asarray(m.faces, dtype=np.int64)
+            if f.ndim != 2 or f.shape[1] != 3:
+                continue  # points and lines survive triangulation as 1- and 2-index faces
+            verts.append(np.asarray(m.vertices, dtype=np.float64))
+            faces.append(f + offset)
+            offset += len(m.vertices)
+    if not faces:
+        raise InputError(f"{path.name}: the mesh has no faces")
+    return np.concatenate(verts), np.concatenate(faces)
