@@ -26,7 +26,12 @@ demo: $(VENV)/.installed
 	$(BIN)/volskel features $(EXAMPLE) -o $(OUT)/demo.features.npz --png $(OUT)/demo_features.png -v
 	@echo "open $(OUT)/demo_features.png to see the channels' mid cross-sections"
 
-test: $(VENV)/.installed-dev
+VALIDATOR = tools/gltf-validator/node_modules/.installed
+$(VALIDATOR): tools/gltf-validator/package.json tools/gltf-validator/package-lock.json
+	@if command -v npm >/dev/null; then cd tools/gltf-validator && npm ci --no-audit --no-fund --silent && touch node_modules/.installed; \
+	else echo "npm not found: the glTF validator tests will be skipped"; fi
+
+test: $(VENV)/.installed-dev $(VALIDATOR)
 	$(BIN)/python -m pytest
 
 bench: $(VENV)/.installed-dev

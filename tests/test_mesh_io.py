@@ -48,13 +48,13 @@ def test_obj_keeps_vertex_order(tmp_path):
 
 
 def test_assimp_formats_load(tmp_path):
-    pyassimp = pytest.importorskip("pyassimp")  # skipped only where libassimp is not installed
+    from volskel.io import assimp
+
     src = tmp_path / "box.obj"
     trimesh.creation.box([1, 2, 3]).export(src)
-    with pyassimp.load(str(src)) as scene:
-        pyassimp.export(scene, str(tmp_path / "box.dae"), "collada")
-        pyassimp.export(scene, str(tmp_path / "box.x"), "x")
-    for ext in ("dae", "x"):
+    for fmt, ext in (("collada", "dae"), ("x", "x"), ("fbxa", "fbx"), ("3ds", "3ds")):
+        assimp.convert(str(src), str(tmp_path / f"box.{ext}"), fmt)
+    for ext in ("dae", "x", "fbx", "3ds"):
         m = load_mesh(tmp_path / f"box.{ext}")
         assert len(m.faces) == 12
         np.testing.assert_allclose(sorted(np.ptp(m.vertices, axis=0)), [1, 2, 3], atol=1e-5)
@@ -140,6 +140,17 @@ def test_bad_input_from_a_real_process_has_no_traceback(tmp_path):
                        capture_output=True, text=True)
     assert r.returncode == 2
     assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_missing_assimp_names_the_package(tmp_path, monkeypatch):
+    from volskel.io import assimp
+
+    monkeypatch.setattr(assimp, "_LIB", None)
+    monkeypatch.setattr(assimp.ctypes, "CDLL", lambda name: (_ for _ in ()).throw(OSError(name)))
+    p = tmp_path / "m.fbx"
+    p.write_bytes(b"x" * 100)
+    with pytest.raises(Exception, match="apt-get install libassimp5"):
+        load_mesh(p)
 
 
 def test_load_mesh_raises_input_error(tmp_path):

@@ -1,3 +1,5 @@
 """Subcommands beyond ``features``; each module has ``register(subparsers, common_parent)``."""
 
-REGISTRY: list = []
+from . import score
+
+REGISTRY: list = [score.register]

@@ -17,24 +17,11 @@ from ..errors import InputError, MissingDependencyError
 
 #: Formats trimesh reads natively (scene formats are flattened with node transforms applied).
 TRIMESH_FORMATS = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
-#: Formats read through the assimp C library (Debian package ``libassimp5``) via pyassimp.
+#: Formats read through the assimp C library (Debian package ``libassimp5``), see ``io/assimp.py``.
 ASSIMP_FORMATS = (".fbx", ".dae", ".x", ".b3d", ".3ds", ".blend", ".lwo", ".ms3d", ".ase", ".ac", ".md5mesh", ".smd", ".x3d")
 MESH_FORMATS = TRIMESH_FORMATS + ASSIMP_FORMATS
 
 DEFAULT_MAX_FACES = 5_000_000
-
-
-def import_pyassimp():
-    """Import pyassimp, turning a missing shared library into a one-line, actionable error."""
-    try:
-        import pyassimp  # noqa: F401
-        import pyassimp.postprocess  # noqa: F401
-    except Exception as exc:  # pyassimp raises AssimpError at import when libassimp.so is absent
-        raise MissingDependencyError(
-            "this format is read through the assimp library, which is not installed "
-            "(Debian/Ubuntu: apt-get install libassimp5; other systems: install assimp 5)"
-        ) from exc
-    return pyassimp
 
 
 def load_mesh(path: str | os.PathLike, max_faces: int = DEFAULT_MAX_FACES) -> trimesh.Trimesh:
@@ -151,18 +138,12 @@ def _scene_meshes(scene: trimesh.Scene) -> list[trimesh.Trimesh]:
 
 
 def _load_assimp(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    pyassimp = import_pyassimp()
-    pp = pyassimp.postprocess
-    flags = pp.aiProcess_Triangulate | pp.aiProcess_PreTransformVertices
-    with pyassimp.load(str(path), processing=flags) as scene:
-        verts, faces, offset = [], [], 0
-        for m in scene.meshes:
-            f = np.asarray(m.faces, dtype=np.int64)
-            if f.ndim != 2 or f.shape[1] != 3:
-                continue  # points and lines survive triangulation as 1- and 2-index faces
-            verts.append(np.asarray(m.vertices, dtype=np.float64))
-            faces.append(f + offset)
-            offset += len(m.vertices)
-    if not faces:
+    from . import assimp
+
+    scene = assimp.import_scene(str(path), assimp.TRIANGULATE | assimp.PRE_TRANSFORM_VERTICES)
+    meshes = [m for m in scene.meshes if len(m.faces)]
+    if not meshes:
         raise InputError(f"{path.name}: the mesh has no faces")
-    return np.concatenate(verts), np.concatenate(faces)
+    offsets = np.cumsum([0] + [len(m.vertices) for m in meshes[:-1]])
+    return (np.concatenate([m.vertices for m in meshes]),
+            np.concatenate([m.faces + o for m, o in zip(meshes, offsets)]))

@@ -1,0 +1,56 @@
+import json
+
+import numpy as np
+import trimesh
+
+from rigs_util import biped
+from volskel.io.rignet import write_rignet
+
+
+def make_dataset(root, n=3):
+    (root / "obj").mkdir(parents=True)
+    (root / "rig_info").mkdir()
+    m = trimesh.creation.capsule(height=2.0, radius=0.4)
+    m.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0]))
+    m.apply_translation([0, 1.4, 0])
+    for i in range(n):
+        m.export(root / "obj" / f"m{i}.obj")
+        write_rignet(biped(), root / "rig_info" / f"m{i}.txt")
+    (root / "split.json").write_text(json.dumps({"train": ["m0"], "test": ["m1", "m2"]}))
+    return np.ptp(m.vertices, axis=0).max()
+
+
+def test_score_command_table_json_and_failures(tmp_path, run_cli):
+    scale = make_dataset(tmp_path / "data")
+    pred = tmp_path / "pred"
+    pred.mkdir()
+    ref = biped()
+    write_rignet(ref, pred / "m0.txt")
+    write_rignet(ref.with_positions(ref.positions + [0, 0, 0.1]), pred / "m1.txt")
+    (pred / "m2.txt").write_text("garbage line\n")
+    out = tmp_path / "s.json"
+    code, stdout, _ = run_cli("score", tmp_path / "data", pred, "--json", out)
+    assert code == 0
+    assert "m0" in stdout and "mean (3 models)" in stdout and "1 failed: m2" in stdout
+    r = json.loads(out.read_text())
+    assert set(r["mean"]) == {"cd_j2j", "cd_j2b", "cd_b2b", "mr_pred", "mr_ref", "iou", "prec", "rec"}
+    assert r["per_model"]["m0"]["cd_j2j"] == 0 and r["per_model"]["m0"]["iou"] == 1
+    assert abs(r["per_model"]["m1"]["cd_j2j"] - 0.1 / scale) < 1e-9
+    assert r["per_model"]["m2"]["cd_j2j"] == 0.5 and r["per_model"]["m2"]["mr_ref"] == 0
+    assert [f["id"] for f in r["failures"]] == ["m2"]
+    assert abs(r["mean"]["cd_j2j"] - (0 + 0.1 / scale + 0.5) / 3) < 1e-9
+
+    code, stdout, _ = run_cli("score", tmp_path / "data", pred, "--split", "test", "-q")
+    assert code == 0 and "mean (2 models)" in stdout
+
+
+def test_score_missing_prediction_is_a_failure(tmp_path, run_cli):
+    make_dataset(tmp_path / "data", n=1)
+    (tmp_path / "pred").mkdir()
+    code, stdout, _ = run_cli("score", tmp_path / "data", tmp_path / "pred")
+    assert code == 0 and "1 failed: m0" in stdout
+
+
+def test_score_bad_dataset_exits_2(tmp_path, run_cli):
+    code, _, err = run_cli("score", tmp_path, tmp_path)
+    assert code == 2 and "not a RigNet-layout dataset" in err

@@ -1,0 +1,1 @@
+"""Metrics, scoring of predicted rigs against references, baselines and reports."""

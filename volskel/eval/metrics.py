@@ -1,0 +1,181 @@
+"""The field's skeleton metrics (Xu et al. 2019; RigNet, Xu et al. 2020).
+
+Every distance is divided by ``scale``, the longest side of the reference mesh's bounding box,
+so a value of 0.01 means 1% of the character's size. Rates are fractions in [0, 1].
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import igl
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+from scipy.spatial import cKDTree
+
+from ..rig import Skeleton
+
+#: Bone sampling step of CD-B2B, as a fraction of ``scale``.
+BONE_SAMPLE_STEP = 0.005
+#: Tolerance of MR and IoU: this fraction of the local shape diameter at the reference joint.
+TOLERANCE_FRACTION = 0.5
+#: Rays around the bone axis for the local shape diameter (7 opposite pairs).
+DIAMETER_RAYS = 14
+WORST = {"cd_j2j": 0.5, "cd_j2b": 0.5, "cd_b2b": 0.5, "mr_pred": 0.0, "mr_ref": 0.0, "iou": 0.0, "prec": 0.0, "rec": 0.0}
+METRICS = tuple(WORST)
+
+
+def segments(skel: Skeleton) -> tuple[np.ndarray, np.ndarray]:
+    """(S,3) start and end points of the bones; a lone joint is one zero-length segment."""
+    if len(skel) == 1:
+        return skel.positions[:1], skel.positions[:1]
+    b = skel.bones
+    return skel.positions[b[:, 0]], skel.positions[b[:, 1]]
+
+
+def point_segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(P,) distance from each of (P,3) points to the nearest of the (S,3)-(S,3) segments a→b."""
+    ab = b - a
+    denom = np.maximum(np.einsum("sd,sd->s", ab, ab), 1e-300)
+    ap = points[:, None, :] - a[None]
+    t = np.clip(np.einsum("psd,sd->ps", ap, ab) / denom, 0.0, 1.0)
+    closest = a[None] + t[..., None] * ab[None]
+    return np.linalg.norm(points[:, None, :] - closest, axis=-1).min(axis=1)
+
+
+def chamfer(x: np.ndarray, y: np.ndarray) -> float:
+    """Symmetric Chamfer distance of point sets (P,3), (Q,3): half the sum of the two
+    directional mean nearest-neighbour distances."""
+    return 0.5 * (cKDTree(y).query(x)[0].mean() + cKDTree(x).query(y)[0].mean())
+
+
+def cd_j2j(pred: Skeleton, ref: Skeleton, scale: float = 1.0) -> float:
+    """CD-J2J: Chamfer distance between the two joint sets, / scale."""
+    return chamfer(pred.positions, ref.positions) / scale
+
+
+def cd_j2b(pred: Skeleton, ref: Skeleton, scale: float = 1.0) -> float:
+    """CD-J2B: mean distance of predicted joints to the nearest reference bone and of reference
+    joints to the nearest predicted bone, the two means averaged, / scale."""
+    d_pred = point_segment_distance(pred.positions, *segments(ref)).mean()
+    d_ref = point_segment_distance(ref.positions, *segments(pred)).mean()
+    return 0.5 * (d_pred + d_ref) / scale
+
+
+def sample_bones(skel: Skeleton, step: float) -> np.ndarray:
+    """(P,3) points every ``step`` along every bone, both joints included."""
+    a, b = segments(skel)
+    length = np.linalg.norm(b - a, axis=1)
+    n = np.maximum(np.ceil(length / step).astype(int), 1)
+    t = np.concatenate([np.linspace(0.0, 1.0, k + 1) for k in n])
+    seg = np.repeat(np.arange(len(a)), n + 1)
+    return a[seg] + t[:, None] * (b - a)[seg]
+
+
+def cd_b2b(pred: Skeleton, ref: Skeleton, scale: float = 1.0) -> float:
+    """CD-B2B: Chamfer distance between the bones sampled every 0.005 × scale (joints included), / scale."""
+    step = BONE_SAMPLE_STEP * scale
+    return chamfer(sample_bones(pred, step), sample_bones(ref, step)) / scale
+
+
+def bone_directions(skel: Skeleton) -> np.ndarray:
+    """(J,3) unit direction of each joint's bone: to its parent, for the root to its first child
+    (a lone joint: +y)."""
+    d = np.zeros_like(skel.positions)
+    has_parent = skel.parents >= 0
+    d[has_parent] = skel.positions[skel.parents[has_parent]] - skel.positions[has_parent]
+    kids = skel.children(skel.root)
+    if len(kids):
+        d[skel.root] = skel.positions[kids[0]] - skel.positions[skel.root]
+    length = np.linalg.norm(d, axis=1, keepdims=True)
+    return np.where(length > 1e-12, d / np.maximum(length, 1e-300), [[0.0, 1.0, 0.0]])
+
+
+def local_shape_diameter(points: np.ndarray, axes: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
+                         n_rays: int = DIAMETER_RAYS) -> np.ndarray:
+    """(P,) local shape diameter of the mesh at (P,3) interior points around (P,3) unit axes.
+
+    ``n_rays`` rays leave each point perpendicular to its axis; the diameter is the mean over
+    opposite pairs that both hit of the sum of the two first-hit distances. A point outside the
+    mesh (winding number < 0.5), or one where no pair hits, gets twice its distance to the surface.
+    """
+    from ..features.diameter import first_hits, ray_scene
+    from ..features.surface import local_frames
+
+    points = np.asarray(points, dtype=np.float64)
+    t1, t2 = local_frames(axes)
+    ang = np.arange(n_rays) * 2 * np.pi / n_rays
+    dirs = np.cos(ang)[None, :, None] * t1[:, None] + np.sin(ang)[None, :, None] * t2[:, None]
+    scene = ray_scene(vertices, faces)
+    hits = first_hits(scene, np.repeat(points, n_rays, axis=0), dirs.reshape(-1, 3)).reshape(len(points), n_rays)
+    half = n_rays // 2
+    pair = hits[:, :half] + hits[:, half:2 * half]
+    ok = np.isfinite(pair)
+    diam = np.where(ok.any(axis=1), np.where(ok, pair, 0).sum(axis=1) / np.maximum(ok.sum(axis=1), 1), np.nan)
+    inside = igl.fast_winding_number(np.ascontiguousarray(vertices, np.float64), np.ascontiguousarray(faces, np.int64), points) > 0.5
+    fallback = ~inside | ~np.isfinite(diam)
+    if fallback.any():
+        sq, _, _ = igl.point_mesh_squared_distance(points[fallback], np.ascontiguousarray(vertices, np.float64),
+                                                    np.ascontiguousarray(faces, np.int64))
+        diam[fallback] = 2.0 * np.sqrt(sq)
+    return diam
+
+
+def joint_tolerances(ref: Skeleton, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(J,) matching tolerance of each reference joint: 0.5 × its local shape diameter."""
+    return TOLERANCE_FRACTION * local_shape_diameter(ref.positions, bone_directions(ref), vertices, faces)
+
+
+def match_rates(pred: np.ndarray, ref: np.ndarray, tolerance: np.ndarray) -> tuple[float, float]:
+    """(MR-pred, MR-ref) for (P,3) predicted and (R,3) reference joints with (R,) tolerances.
+
+    MR-pred: fraction of predicted joints within the tolerance of their nearest reference joint.
+    MR-ref: fraction of reference joints within their own tolerance of the nearest predicted joint.
+    """
+    d_pred, nearest_ref = cKDTree(ref).query(pred)
+    d_ref, _ = cKDTree(pred).query(ref)
+    return float(np.mean(d_pred <= tolerance[nearest_ref])), float(np.mean(d_ref <= tolerance))
+
+
+def hungarian_match(pred: np.ndarray, ref: np.ndarray, tolerance: np.ndarray) -> tuple[int, float, float, float]:
+    """One-to-one matching of (P,3) predicted to (R,3) reference joints minimizing the total
+    distance (Hungarian); a pair is matched when its distance is below the reference joint's
+    tolerance. Returns (matched, precision = m/P, recall = m/R, IoU = 2m/(P+R))."""
+    d = np.linalg.norm(pred[:, None] - ref[None], axis=-1)
+    rows, cols = linear_sum_assignment(d)
+    m = int(np.sum(d[rows, cols] < tolerance[cols]))
+    return m, m / len(pred), m / len(ref), 2.0 * m / (len(pred) + len(ref))
+
+
+@dataclass
+class RigScore:
+    """All metrics of one predicted rig against its reference (distances / scale)."""
+
+    cd_j2j: float
+    cd_j2b: float
+    cd_b2b: float
+    mr_pred: float
+    mr_ref: float
+    iou: float
+    prec: float
+    rec: float
+
+    def to_dict(self) -> dict:
+        return {k: float(v) for k, v in asdict(self).items()}
+
+    @classmethod
+    def worst(cls) -> "RigScore":
+        return cls(**WORST)
+
+
+def score_rig(pred: Skeleton, ref: Skeleton, ref_vertices: np.ndarray, ref_faces: np.ndarray,
+              tolerance: np.ndarray | None = None) -> RigScore:
+    """Score ``pred`` against ``ref``, both in the reference mesh's frame. ``tolerance`` (R,)
+    may be passed to reuse :func:`joint_tolerances` across predictions of the same model."""
+    v = np.asarray(ref_vertices, dtype=np.float64)
+    scale = float(np.ptp(v[np.unique(ref_faces)], axis=0).max())
+    tol = joint_tolerances(ref, v, ref_faces) if tolerance is None else tolerance
+    mr_pred, mr_ref = match_rates(pred.positions, ref.positions, tol)
+    _, prec, rec, iou = hungarian_match(pred.positions, ref.positions, tol)
+    return RigScore(cd_j2j(pred, ref, scale), cd_j2b(pred, ref, scale), cd_b2b(pred, ref, scale),
+                    mr_pred, mr_ref, iou, prec, rec)
