@@ -50,3 +50,50 @@ def save_feature_slices(features, path: str | Path) -> None:
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=80, format="png")
     plt.close(fig)
+
+
+def _draw_mesh(ax, pts2d, faces, max_faces=60_000, color="0.78"):
+    from matplotlib.collections import PolyCollection
+
+    if len(faces) > max_faces:
+        faces = faces[np.random.default_rng(0).choice(len(faces), max_faces, replace=False)]
+    ax.add_collection(PolyCollection(pts2d[faces], facecolors=color, edgecolors="none", alpha=0.55, zorder=1))
+
+
+def _draw_skeleton(ax, pts2d, parents, color, size=14, label=None):
+    for j, p in enumerate(parents):
+        if p >= 0:
+            ax.plot(pts2d[[p, j], 0], pts2d[[p, j], 1], "-", color=color, lw=1.6, zorder=3)
+    ax.scatter(pts2d[:, 0], pts2d[:, 1], s=size, c=color, zorder=4, edgecolors="white", linewidths=0.5, label=label)
+
+
+def save_rig_preview(path, vertices: np.ndarray, faces: np.ndarray, skeleton, reference=None,
+                     title: str | None = None, canonical: bool = True) -> None:
+    """PNG of the mesh (grey) with the skeleton (blue) and optionally a reference skeleton
+    (green), front (x-y) and side (z-y) views. Points must be in a +y-up, +z-front frame."""
+    plt = _pyplot()
+    v = np.asarray(vertices, dtype=np.float64)
+    fig, axes = plt.subplots(1, 2, figsize=(8, 4.4), constrained_layout=True)
+    for ax, (a, b), name in zip(axes, ((0, 1), (2, 1)), ("front", "side")):
+        _draw_mesh(ax, v[:, [a, b]], np.asarray(faces))
+        if reference is not None:
+            _draw_skeleton(ax, reference.positions[:, [a, b]], reference.parents, "tab:green", 18, "reference")
+        if skeleton is not None:
+            _draw_skeleton(ax, skeleton.positions[:, [a, b]], skeleton.parents, "tab:blue", 14, "prediction" if reference is not None else None)
+        lo, hi = v[:, [a, b]].min(0), v[:, [a, b]].max(0)
+        pad = 0.05 * (hi - lo).max()
+        ax.set_xlim(lo[0] - pad, hi[0] + pad)
+        ax.set_ylim(lo[1] - pad, hi[1] + pad)
+        ax.set_aspect("equal")
+        ax.set_title(name, fontsize=9)
+        ax.set_xticks([])
+        ax.set_yticks([])
+        if name == "side":
+            ax.invert_xaxis()  # +z (front) to the left: the character looks left
+    if reference is not None:
+        axes[0].legend(loc="lower left", fontsize=7, frameon=False)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=90, format="png")
+    plt.close(fig)

@@ -1,5 +1,5 @@
 """Subcommands beyond ``features``; each module has ``register(subparsers, common_parent)``."""
 
-from . import score
+from . import data, score
 
-REGISTRY: list = [score.register]
+REGISTRY: list = [score.register, data.register]

@@ -1,0 +1,170 @@
+"""Training samples in compressed shards: ``volskel data build``.
+
+A shard is a zip (``shard_00012.npz``) holding, per sample ``s{k}``:
+    s{k}_features  (5,N,N,N) float16   the volumetric features
+    s{k}_mask      packed bits of the (N,N,N) interior+surface mask
+    s{k}_joints    (N,N,N) uint8       joint target ×255
+    s{k}_bones     (N,N,N) uint8       bone target ×255
+    s{k}_positions (J,3) float32       the character's joints, canonical frame
+    s{k}_parents   (J,) int32          their parents (root -1)
+and a JSON of its samples beside it; ``manifest.json`` lists every sample (shard, key, model id,
+variant, granularity) and the settings. Members are read one by one, so any sample is random
+access without decompressing its shard.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import zipfile
+import zlib
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+import numpy as np
+
+from ..util import atomic_path, progress, write_text_atomic
+from .targets import TARGET_SIGMA, bone_map, granularity, joint_map
+
+
+def make_sample(vertices: np.ndarray, faces: np.ndarray, skel, grid: int, sigma: float = TARGET_SIGMA) -> dict:
+    """Features, mask, targets and granularity of one character (input frame arrays)."""
+    from ..features import compute_features
+    from ..io.mesh import validated_mesh
+
+    feats = compute_features(validated_mesh(vertices, faces), grid=grid)
+    canon = skel.with_positions(feats.normalization.to_canonical(skel.positions))
+    g = granularity(canon, feats.diameter_points, feats.diameter_values, 0.5 * feats.grid.voxel_size)
+    return {"features": feats.channels.astype(np.float16), "mask": np.packbits(feats.mask.ravel()),
+            "joints": np.round(joint_map(feats.grid, canon, sigma) * 255).astype(np.uint8),
+            "bones": np.round(bone_map(feats.grid, canon, sigma) * 255).astype(np.uint8),
+            "positions": canon.positions.astype(np.float32), "parents": canon.parents.astype(np.int32),
+            "granularity": g, "normalization": feats.normalization.matrix().tolist(),
+            "origin": feats.grid.origin.tolist(), "voxel_size": feats.grid.voxel_size}
+
+
+def _write_array(zf: zipfile.ZipFile, name: str, array: np.ndarray) -> None:
+    buf = io.BytesIO()
+    np.lib.format.write_array(buf, np.ascontiguousarray(array), allow_pickle=False)
+    zf.writestr(name + ".npy", buf.getvalue())
+
+
+def _build_shard(task) -> dict:
+    """Compute and write one shard; returns its sample list (and failures)."""
+    from ..io.dataset import RigDataset
+    from .augment import augment
+
+    root, out, shard_name, ids, grid, n_aug, seed, sigma = task
+    data = RigDataset(root)
+    samples, failed = [], []
+    path = out / f"{shard_name}.npz"
+    with atomic_path(path) as tmp:
+        with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=3) as zf:
+            for model_id in ids:
+                try:
+                    mesh, skel = data.load(model_id)
+                    V, F = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+                    rng = np.random.default_rng([seed, zlib.crc32(model_id.encode())])
+                    variants = [(V, skel, {"augmented": False})]
+                    for _ in range(n_aug):
+                        a = augment(V, F, skel, rng)
+                        if a is not None:
+                            variants.append((a[0], a[1], {"augmented": True} | a[2]))
+                    for v_idx, (vv, ss, info) in enumerate(variants):
+                        s = make_sample(vv, F, ss, grid, sigma)
+                        key = f"s{len(samples)}"
+                        for name in ("features", "mask", "joints", "bones", "positions", "parents"):
+                            _write_array(zf, f"{key}_{name}", s[name])
+                        samples.append({"shard": shard_name, "key": key, "id": model_id, "variant": v_idx,
+                                        "granularity": s["granularity"], "normalization": s["normalization"],
+                                        "origin": s["origin"], "voxel_size": s["voxel_size"],
+                                        "category": data.category(model_id)} | info)
+                except Exception as exc:  # one bad character never stops a build
+                    failed.append({"id": model_id, "reason": f"{type(exc).__name__}: {str(exc)[:200]}"})
+    result = {"samples": samples, "failed": failed}
+    write_text_atomic(out / f"{shard_name}.json", json.dumps(result))
+    return result
+
+
+def build_shards(source: Path, out: Path, grid: int = 88, augment: int = 0, split: str | None = None,
+                 workers: int | None = None, seed: int = 0, shard_size: int = 64, limit: int | None = None,
+                 sigma: float = TARGET_SIGMA) -> dict:
+    """Build (or resume) the shards of a RigNet-layout dataset; returns a summary."""
+    from ..io.dataset import RigDataset
+
+    data = RigDataset(source)
+    ids = data.ids(split)[:limit]
+    out.mkdir(parents=True, exist_ok=True)
+    settings = {"source": str(Path(source).resolve()), "split": split, "grid": grid, "augment": augment, "seed": seed,
+                "sigma_voxels": sigma, "format": 1}
+    old = out / "settings.json"
+    if old.is_file() and json.loads(old.read_text()) != settings:
+        from ..errors import InputError
+
+        raise InputError(f"{out} holds shards built with other settings ({old}); use another --out")
+    write_text_atomic(old, json.dumps(settings, indent=1))
+    per_shard = max(1, shard_size // (1 + augment))
+    tasks, results = [], {}
+    for k in range(0, len(ids), per_shard):
+        name = f"shard_{k // per_shard:05d}"
+        done = out / f"{name}.json"
+        if done.is_file() and (out / f"{name}.npz").is_file():
+            results[name] = json.loads(done.read_text())
+        else:
+            tasks.append((Path(source), out, name, ids[k:k + per_shard], grid, augment, seed, sigma))
+    new = 0
+    workers = max(1, workers or os.cpu_count() or 1)
+    bar = progress(total=len(ids), desc="samples", unit="char", initial=len(ids) - sum(len(t[3]) for t in tasks))
+    if workers == 1 or len(tasks) <= 1:
+        for t in tasks:
+            results[t[2]] = _build_shard(t)
+            new += len(results[t[2]]["samples"])
+            bar.update(len(t[3]))
+    else:
+        with ProcessPoolExecutor(workers) as pool:
+            futures = {pool.submit(_build_shard, t): t for t in tasks}
+            for fut in as_completed(futures):
+                t = futures[fut]
+                results[t[2]] = fut.result()
+                new += len(results[t[2]]["samples"])
+                bar.update(len(t[3]))
+    bar.close()
+    samples = [s for name in sorted(results) for s in results[name]["samples"]]
+    failed = [f for name in sorted(results) for f in results[name]["failed"]]
+    write_text_atomic(out / "manifest.json", json.dumps({"settings": settings, "samples": samples, "failed": failed}))
+    return {"samples": len(samples), "new": new, "characters": len(ids), "shards": len(results), "failed": len(failed)}
+
+
+class ShardReader:
+    """Random access to the samples of a shard folder (keeps shard zips open, per process)."""
+
+    def __init__(self, folder: str | os.PathLike):
+        self.folder = Path(folder)
+        manifest = json.loads((self.folder / "manifest.json").read_text())
+        self.settings = manifest["settings"]
+        self.samples = manifest["samples"]
+        self._open: dict[str, np.lib.npyio.NpzFile] = {}
+
+    def __len__(self) -> int:
+        return len(self.samples)
+
+    def read(self, i: int) -> dict:
+        """{"features": (5,N,N,N) float32, "mask": (N,N,N) bool, "joints", "bones": (N,N,N) float32,
+        "positions": (J,3) canonical joints, "parents": (J,), "granularity": float, ...meta}."""
+        s = self.samples[i]
+        z = self._open.get(s["shard"])
+        if z is None:
+            z = self._open[s["shard"]] = np.load(self.folder / f"{s['shard']}.npz")
+        n = self.settings["grid"]
+        k = s["key"]
+        return {"features": z[f"{k}_features"].astype(np.float32),
+                "mask": np.unpackbits(z[f"{k}_mask"])[: n**3].reshape(n, n, n).astype(bool),
+                "joints": z[f"{k}_joints"].astype(np.float32) / 255.0,
+                "bones": z[f"{k}_bones"].astype(np.float32) / 255.0,
+                "positions": z[f"{k}_positions"].astype(np.float64), "parents": z[f"{k}_parents"].astype(np.int64)} | s
+
+    def __getstate__(self):  # picklable for DataLoader workers: reopen zips in each process
+        d = self.__dict__.copy()
+        d["_open"] = {}
+        return d

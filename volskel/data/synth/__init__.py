@@ -1,0 +1,1 @@
+"""Procedurally generated rigged creatures: body plans -> primitives -> smooth skin -> rig."""
