@@ -1,5 +1,5 @@
 """Subcommands beyond ``features``; each module has ``register(subparsers, common_parent)``."""
 
-from . import data, score
+from . import data, predict, score, train
 
-REGISTRY: list = [score.register, data.register]
+REGISTRY: list = [predict.register, score.register, data.register, train.register]

@@ -1,0 +1,137 @@
+"""The network, its loss, training (overfit, exact resume, 2-process gloo) and ONNX export."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from volskel.model.hourglass import NetConfig, SkeletonNet, masked_bce, parameter_count  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def tiny_shards(tmp_path_factory):
+    from volskel.data.shards import build_shards
+    from volskel.data.synth.generate import generate_dataset
+
+    root = tmp_path_factory.mktemp("train")
+    generate_dataset(root / "synth", 3, seed=4, workers=1)
+    build_shards(root / "synth", root / "shards", grid=16, augment=0, workers=1, shard_size=8)
+    return root
+
+
+def write_config(root: Path, steps=6, modules=2, **train):
+    opts = {"lr": 0.003, "batch_size": 1, "steps": steps, "warmup_steps": 1, "val_every": 3,
+            "checkpoint_minutes": 1000} | train
+    cfg = root / "tiny.toml"
+    cfg.write_text(f"""name = "tiny"
+out = "{root / 'run'}"
+[data]
+train = ["{root / 'shards'}"]
+val = ["{root / 'shards'}"]
+[model]
+grid = 16
+modules = {modules}
+[train]
+""" + "\n".join(f"{k} = {json.dumps(v)}" for k, v in opts.items()) + "\n")
+    return cfg
+
+
+def test_shapes_and_parameter_count():
+    net = SkeletonNet(NetConfig(grid=88))
+    assert 1.0e6 < parameter_count(net) < 1.2e6  # the paper's ~1.1 M
+    small = SkeletonNet(NetConfig(grid=16, modules=3))
+    outs = small(torch.zeros(2, 5, 16, 16, 16), torch.full((2,), 0.02))
+    assert len(outs) == 3 and all(j.shape == (2, 1, 16, 16, 16) and b.shape == j.shape for j, b in outs)
+    with pytest.raises(ValueError):
+        SkeletonNet(NetConfig(grid=20))
+
+
+def test_granularity_changes_the_output():
+    torch.manual_seed(0)
+    net = SkeletonNet(NetConfig(grid=16, modules=1)).eval()
+    x = torch.randn(1, 5, 16, 16, 16)
+    a, _ = net.predict(x, torch.tensor([0.0]))
+    b, _ = net.predict(x, torch.tensor([1.0]))
+    assert (a - b).abs().max() > 1e-4
+    off = SkeletonNet(NetConfig(grid=16, modules=1, use_granularity=False)).eval()
+    a, _ = off.predict(x, torch.tensor([0.0]))
+    b, _ = off.predict(x, torch.tensor([1.0]))
+    assert torch.equal(a, b)
+
+
+def test_loss_is_masked_and_normalized_per_shape():
+    logits = torch.zeros(1, 1, 4, 4, 4)
+    t = torch.zeros(1, 1, 4, 4, 4)
+    m = torch.zeros(1, 1, 4, 4, 4)
+    m[..., :2] = 1
+    loss, per = masked_bce([(logits, logits)], t, t, m)
+    assert float(loss) == pytest.approx(2 * np.log(2), rel=1e-6)  # joints + bones, each log 2 per voxel
+    logits2 = logits.clone()
+    logits2[..., 2:] = 50.0  # outside the mask: ignored
+    assert float(masked_bce([(logits2, logits2)], t, t, m)[0]) == pytest.approx(float(loss))
+
+
+def test_overfit_one_sample_lowers_the_loss(tiny_shards):
+    from volskel.train.config import load_config
+    from volskel.train.loop import Trainer
+
+    cfg = load_config(str(write_config(tiny_shards, steps=30, modules=1, seed=1)))
+    cfg.out = str(tiny_shards / "overfit")
+    t = Trainer(cfg, quiet=True)
+    t.train_set.index = t.train_set.index[:1]  # one sample
+    losses = t.train()
+    assert losses[-1] < 0.7 * losses[0] and losses[-1] < min(losses[:5])
+    assert (Path(cfg.out) / "best.pt").is_file() and (Path(cfg.out) / "log.csv").is_file()
+
+
+def test_resume_reproduces_the_next_step(tiny_shards):
+    from volskel.train.config import load_config
+    from volskel.train.loop import Trainer
+
+    cfg = load_config(str(write_config(tiny_shards, steps=5, seed=2)))
+    cfg.out = str(tiny_shards / "full")
+    full = Trainer(cfg, quiet=True).train()
+    cfg.out = str(tiny_shards / "split")
+    first = Trainer(cfg, quiet=True).train(max_steps=3)
+    rest = Trainer(cfg, resume=True, quiet=True).train()
+    assert len(first) == 3 and len(rest) == 2
+    np.testing.assert_allclose(first + rest, full, rtol=1e-6)
+
+
+def test_onnx_matches_torch(tiny_shards, tmp_path):
+    pytest.importorskip("onnx")
+    from volskel.model.export import export_onnx
+    from volskel.model.runtime import Predictor
+
+    torch.manual_seed(3)
+    net = SkeletonNet(NetConfig(grid=16, modules=2)).eval()
+    ckpt = tmp_path / "m.pt"
+    torch.save({"model": net.state_dict(), "net": net.cfg.to_dict()}, ckpt)
+    export_onnx(net, tmp_path / "m.onnx")
+    feats = np.random.default_rng(0).normal(size=(5, 16, 16, 16)).astype(np.float32)
+    j1, b1 = Predictor(tmp_path / "m.onnx").predict(feats, 0.03)
+    from volskel.model.inputs import network_input
+
+    with torch.no_grad():
+        j2, b2 = net.predict(torch.from_numpy(network_input(feats))[None], torch.tensor([0.03]))
+    assert np.abs(j1 - j2[0, 0].numpy()).max() < 1e-3 and np.abs(b1 - b2[0, 0].numpy()).max() < 1e-3
+    # the bf16 torch runtime stays within bf16 rounding of fp32
+    j3, _ = Predictor(ckpt).predict(feats, 0.03)
+    assert np.abs(j3 - j1).max() < 2e-2
+
+
+def test_two_process_gloo_training(tiny_shards):
+    cfg = write_config(tiny_shards, steps=2, batch_size=1)
+    env = os.environ | {"OMP_NUM_THREADS": "1"}
+    r = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_port", "29517",
+                        "-m", "volskel", "train", str(cfg), "--out", str(tiny_shards / "ddp"), "--device", "cpu"],
+                       capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "done at step 2" in r.stdout
+    assert (tiny_shards / "ddp" / "checkpoint.pt").is_file()

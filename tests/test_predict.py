@@ -1,0 +1,89 @@
+"""``volskel predict`` end to end: formats, batch, bad inputs."""
+
+import json
+
+import numpy as np
+import pytest
+import trimesh
+
+from rigs_util import validate_gltf
+
+torch = pytest.importorskip("torch")
+
+
+@pytest.fixture(scope="module")
+def tiny_model(tmp_path_factory):
+    """An untrained 24³ model: its maps are arbitrary, enough to drive the whole pipeline."""
+    from volskel.model.export import export_onnx
+    from volskel.model.hourglass import NetConfig, SkeletonNet
+
+    torch.manual_seed(0)
+    path = tmp_path_factory.mktemp("model") / "tiny.onnx"
+    export_onnx(SkeletonNet(NetConfig(grid=24, modules=1)).eval(), path,
+                meta={"extraction": {"sigma": 18.0, "threshold": 0.3}})
+    return path
+
+
+@pytest.fixture(scope="module")
+def example(tmp_path_factory):
+    from volskel.data.primitives import soup_humanoid
+
+    p = tmp_path_factory.mktemp("mesh") / "hero.obj"
+    m = soup_humanoid(12)
+    m.apply_scale(50.0)  # an input in its own units: outputs must come back in them
+    m.export(p)
+    return p
+
+
+def test_predict_writes_every_format_in_the_input_frame(tmp_path, run_cli, tiny_model, example):
+    from volskel.io.bvh import read_bvh
+    from volskel.io.gltf import read_gltf_rig
+    from volskel.io.rignet import read_rignet
+
+    code, out, err = run_cli("predict", example, "-o", tmp_path, "--format", "all", "--weights", tiny_model, "--preview")
+    assert code == 0, err
+    glb, txt, bvh = (tmp_path / f"hero_rig.{e}" for e in ("glb", "txt", "bvh"))
+    assert glb.is_file() and txt.is_file() and bvh.is_file() and (tmp_path / "hero_rig.png").is_file()
+    a = read_rignet(txt)
+    assert len(a) >= 2 and "joints ->" in out
+    b = read_bvh(bvh)
+    np.testing.assert_allclose(b.positions, a.positions, atol=1e-6)
+    assert validate_gltf(glb)["numErrors"] == 0
+    mesh = trimesh.load(example, force="mesh")
+    lo, hi = mesh.bounds
+    assert (a.positions >= lo - 1e-6).all() and (a.positions <= hi + 1e-6).all()  # in the input's own units
+    assert np.ptp(a.positions, axis=0).max() > 10
+
+
+def test_output_extension_picks_the_format(tmp_path, run_cli, tiny_model, example):
+    code, _, err = run_cli("predict", example, "-o", tmp_path / "x.bvh", "--weights", tiny_model)
+    assert code == 0, err
+    assert (tmp_path / "x.bvh").read_text().startswith("HIERARCHY")
+
+
+def test_batch_with_a_broken_file_finishes_the_rest(tmp_path, run_cli, tiny_model, example):
+    folder = tmp_path / "in"
+    folder.mkdir()
+    (folder / "a.obj").write_bytes(example.read_bytes())
+    (folder / "b.obj").write_bytes(example.read_bytes())
+    (folder / "broken.stl").write_bytes(b"\x00" * 123)
+    code, out, err = run_cli("predict", folder, "-o", tmp_path / "out", "--weights", tiny_model, "--format", "txt")
+    assert code == 1
+    assert "rigged 2/3" in out and "broken.stl" in err
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["a_rig.txt", "b_rig.txt"]
+
+
+@pytest.mark.parametrize("content,message", [(None, "no such file"), (b"v 0 0 0\n", "no faces"),
+                                             (b"v nan 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "NaN")])
+def test_bad_inputs_exit_2_with_one_line(tmp_path, run_cli, tiny_model, content, message):
+    p = tmp_path / "bad.obj"
+    if content is not None:
+        p.write_bytes(content)
+    code, _, err = run_cli("predict", p, "-o", tmp_path / "o.glb", "--weights", tiny_model)
+    assert code == 2 and len(err.strip().splitlines()) == 1 and message in err
+    assert not (tmp_path / "o.glb").exists()
+
+
+def test_missing_model_is_a_clean_error(tmp_path, run_cli, example):
+    code, _, err = run_cli("predict", example, "--weights", tmp_path / "none.onnx")
+    assert code == 2 and "no such model" in err

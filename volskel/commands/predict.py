@@ -1,0 +1,117 @@
+"""``volskel predict INPUT [-o OUT]``: rig one mesh or a folder of meshes."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+FORMATS = ("glb", "txt", "bvh")
+
+
+def _targets(src: Path, out: str | None, fmt: str, batch: bool) -> list[Path]:
+    """The files to write for one input mesh."""
+    formats = FORMATS if fmt == "all" else (fmt,)
+    if out and not batch and Path(out).suffix.lower() in tuple(f".{f}" for f in FORMATS) and not Path(out).is_dir():
+        if fmt == "all":
+            base = Path(out).with_suffix("")
+            return [base.with_suffix(f".{f}") for f in formats]
+        return [Path(out)]
+    folder = Path(out) if out else (src.parent if not batch else src.parent)
+    return [folder / f"{src.stem}_rig.{f}" for f in formats]
+
+
+def predict_one(src: Path, targets: list[Path], predictor, args, timer=None) -> dict:
+    from ..io.mesh import load_mesh
+    from ..io.rigs import write_rig
+    from ..pipeline import predict_skeleton, settings_for
+    from ..util import Timer
+
+    timer = timer or Timer()
+    with timer("load"):
+        mesh = load_mesh(src, max_faces=args.max_faces)
+    settings = settings_for(predictor, sigma=args.sigma, threshold=args.threshold)
+    pred = predict_skeleton(mesh, predictor, args.granularity, settings, args.up, args.front, timer)
+    skel = pred.skeleton
+    if getattr(args, "skin", True) and any(t.suffix == ".glb" for t in targets):
+        from ..skin import skin_available, skin_mesh
+
+        if skin_available():
+            with timer("skinning"):
+                skel = skin_mesh(mesh, skel, pred.features)
+    with timer("write"):
+        for t in targets:
+            write_rig(t, skel, mesh.vertices, mesh.faces, name=src.stem)
+        if args.preview:
+            from ..viz import save_rig_preview
+
+            canon_v = pred.features.normalization.to_canonical(mesh.vertices)
+            save_rig_preview(targets[0].with_suffix(".png"), canon_v, mesh.faces, pred.canonical,
+                             title=f"{src.name}: {len(skel)} joints (g = {args.granularity:g})")
+    return {"joints": len(skel), "seconds": dict(timer.seconds)}
+
+
+def cmd_predict(args) -> int:
+    from ..errors import InputError, VolskelError
+    from ..io.mesh import MESH_FORMATS
+    from ..model.runtime import Predictor
+    from ..util import Timer, progress
+
+    src = Path(args.input)
+    if not src.exists():
+        raise InputError(f"no such file or folder: {src}")
+    predictor = Predictor(args.weights, backend=args.backend, device=args.device)
+    if src.is_file():
+        timer = Timer()
+        targets = _targets(src, args.output, args.format, batch=False)
+        info = predict_one(src, targets, predictor, args, timer)
+        print(f"{src.name}: {info['joints']} joints -> " + ", ".join(str(t) for t in targets)
+              + (f" (+ {targets[0].with_suffix('.png')})" if args.preview else ""))
+        if args.verbose:
+            timer.report()
+        return 0
+    meshes = sorted(p for p in src.iterdir() if p.is_file() and p.suffix.lower() in MESH_FORMATS)
+    if not meshes:
+        raise InputError(f"{src}: no mesh files ({' '.join(MESH_FORMATS)})")
+    out = Path(args.output) if args.output else src.parent / f"{src.name}_rigs"
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out} exists and is not a folder")
+    failed, t0 = [], time.perf_counter()
+    for m in progress(meshes, desc="rigging", unit="mesh"):
+        try:
+            predict_one(m, _targets(m, str(out), args.format, batch=True), predictor, args)
+        except VolskelError as exc:
+            failed.append((m.name, str(exc)))
+        except Exception as exc:  # one broken file never stops a batch
+            failed.append((m.name, f"internal error: {type(exc).__name__}: {exc}"))
+    done = len(meshes) - len(failed)
+    print(f"rigged {done}/{len(meshes)} meshes into {out} in {time.perf_counter() - t0:.1f} s")
+    for name, why in failed:
+        print(f"  failed: {name}: {why}", file=sys.stderr)
+    return 1 if failed else 0
+
+
+def register(sub, common) -> None:
+    from ..io.mesh import DEFAULT_MAX_FACES
+    from ..io.normalize import AXES
+    from ..pipeline import DEFAULT_GRANULARITY
+
+    p = sub.add_parser("predict", parents=[common], help="predict the skeleton of a mesh (or a folder of meshes)",
+                       description="Predict an animation skeleton and write it as a rig in the input's own frame: "
+                                   "skinned GLB (Blender, three.js, Unity, Godot), RigNet text, or BVH.")
+    p.add_argument("input", help="a mesh file, or a folder of meshes (batch)")
+    p.add_argument("-o", "--output", help="a .glb/.txt/.bvh file, or a folder (default: beside the input)")
+    p.add_argument("--format", choices=FORMATS + ("all",), default="glb", help="rig format(s) (default glb)")
+    p.add_argument("--granularity", type=float, default=DEFAULT_GRANULARITY,
+                   help=f"skeleton detail, 0..1: smaller gives more joints in thin parts (default {DEFAULT_GRANULARITY})")
+    p.add_argument("--preview", action="store_true", help="also write a PNG of the rig (front and side)")
+    p.add_argument("--weights", help="a model (.onnx, or .pt with torch); default: the shipped model")
+    p.add_argument("--backend", choices=["auto", "onnx", "torch"], default="auto")
+    p.add_argument("--device", choices=["cpu", "cuda"], default="cpu")
+    p.add_argument("--no-skin", dest="skin", action="store_false", help="write the GLB without skin weights")
+    p.add_argument("--sigma", type=float, help="override the soft-NMS width (voxels at 88³)")
+    p.add_argument("--threshold", type=float, help="override the soft-NMS stop threshold")
+    p.add_argument("--up", default="+y", choices=list(AXES))
+    p.add_argument("--front", default="+z", choices=list(AXES))
+    p.add_argument("--max-faces", type=int, default=DEFAULT_MAX_FACES)
+    p.set_defaults(func=cmd_predict)

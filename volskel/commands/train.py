@@ -1,0 +1,61 @@
+"""``volskel train CONFIG [--resume]`` and ``volskel export-onnx CHECKPOINT -o model.onnx``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def cmd_train(args) -> int:
+    from ..errors import MissingDependencyError
+
+    try:
+        import torch  # noqa: F401
+    except ImportError as exc:
+        raise MissingDependencyError("training needs PyTorch: pip install 'volskel[train]'") from exc
+    from ..train.config import load_config
+    from ..train.loop import Trainer
+
+    cfg = load_config(args.config)
+    if args.steps:
+        cfg.steps = args.steps
+    if args.out:
+        cfg.out = args.out
+    trainer = Trainer(cfg, resume=args.resume, device=args.device)
+    if trainer.rank == 0:
+        print(f"training {cfg.name}: {len(trainer.train_set)} samples, {len(trainer.val_set)} validation, "
+              f"{cfg.net.grid}³, step {trainer.step}/{cfg.steps} -> {cfg.out}")
+    trainer.train()
+    if trainer.rank == 0:
+        print(f"done at step {trainer.step}; best validation loss {trainer.best_val:.5f} ({cfg.out}/best.pt)")
+    return 0
+
+
+def cmd_export(args) -> int:
+    from ..model.export import export_onnx
+    from ..train.loop import load_model
+
+    import torch
+
+    model = load_model(args.checkpoint)
+    state = torch.load(args.checkpoint, map_location="cpu", weights_only=False)
+    export_onnx(model, args.output, meta={"step": state.get("step"), "val_loss": state.get("val_loss"),
+                                          "config": state.get("config"), "channels": state.get("channels")})
+    print(f"wrote {args.output} and {Path(args.output).with_suffix('.json')}")
+    return 0
+
+
+def register(sub, common) -> None:
+    p = sub.add_parser("train", parents=[common], help="train the network from a config",
+                       description="Train the stacked hourglass network (configs: paper-88, cpu-48, ... or a TOML "
+                                   "path). Checkpoints every few minutes; --resume continues exactly.")
+    p.add_argument("config", help="config name or TOML file")
+    p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
+    p.add_argument("--steps", type=int, help="override the number of steps")
+    p.add_argument("--out", help="override the run folder")
+    p.add_argument("--device", choices=["cpu", "cuda"], help="default: cuda when available")
+    p.set_defaults(func=cmd_train)
+    e = sub.add_parser("export-onnx", parents=[common], help="export a checkpoint to ONNX",
+                       description="Export best.pt (or a checkpoint) to ONNX for onnxruntime inference.")
+    e.add_argument("checkpoint")
+    e.add_argument("-o", "--output", required=True)
+    e.set_defaults(func=cmd_export)

@@ -1,0 +1,81 @@
+"""Run the network on CPU (or CUDA): onnxruntime by default (no torch needed), torch optionally."""
+
+from __future__ import annotations
+
+import json
+import os
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError, MissingDependencyError
+from .inputs import network_input
+
+SHIPPED = "volskel.weights"
+
+
+def shipped_model_path() -> Path:
+    """The model inside the package (``volskel/weights/model.onnx``)."""
+    return Path(str(resources.files(SHIPPED) / "model.onnx"))
+
+
+class Predictor:
+    """predict(channels (5,N,N,N), granularity) -> joint (N,N,N), bone (N,N,N) float32 probabilities.
+
+    ``weights``: an .onnx file (onnxruntime) or a .pt checkpoint (torch); None = the shipped model.
+    ``backend``: 'onnx' | 'torch' | 'auto' (the file's kind). ``device``: 'cpu' | 'cuda'.
+    """
+
+    def __init__(self, weights: str | os.PathLike | None = None, backend: str = "auto", device: str = "cpu",
+                 threads: int | None = None):
+        path = Path(weights) if weights else shipped_model_path()
+        if not path.is_file():
+            raise InputError(f"no such model: {path}" + ("" if weights else " (the package ships without weights)"))
+        self.path = path
+        self.backend = backend if backend != "auto" else ("torch" if path.suffix in (".pt", ".pth") else "onnx")
+        self.device = device
+        if self.backend == "onnx":
+            import onnxruntime as ort
+
+            opts = ort.SessionOptions()
+            if threads:
+                opts.intra_op_num_threads = threads
+            providers = ["CUDAExecutionProvider", "CPUExecutionProvider"] if device == "cuda" else ["CPUExecutionProvider"]
+            self.session = ort.InferenceSession(str(path), opts, providers=providers)
+            meta_path = path.with_suffix(".json")
+            meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
+            self.net = meta.get("net", {})
+            self.extraction = meta.get("extraction")
+            self.grid = int(self.session.get_inputs()[0].shape[2])
+            self.in_channels = int(self.session.get_inputs()[0].shape[1])
+        else:
+            try:
+                import torch
+            except ImportError as exc:
+                raise MissingDependencyError("the torch backend needs PyTorch: pip install 'volskel[train]'") from exc
+            from ..train.loop import load_model
+
+            self.torch = torch
+            self.model = load_model(path, device).to(memory_format=torch.channels_last_3d)
+            self.grid = self.model.cfg.grid
+            self.in_channels = self.model.cfg.in_channels
+            self.net = self.model.cfg.to_dict()
+            self.extraction = torch.load(path, map_location="cpu", weights_only=False).get("extraction")
+
+    def predict(self, channels: np.ndarray, granularity: float = 0.02, channel_index=None) -> tuple[np.ndarray, np.ndarray]:
+        if channels.shape[1] != self.grid:
+            raise InputError(f"features are {channels.shape[1]}³ but the model expects {self.grid}³ (use --grid {self.grid})")
+        x = network_input(channels)
+        if channel_index is not None or self.in_channels != x.shape[0]:
+            x = x[channel_index if channel_index is not None else slice(0, self.in_channels)]
+        x = x[None].astype(np.float32)
+        g = np.array([granularity], dtype=np.float32)
+        if self.backend == "onnx":
+            j, b = self.session.run(["joints", "bones"], {"features": x, "granularity": g})
+            return j[0, 0], b[0, 0]
+        torch = self.torch
+        with torch.no_grad(), torch.autocast(self.device, dtype=torch.bfloat16, enabled=self.device == "cpu"):
+            xt = torch.from_numpy(x).to(self.device).contiguous(memory_format=torch.channels_last_3d)
+            j, b = self.model.predict(xt, torch.from_numpy(g).to(self.device))
+        return j[0, 0].float().cpu().numpy(), b[0, 0].float().cpu().numpy()

@@ -1,0 +1,235 @@
+"""The training loop: ``volskel train CONFIG [--resume]``.
+
+Adam with warmup + cosine decay; bf16 autocast and channels_last_3d on CPU, AMP on CUDA;
+DistributedDataParallel + DistributedSampler under torchrun. Checkpoints (atomic) every few
+minutes and at the end; ``--resume`` continues exactly (model, optimizer, step, data order);
+``best.pt`` keeps the weights with the lowest validation loss; ``log.csv`` has one row per
+logged step with the loss of every module.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.distributed as dist
+from torch.nn.parallel import DistributedDataParallel
+from torch.utils.data import DataLoader, DistributedSampler
+
+from ..model.hourglass import NetConfig, SkeletonNet, masked_bce, parameter_count
+from ..util import atomic_path, progress
+from .config import TrainConfig
+from .data import ShardDataset
+
+
+class ResumableSampler(DistributedSampler):
+    """DistributedSampler that can start an epoch part-way (after ``skip`` of its indices)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.skip = 0
+
+    def __iter__(self):
+        it = list(super().__iter__())
+        return iter(it[self.skip:])
+
+    def __len__(self):
+        return super().__len__() - self.skip
+
+
+def _autocast(device: torch.device, amp: str):
+    if amp == "off":
+        return torch.autocast(device.type, enabled=False)
+    if device.type == "cpu":
+        return torch.autocast("cpu", dtype=torch.bfloat16)
+    dtype = torch.bfloat16 if torch.cuda.is_bf16_supported() else torch.float16
+    return torch.autocast("cuda", dtype=dtype)
+
+
+def lr_at(step: int, cfg: TrainConfig) -> float:
+    if step < cfg.warmup_steps:
+        return cfg.lr * (step + 1) / cfg.warmup_steps
+    t = (step - cfg.warmup_steps) / max(1, cfg.steps - cfg.warmup_steps)
+    return cfg.lr * (cfg.lr_min_fraction + (1 - cfg.lr_min_fraction) * 0.5 * (1 + math.cos(math.pi * min(t, 1.0))))
+
+
+def save_checkpoint(path: Path, **state) -> None:
+    with atomic_path(path) as tmp:
+        torch.save(state, tmp)
+
+
+def load_model(path: str | os.PathLike, device="cpu") -> SkeletonNet:
+    """A SkeletonNet from a checkpoint or ``best.pt`` (eval mode)."""
+    state = torch.load(path, map_location=device, weights_only=False)
+    model = SkeletonNet(NetConfig(**state["net"]))
+    model.load_state_dict(state["model"])
+    return model.eval()
+
+
+class Trainer:
+    def __init__(self, cfg: TrainConfig, resume: bool = False, device: str | None = None, quiet: bool = False):
+        self.cfg = cfg
+        self.distributed = int(os.environ.get("WORLD_SIZE", "1")) > 1
+        if self.distributed and not dist.is_initialized():
+            dist.init_process_group("nccl" if torch.cuda.is_available() and device != "cpu" else "gloo")
+        self.rank = dist.get_rank() if self.distributed else 0
+        self.world = dist.get_world_size() if self.distributed else 1
+        if device is None:
+            device = "cuda" if torch.cuda.is_available() else "cpu"
+        if device == "cuda" and self.distributed:
+            torch.cuda.set_device(int(os.environ.get("LOCAL_RANK", 0)))
+        self.device = torch.device(device if device != "cuda" else f"cuda:{torch.cuda.current_device()}")
+        self.quiet = quiet or self.rank != 0
+        self.out = Path(cfg.out)
+        self.out.mkdir(parents=True, exist_ok=True)
+        torch.manual_seed(cfg.seed)
+        np.random.seed(cfg.seed)
+        self.train_set = ShardDataset(cfg.train, cfg.channels, cfg.repeat)
+        self.val_set = ShardDataset(cfg.val, cfg.channels)
+        if self.train_set.grid != cfg.net.grid:
+            raise ValueError(f"shards are {self.train_set.grid}³ but the model is {cfg.net.grid}³")
+        net_cfg = NetConfig(**(cfg.net.to_dict() | {"in_channels": len(cfg.channels) if cfg.channels else 5}))
+        self.net_cfg = net_cfg
+        self.model = SkeletonNet(net_cfg).to(self.device)
+        if cfg.channels_last:
+            self.model = self.model.to(memory_format=torch.channels_last_3d)
+        self.opt = torch.optim.Adam(self.model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+        self.step, self.epoch, self.pos, self.best_val = 0, 0, 0, float("inf")
+        self.ckpt = self.out / "checkpoint.pt"
+        if resume and self.ckpt.is_file():
+            state = torch.load(self.ckpt, map_location=self.device, weights_only=False)
+            self.model.load_state_dict(state["model"])
+            self.opt.load_state_dict(state["optimizer"])
+            self.step, self.epoch, self.pos, self.best_val = state["step"], state["epoch"], state["pos"], state["best_val"]
+            torch.set_rng_state(state["torch_rng"])
+        self.forward_model = self.model
+        if cfg.compile:
+            self.forward_model = torch.compile(self.model)
+        if self.distributed:
+            self.forward_model = DistributedDataParallel(self.forward_model)
+
+    # ------------------------------------------------------------------ pieces
+    def _batch_to(self, batch):
+        x = batch["x"].to(self.device, non_blocking=True)
+        if self.cfg.channels_last:
+            x = x.contiguous(memory_format=torch.channels_last_3d)
+        return x, batch["g"].to(self.device), batch["mask"].to(self.device), batch["joints"].to(self.device), \
+            batch["bones"].to(self.device)
+
+    def _loader(self):
+        sampler = ResumableSampler(self.train_set, num_replicas=self.world, rank=self.rank, shuffle=True,
+                                   seed=self.cfg.seed, drop_last=True)
+        sampler.set_epoch(self.epoch)
+        sampler.skip = self.pos * self.cfg.batch_size
+        return DataLoader(self.train_set, batch_size=self.cfg.batch_size, sampler=sampler,
+                          num_workers=self.cfg.workers, persistent_workers=False, drop_last=True,
+                          pin_memory=self.device.type == "cuda")
+
+    @torch.no_grad()
+    def validate(self) -> tuple[float, list[float]]:
+        self.model.eval()
+        n = min(len(self.val_set), self.cfg.val_limit)
+        totals, per = 0.0, None
+        for i in range(n):
+            b = {k: v[None] for k, v in self.val_set[i].items()}
+            x, g, m, j, bo = self._batch_to(b)
+            with _autocast(self.device, self.cfg.amp):
+                outs = self.model(x, g)
+            loss, p = masked_bce(outs, j, bo, m)
+            totals += float(loss)
+            per = p if per is None else [a + c for a, c in zip(per, p)]
+        self.model.train()
+        return totals / max(n, 1), [v / max(n, 1) for v in (per or [])]
+
+    def checkpoint(self) -> None:
+        if self.rank:
+            return
+        save_checkpoint(self.ckpt, model=self.model.state_dict(), optimizer=self.opt.state_dict(), step=self.step,
+                        epoch=self.epoch, pos=self.pos, best_val=self.best_val, torch_rng=torch.get_rng_state(),
+                        net=self.net_cfg.to_dict(), config=self.cfg.name)
+
+    def save_best(self, val: float) -> None:
+        if self.rank:
+            return
+        save_checkpoint(self.out / "best.pt", model=self.model.state_dict(), net=self.net_cfg.to_dict(),
+                        step=self.step, val_loss=val, config=self.cfg.name, channels=self.cfg.channels)
+
+    def _log(self, row: dict) -> None:
+        if self.rank:
+            return
+        path = self.out / "log.csv"
+        new = not path.exists()
+        M = self.net_cfg.modules
+        fields = ["step", "epoch", "time", "lr", "loss"] + [f"loss_m{i + 1}" for i in range(M)] + \
+            ["val_loss"] + [f"val_m{i + 1}" for i in range(M)]
+        with open(path, "a", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=fields, restval="")
+            if new:
+                w.writeheader()
+            w.writerow(row)
+
+    # ------------------------------------------------------------------ loop
+    def train(self, max_steps: int | None = None, checkpoint_at: set | None = None) -> list[float]:
+        """Run until ``cfg.steps`` (or ``max_steps`` more steps); returns the loss of each step run."""
+        cfg = self.cfg
+        end = cfg.steps if max_steps is None else min(cfg.steps, self.step + max_steps)
+        if self.rank == 0:
+            (self.out / "config.json").write_text(json.dumps({"name": cfg.name, "net": self.net_cfg.to_dict(),
+                                                              "params": parameter_count(self.model),
+                                                              "train": cfg.train, "val": cfg.val}, indent=1))
+        losses = []
+        last_ckpt = time.monotonic()
+        t_log, n_log = time.monotonic(), 0
+        bar = progress(total=cfg.steps, initial=self.step, desc=cfg.name, unit="step", disable=self.quiet or None)
+        self.model.train()
+        while self.step < end:
+            for batch in self._loader():
+                if self.step >= end:
+                    break
+                lr = lr_at(self.step, cfg)
+                for group in self.opt.param_groups:
+                    group["lr"] = lr
+                x, g, m, j, bo = self._batch_to(batch)
+                with _autocast(self.device, cfg.amp):
+                    outs = self.forward_model(x, g)
+                loss, per = masked_bce(outs, j, bo, m)
+                self.opt.zero_grad(set_to_none=True)
+                loss.backward()
+                torch.nn.utils.clip_grad_norm_(self.model.parameters(), 5.0)
+                self.opt.step()
+                self.step += 1
+                self.pos += 1
+                losses.append(float(loss.detach()))
+                n_log += cfg.batch_size * self.world
+                bar.update(1)
+                rate = n_log / max(time.monotonic() - t_log, 1e-9)
+                bar.set_postfix(loss=f"{losses[-1]:.4f}", samples_s=f"{rate:.2f}")
+                row = {"step": self.step, "epoch": self.epoch, "time": round(time.time(), 1), "lr": lr,
+                       "loss": losses[-1]} | {f"loss_m{i + 1}": v for i, v in enumerate(per)}
+                if self.step % cfg.val_every == 0 or self.step == cfg.steps:
+                    val, vper = self.validate() if self.rank == 0 else (float("nan"), [])
+                    row |= {"val_loss": val} | {f"val_m{i + 1}": v for i, v in enumerate(vper)}
+                    if val < self.best_val:
+                        self.best_val = val
+                        self.save_best(val)
+                    t_log, n_log = time.monotonic(), 0
+                if self.step % 10 == 0 or "val_loss" in row:
+                    self._log(row)
+                if (checkpoint_at and self.step in checkpoint_at) or \
+                        time.monotonic() - last_ckpt > cfg.checkpoint_minutes * 60:
+                    self.checkpoint()
+                    last_ckpt = time.monotonic()
+            else:
+                self.epoch += 1
+                self.pos = 0
+        bar.close()
+        self.checkpoint()
+        if self.distributed:
+            dist.barrier()
+        return losses

@@ -1,0 +1,1 @@
+"""The shipped model (model.onnx + model.json); see MODEL.md."""
