@@ -1,5 +1,5 @@
 """Subcommands beyond ``features``; each module has ``register(subparsers, common_parent)``."""
 
-from . import data, predict, score, train
+from . import data, evaluate, predict, score, skin, train
 
-REGISTRY: list = [predict.register, score.register, data.register, train.register]
+REGISTRY: list = [predict.register, skin.register, score.register, evaluate.register, data.register, train.register]

@@ -19,7 +19,8 @@ from torch import nn
 @dataclass
 class NetConfig:
     """grid: N (divisible by 8); modules: stacked hourglasses; widths: channels at N, N/2, N/4,
-    N/8; granularity_channels: copies of g at the bottleneck; norm: 'group' | 'batch' | 'none';
+    N/8; granularity_channels: copies of g at the bottleneck; norm: 'group' | 'batch' | 'none'
+    (on CPU in bf16 'none' trains 3.5x faster than 'group' at 48³; blocks then start as identities);
     in_channels: feature channels (5, or 1 for the SDF-only ablation); use_granularity: False for
     the no-granularity ablation (the bottleneck then gets zeros)."""
 
@@ -53,6 +54,8 @@ class ResBlock(nn.Module):
             nn.Conv3d(cout, cout, 3, padding=1, bias=False), _norm(norm, cout))
         self.skip = nn.Identity() if cin == cout else nn.Conv3d(cin, cout, 1, bias=False)
         self.act = nn.ReLU(inplace=True)
+        if norm == "none":  # without normalization, start each block as the identity (Fixup-style)
+            nn.init.zeros_(self.body[3].weight)
 
     def forward(self, x):
         return self.act(self.body(x) + self.skip(x))

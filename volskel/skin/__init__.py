@@ -1,9 +1,5 @@
-"""Skinning weights for a skeleton (geodesic voxel binding)."""
+"""Skinning weights for a skeleton: geodesic voxel binding (after Dionne & de Lasa 2013)."""
 
+from .geodesic import SkinSettings, geodesic_weights, skin_available, skin_mesh
 
-def skin_available() -> bool:
-    return False
-
-
-def skin_mesh(mesh, skeleton, features=None):
-    raise NotImplementedError
+__all__ = ["SkinSettings", "geodesic_weights", "skin_available", "skin_mesh"]

@@ -1,0 +1,66 @@
+import json
+
+import numpy as np
+import pytest
+
+from volskel.eval.baselines import curve_to_skeleton
+
+torch = pytest.importorskip("torch")
+
+
+def test_curve_to_skeleton_keeps_branches_ends_and_spacing():
+    # a "T": a 1.0-long trunk along y and two 0.5-long arms along x, densely sampled
+    t = np.linspace(0, 1, 101)
+    trunk = np.stack([0 * t, t, 0 * t], 1)
+    arm_l = np.stack([t[1:51], np.ones(50), np.zeros(50)], 1)  # x from 0.01 to 0.5
+    arm_r = arm_l * [-1, 1, 1]
+    nodes = np.concatenate([trunk, arm_l, arm_r])
+    edges = [(i, i + 1) for i in range(100)] + [(100, 101)] + [(101 + i, 102 + i) for i in range(49)] + \
+            [(100, 151)] + [(151 + i, 152 + i) for i in range(49)]
+    s = curve_to_skeleton(nodes, np.array(edges), size=1.0, spacing=0.25)
+    s.validate()
+    pos = s.positions
+    # the branch point, the three ends, and intermediate joints every ~0.25
+    for p in ([0, 1, 0], [0, 0, 0], [0.5, 1, 0], [-0.5, 1, 0]):
+        assert np.min(np.linalg.norm(pos - p, axis=1)) < 1e-9
+    assert 9 <= len(s) <= 11
+    assert len(s.bones) == len(s) - 1
+
+
+def test_eval_writes_results_pictures_and_handles_failures(tmp_path, run_cli, monkeypatch):
+    from test_score import make_dataset
+
+    from volskel.eval import baselines
+
+    make_dataset(tmp_path / "data", n=3)
+    calls = []
+
+    def flaky(v, f):  # fails on the first model: a failure is listed and scored as the worst
+        calls.append(1)
+        if len(calls) == 1:
+            raise RuntimeError("no skeleton")
+        return baselines.thinning_skeleton(v, f)
+
+    monkeypatch.setattr(baselines, "mcf_skeleton", flaky)
+    from volskel.model.export import export_onnx
+    from volskel.model.hourglass import NetConfig, SkeletonNet
+
+    torch.manual_seed(0)
+    model = tmp_path / "tiny.onnx"
+    export_onnx(SkeletonNet(NetConfig(grid=24, modules=1)).eval(), model, meta={"extraction": {"sigma": 18.0, "threshold": 0.3}})
+    out = tmp_path / "ev"
+    code, stdout, err = run_cli("eval", tmp_path / "data", "--split", "test", "--method", "volskel,thinning,mcf,volskel-euclidean",
+                                "--out", out, "--weights", model, "--timeout", "120")
+    assert code == 0, err
+    r = json.loads((out / "results.json").read_text())
+    assert set(r["methods"]) == {"volskel", "thinning", "mcf", "volskel-euclidean"}
+    for name, m in r["methods"].items():
+        assert set(m) >= {"mean", "median", "per_category", "failures", "seconds_per_model"}
+        assert m["count"] == 2
+    assert [x["id"] for x in r["methods"]["mcf"]["failures"]] == ["m1"]
+    assert r["methods"]["mcf"]["per_model"]["m1"]["cd_j2j"] == 0.5
+    assert r["methods"]["thinning"]["failures"] == []
+    assert (out / "thinning" / "png").is_dir() and len(list((out / "thinning" / "png").glob("*.png"))) == 2
+    assert "| thinning |" in (out / "results.md").read_text()
+    code, stdout, _ = run_cli("eval", "--compare", out / "results.json", out / "results.json")
+    assert code == 0 and stdout.count("thinning") == 2

@@ -1,0 +1,78 @@
+import numpy as np
+import pytest
+import trimesh
+
+from rigs_util import validate_gltf
+from volskel.data.augment import pose
+from volskel.data.synth.generate import generate_character
+from volskel.rig import Skeleton
+from volskel.skin import geodesic_weights, skin_mesh
+
+
+@pytest.fixture(scope="module")
+def humanoid():
+    V, F, S, _ = generate_character(3, 0, plan="humanoid")
+    bare = Skeleton(S.names, S.positions, S.parents)
+    W = geodesic_weights(V, F, bare)
+    return V, F, Skeleton(S.names, S.positions, S.parents, W)
+
+
+def test_weights_sum_to_one_with_at_most_four(humanoid):
+    V, F, S = humanoid
+    W = S.weights.toarray()
+    np.testing.assert_allclose(W.sum(axis=1), 1.0, atol=1e-9)
+    assert (np.count_nonzero(W, axis=1) <= 4).all() and W.min() >= 0
+
+
+def test_rotating_one_joint_moves_its_bone_and_nothing_far(humanoid):
+    V, F, S = humanoid
+    j = S.index("l_forearm")  # the elbow: rotates the forearm and hand
+    R = np.tile(np.eye(3), (len(S), 1, 1))
+    R[j] = trimesh.transformations.rotation_matrix(np.radians(45), [0, 0, 1])[:3, :3]
+    posed, _ = pose(V, S, R)
+    moved = np.linalg.norm(posed - V, axis=1)
+    hand = S.positions[S.index("l_hand")]
+    near_hand = np.linalg.norm(V - hand, axis=1) < 0.03
+    assert moved[near_hand].min() > 0.02  # the hand swings
+    far = (V[:, 0] < 0.05)  # the right half of the body and the midline
+    assert moved[far].max() < 1e-4
+    W = S.weights.toarray()
+    assert (W[far, j] == 0).all()
+
+
+def test_disconnected_parts_bind_to_the_nearest_bone():
+    V, F, S, _ = generate_character(3, 0, plan="humanoid")
+    hat = trimesh.creation.box([0.05, 0.02, 0.05])
+    head_top = S.positions[S.index("head")] + [0, 0.35, 0]  # floating above the head
+    hat.apply_translation(head_top)
+    V2 = np.concatenate([V, hat.vertices])
+    F2 = np.concatenate([F, np.asarray(hat.faces) + len(V)])
+    W = geodesic_weights(V2, F2, Skeleton(S.names, S.positions, S.parents)).toarray()
+    hat_w = W[len(V):]
+    np.testing.assert_allclose(hat_w.sum(axis=1), 1.0)
+    top = hat_w.sum(axis=0).argmax()
+    assert S.names[top].startswith(("head", "neck"))
+
+
+def test_skinned_glb_is_valid(tmp_path, humanoid):
+    from volskel.io.gltf import write_glb
+
+    V, F, S = humanoid
+    p = tmp_path / "skinned.glb"
+    write_glb(p, V, F, S)
+    assert validate_gltf(p)["numErrors"] == 0
+
+
+def test_skin_command(tmp_path, run_cli, humanoid):
+    from volskel.io.gltf import read_gltf_rig
+    from volskel.io.rignet import write_rignet
+
+    V, F, S = humanoid
+    mesh = tmp_path / "m.obj"
+    trimesh.Trimesh(V, F, process=False).export(mesh)
+    rig = tmp_path / "m.txt"
+    write_rignet(Skeleton(S.names, S.positions, S.parents), rig)
+    code, out, err = run_cli("skin", mesh, rig, "-o", tmp_path / "out.glb")
+    assert code == 0, err
+    _, _, T = read_gltf_rig(tmp_path / "out.glb")
+    assert T.names == S.names and np.allclose(T.weights.sum(axis=1), 1, atol=1e-6)

@@ -1,0 +1,52 @@
+"""``volskel eval DATA``: methods on a dataset, scored, with pictures and a report."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def cmd_eval(args) -> int:
+    from ..errors import InputError
+
+    if args.compare:
+        from ..eval.runner import compare_table
+
+        print(compare_table(args.compare))
+        return 0
+    if not args.data:
+        raise InputError("give a dataset folder (or --compare A.json B.json)")
+    from ..eval.runner import BASELINES, evaluate, markdown_table, write_report
+    from ..io.dataset import RigDataset
+
+    data = RigDataset(args.data)
+    methods = ["volskel", *BASELINES] if args.method == "all" else args.method.split(",")
+    predictor = None
+    if any(m.startswith("volskel") for m in methods):
+        from ..model.runtime import Predictor
+
+        predictor = Predictor(args.weights)
+    names = {"volskel": args.name} if args.name else {}
+    out = Path(args.out)
+    results = evaluate(data, args.split, methods, out, predictor, args.granularity, args.timeout,
+                       pictures=not args.no_pictures, names=names)
+    write_report(results, out)
+    print(markdown_table(results))
+    print(f"wrote {out / 'results.json'}, {out / 'results.md'} and pictures in {out}/<method>/png")
+    return 0
+
+
+def register(sub, common) -> None:
+    p = sub.add_parser("eval", parents=[common], help="evaluate volskel and baselines on a dataset",
+                       description="Run methods (volskel, mcf, thinning, volskel-euclidean) on every model of a "
+                                   "RigNet-layout dataset, score them, write results.json, results.md and pictures.")
+    p.add_argument("data", nargs="?", help="dataset folder (obj/, rig_info/)")
+    p.add_argument("--split", default="test", help="split to evaluate (default test; 'all' for every model)")
+    p.add_argument("--method", default="volskel", help="volskel, mcf, thinning, volskel-euclidean, a comma list, or all")
+    p.add_argument("--out", default="eval_out", help="output folder")
+    p.add_argument("--weights", help="model for the volskel methods (default: the shipped one)")
+    p.add_argument("--name", help="report the volskel method under this name (e.g. an ablation)")
+    p.add_argument("--granularity", type=float, default=0.02)
+    p.add_argument("--timeout", type=float, default=300.0, help="seconds per model and method")
+    p.add_argument("--no-pictures", action="store_true")
+    p.add_argument("--compare", nargs="+", metavar="RESULTS_JSON", help="print a side-by-side table of results files")
+    p.set_defaults(func=cmd_eval)

@@ -1,0 +1,42 @@
+"""``volskel skin MESH RIG -o OUT.glb``: geodesic skin weights for a given skeleton."""
+
+from __future__ import annotations
+
+
+def cmd_skin(args) -> int:
+    from ..io.gltf import write_glb
+    from ..io.mesh import load_mesh
+    from ..io.rigs import read_skeleton, write_rig
+    from ..skin import SkinSettings, skin_mesh
+    from ..util import Timer
+
+    timer = Timer()
+    with timer("load"):
+        mesh = load_mesh(args.mesh, max_faces=args.max_faces)
+        skel = read_skeleton(args.rig)
+    with timer("skinning"):
+        skinned = skin_mesh(mesh, skel, settings=SkinSettings(grid=args.grid, falloff=args.falloff))
+    with timer("write"):
+        if args.output.lower().endswith(".glb"):
+            write_glb(args.output, mesh.vertices, mesh.faces, skinned)
+        else:
+            write_rig(args.output, skinned, mesh.vertices, mesh.faces)
+    print(f"skinned {len(mesh.vertices)} vertices to {len(skinned)} joints -> {args.output}")
+    if args.verbose:
+        timer.report()
+    return 0
+
+
+def register(sub, common) -> None:
+    from ..io.mesh import DEFAULT_MAX_FACES
+
+    p = sub.add_parser("skin", parents=[common], help="skin a mesh to a given skeleton (geodesic voxel binding)",
+                       description="Compute skin weights for a skeleton (RigNet .txt, .bvh or .glb, in the mesh's "
+                                   "frame, e.g. edited by hand) and write a skinned .glb (or .txt with skin lines).")
+    p.add_argument("mesh")
+    p.add_argument("rig")
+    p.add_argument("-o", "--output", required=True, help=".glb (skinned) or .txt (RigNet with skin lines)")
+    p.add_argument("--grid", type=int, default=56, help="voxels per side of the binding grid (default 56)")
+    p.add_argument("--falloff", type=float, default=2.0, help="weight = distance^-falloff (default 2)")
+    p.add_argument("--max-faces", type=int, default=DEFAULT_MAX_FACES)
+    p.set_defaults(func=cmd_skin)

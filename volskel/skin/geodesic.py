@@ -1,0 +1,141 @@
+"""Geodesic voxel binding: weights fall off with the distance from each bone measured through
+the character's interior voxels, so an arm never pulls the torso beside it.
+
+For every joint that moves geometry (it has children) the voxels along its bones seed a fast
+marching travel-time field (scikit-fmm): speed 1 inside the shape, ``outside_speed`` outside,
+so parts disconnected from the body still bind to their nearest bone, at a penalty. Weights are
+(1 / distance)^falloff, at most 4 per vertex, smoothed over the surface a few times, renormalized.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import skfmm
+import trimesh
+
+from ..eval.metrics import sample_bones
+from ..features.grid import Grid, grid_for_bounds, trilinear
+from ..rig import Skeleton
+
+#: Largest grid the binding runs on (a finer feature grid is resampled down to it).
+MAX_GRID = 64
+
+
+@dataclass
+class SkinSettings:
+    """falloff: exponent of 1/d; max_influences: joints per vertex; smooth_iterations and
+    smooth_amount: Laplacian smoothing over the surface; outside_speed: travel speed through
+    empty space (1/penalty); min_weight: smaller weights are dropped; grid: the voxel grid."""
+
+    falloff: float = 2.0
+    max_influences: int = 4
+    smooth_iterations: int = 3
+    smooth_amount: float = 0.5
+    outside_speed: float = 0.1
+    min_weight: float = 0.01
+    grid: int = 56
+
+
+def skin_available() -> bool:
+    return True
+
+
+def _solid(vertices: np.ndarray, faces: np.ndarray, grid: Grid) -> np.ndarray:
+    """(N,N,N) bool interior+surface voxels by winding number and surface sampling."""
+    from ..features.sdf import orient_faces, winding_occupancy
+    from ..features.surface import sample_surface
+
+    samples = sample_surface(vertices, faces, grid, per_voxel_area=8)
+    surface = np.zeros(grid.shape, bool)
+    surface.flat[samples.voxel] = True
+    inside = winding_occupancy(vertices, orient_faces(vertices, faces), grid, surface)
+    return inside | surface
+
+
+def _vertex_adjacency(vertices: np.ndarray, faces: np.ndarray) -> sp.csr_matrix:
+    """Row-normalized adjacency over vertices, with coincident vertices (UV seams, soups) joined."""
+    key = np.round(vertices / max(np.ptp(vertices, axis=0).max(), 1e-300), 6)
+    _, inverse = np.unique(key, axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    V, U = len(vertices), int(inverse.max()) + 1
+    f = inverse[faces]
+    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    A = sp.coo_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), shape=(U, U)).tocsr()
+    A.data[:] = 1.0
+    deg = np.asarray(A.sum(axis=1)).ravel()
+    A = sp.diags(1.0 / np.maximum(deg, 1)) @ A
+    P = sp.coo_matrix((np.ones(V), (np.arange(V), inverse)), shape=(V, U)).tocsr()  # vertex -> unique
+    return A, P
+
+
+def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, settings: SkinSettings | None = None
+                     ) -> sp.csr_matrix:
+    """(V,J) skin weights for (V,3)/(F,3) and a skeleton in the same (any) frame."""
+    s = settings or SkinSettings()
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    area = np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
+    f_ok = f[area > 0]
+    pts = np.concatenate([v, skel.positions])
+    grid = grid_for_bounds(np.stack([pts.min(0), pts.max(0)]), s.grid, margin=3)
+    solid = _solid(v, f_ok, grid)
+    speed = np.where(solid, 1.0, s.outside_speed)
+    J = len(skel)
+    movers = np.flatnonzero(np.isin(np.arange(J), skel.parents[skel.parents >= 0]))
+    dist = np.full((len(v), J), np.inf)
+    vox_v = grid.to_voxel(v)
+    for j in movers:
+        kids = skel.children(j)
+        seg = Skeleton(["a"] + [f"c{k}" for k in range(len(kids))], np.vstack([skel.positions[j], skel.positions[kids]]),
+                       [-1] + [0] * len(kids))
+        seeds = np.unique(grid.voxel_index(sample_bones(seg, 0.5 * grid.voxel_size)), axis=0)
+        phi = np.ones(grid.shape)
+        phi[tuple(seeds.T)] = -1.0
+        try:
+            t = skfmm.travel_time(phi, speed, dx=1.0, order=1)
+        except ValueError:  # the seeds cover the whole grid
+            t = np.zeros(grid.shape)
+        t = np.ma.filled(t, np.inf) if np.ma.isMaskedArray(t) else np.asarray(t)
+        t = np.where(phi < 0, 0.0, t)
+        dist[:, j] = trilinear(np.minimum(t, 1e6), vox_v)
+    w = np.zeros((len(v), J))
+    d = np.maximum(dist[:, movers], 0.5)  # voxels: a vertex on a bone is half a voxel from it
+    w[:, movers] = d ** (-s.falloff)
+    w = _keep_top(w, s.max_influences, s.min_weight)
+    A, P = _vertex_adjacency(v, f)
+    # smooth on unique positions (so seams and soups move together), then back to vertices
+    counts = np.asarray(P.sum(axis=0)).ravel()
+    u = (P.T @ w) / np.maximum(counts, 1)[:, None]
+    for _ in range(s.smooth_iterations):
+        u = (1 - s.smooth_amount) * u + s.smooth_amount * (A @ u)
+    w = _keep_top(P @ u, s.max_influences, s.min_weight)
+    return sp.csr_matrix(w)
+
+
+def _keep_top(w: np.ndarray, k: int, min_weight: float) -> np.ndarray:
+    w = np.array(w, dtype=np.float64)
+    w /= np.maximum(w.sum(axis=1, keepdims=True), 1e-300)
+    if w.shape[1] > k:
+        drop = np.argsort(-w, axis=1)[:, k:]
+        np.put_along_axis(w, drop, 0.0, axis=1)
+    w[w < min_weight] = 0.0
+    total = w.sum(axis=1, keepdims=True)
+    empty = total[:, 0] <= 0
+    w = np.divide(w, total, out=np.zeros_like(w), where=total > 0)
+    if empty.any():  # nothing reached: follow the root
+        w[empty] = 0.0
+    return w
+
+
+def skin_mesh(mesh: trimesh.Trimesh, skeleton: Skeleton, features=None, settings: SkinSettings | None = None) -> Skeleton:
+    """The skeleton with geodesic weights for ``mesh`` (both in the mesh's frame)."""
+    W = geodesic_weights(np.asarray(mesh.vertices), np.asarray(mesh.faces), skeleton, settings)
+    empty = np.asarray(W.sum(axis=1)).ravel() <= 0
+    if empty.any():
+        W = W.tolil()
+        W[np.flatnonzero(empty), skeleton.root] = 1.0
+        W = W.tocsr()
+    return Skeleton(skeleton.names, skeleton.positions, skeleton.parents, W)
