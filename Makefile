@@ -31,7 +31,7 @@ $(VALIDATOR): tools/gltf-validator/package.json tools/gltf-validator/package-loc
 	@if command -v npm >/dev/null; then cd tools/gltf-validator && npm ci --no-audit --no-fund --silent && touch node_modules/.installed; \
 	else echo "npm not found: the glTF validator tests will be skipped"; fi
 
-test: $(VENV)/.installed-dev $(VALIDATOR)
+test: $(VENV)/.installed-dev $(NODE_TOOLS)
 	$(BIN)/python -m pytest
 
 bench: $(VENV)/.installed-dev

@@ -31,9 +31,11 @@ def test_rotating_one_joint_moves_its_bone_and_nothing_far(humanoid):
     R[j] = trimesh.transformations.rotation_matrix(np.radians(45), [0, 0, 1])[:3, :3]
     posed, _ = pose(V, S, R)
     moved = np.linalg.norm(posed - V, axis=1)
-    hand = S.positions[S.index("l_hand")]
-    near_hand = np.linalg.norm(V - hand, axis=1) < 0.03
-    assert moved[near_hand].min() > 0.02  # the hand swings
+    nearest = np.linalg.norm(V[:, None] - S.positions[None], axis=-1).argmin(axis=1)
+    hand = np.isin(nearest, [S.index("l_hand"), S.index("l_hand_end")])
+    assert hand.sum() > 10
+    # the hand swings about the elbow (forearm ~0.15 long: a 45° turn moves it ~0.1)
+    assert moved[hand].min() > 0.03 and np.median(moved[hand]) > 0.08
     far = (V[:, 0] < 0.05)  # the right half of the body and the midline
     assert moved[far].max() < 1e-4
     W = S.weights.toarray()

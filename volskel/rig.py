@@ -125,3 +125,18 @@ def reroot_forest(parents: np.ndarray, positions: np.ndarray) -> np.ndarray:
         parents[r] = main[int(np.argmin(np.linalg.norm(positions[main] - positions[r], axis=1)))]
         main.extend(members)
     return parents
+
+
+def unique_names(names: list[str]) -> list[str]:
+    """Names that satisfy :meth:`Skeleton.validate`: whitespace runs become '_', empty names
+    'joint', repeats get a suffix (_2, _3, ...)."""
+    out, seen = [], set()
+    for n in names:
+        base = "_".join(str(n).split()) or "joint"
+        cand, k = base, 1
+        while cand in seen:
+            k += 1
+            cand = f"{base}_{k}"
+        seen.add(cand)
+        out.append(cand)
+    return out

@@ -132,16 +132,12 @@ def thinning_skeleton(vertices: np.ndarray, faces: np.ndarray, grid: int = 88) -
     from skimage.morphology import skeletonize
 
     from ..features.grid import grid_for_bounds
-    from ..features.sdf import orient_faces, winding_occupancy
-    from ..features.surface import sample_surface
+    from ..features.sdf import solid_voxels
 
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
     g = grid_for_bounds(np.stack([v.min(0), v.max(0)]), grid)
-    samples = sample_surface(v, f, g, per_voxel_area=8)
-    surface = np.zeros(g.shape, bool)
-    surface.flat[samples.voxel] = True
-    solid = winding_occupancy(v, orient_faces(v, f), g, surface) | surface
+    solid = solid_voxels(v, f, g)
     thin = skeletonize(solid)
     if not thin.any():
         # scikit-image's 3D thinning can delete a whole blob of even thickness (scikit-image

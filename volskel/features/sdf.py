@@ -95,3 +95,14 @@ def signed_distance(grid: Grid, inside: np.ndarray, surface_tree: cKDTree, surfa
     unsigned = np.asarray(skfmm.distance(phi, dx=1.0, order=2), dtype=np.float64) + _SEED_OFFSET
     unsigned.flat[near_flat] = exact
     return np.where(inside, -unsigned, unsigned).astype(np.float32)
+
+
+def solid_voxels(vertices: np.ndarray, faces: np.ndarray, grid: Grid, samples_per_voxel_area: float = 8.0) -> np.ndarray:
+    """(N,N,N) bool interior + surface voxels of a soup (faces re-oriented, winding number),
+    with a lighter surface sampling than the features use."""
+    from .surface import sample_surface
+
+    samples = sample_surface(vertices, faces, grid, per_voxel_area=samples_per_voxel_area)
+    surface = np.zeros(grid.shape, bool)
+    surface.flat[samples.voxel] = True
+    return winding_occupancy(vertices, orient_faces(vertices, faces), grid, surface) | surface

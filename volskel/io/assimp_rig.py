@@ -9,9 +9,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import InputError
-from ..rig import Skeleton, reroot_forest
+from ..rig import Skeleton, reroot_forest, unique_names
 from . import assimp
-from .gltf import _unique_names
 
 
 def read_assimp_rig(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, Skeleton]:
@@ -66,5 +65,5 @@ def read_assimp_rig(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, Sk
     parents = reroot_forest(parents, positions)
     weights = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                             shape=(offset, len(names))).tocsr()
-    skel = Skeleton(_unique_names(names), positions, parents, weights).validate()
+    skel = Skeleton(unique_names(names), positions, parents, weights).validate()
     return np.concatenate(verts), np.concatenate(faces), skel

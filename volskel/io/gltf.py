@@ -17,7 +17,7 @@ import pygltflib as gl
 import scipy.sparse as sp
 
 from ..errors import InputError
-from ..rig import Skeleton, reroot_forest
+from ..rig import Skeleton, reroot_forest, unique_names
 from ..util import write_bytes_atomic
 
 MAX_INFLUENCES = 4
@@ -247,7 +247,7 @@ def read_gltf_rig(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, Skel
             a = node_parent[a]
         parents[j] = where[a] if a >= 0 else -1
     parents = reroot_forest(parents, positions)
-    names = _unique_names([doc.nodes[n].name or f"joint_{j}" for j, n in enumerate(joints)])
+    names = unique_names([doc.nodes[n].name or f"joint_{j}" for j, n in enumerate(joints)])
     mesh_node = next((n for n in doc.nodes if n.skin == skin_index and n.mesh is not None), None)
     verts, faces, rows, cols, vals = [], [], [], [], []
     offset = 0
@@ -275,17 +275,3 @@ def read_gltf_rig(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, Skel
         weights = W.tocsr()  # duplicates (same joint twice in a vertex) are summed
     skel = Skeleton(names, positions, parents, weights).validate()
     return np.concatenate(verts), np.concatenate(faces), skel
-
-
-def _unique_names(names: list[str]) -> list[str]:
-    """Whitespace replaced by '_', duplicates suffixed, so names satisfy Skeleton.validate."""
-    out, seen = [], set()
-    for n in names:
-        base = "_".join(str(n).split()) or "joint"
-        cand, k = base, 1
-        while cand in seen:
-            k += 1
-            cand = f"{base}_{k}"
-        seen.add(cand)
-        out.append(cand)
-    return out

@@ -17,7 +17,8 @@ import skfmm
 import trimesh
 
 from ..eval.metrics import sample_bones
-from ..features.grid import Grid, grid_for_bounds, trilinear
+from ..features.grid import grid_for_bounds, trilinear
+from ..features.sdf import solid_voxels
 from ..rig import Skeleton
 
 #: Largest grid the binding runs on (a finer feature grid is resampled down to it).
@@ -41,18 +42,6 @@ class SkinSettings:
 
 def skin_available() -> bool:
     return True
-
-
-def _solid(vertices: np.ndarray, faces: np.ndarray, grid: Grid) -> np.ndarray:
-    """(N,N,N) bool interior+surface voxels by winding number and surface sampling."""
-    from ..features.sdf import orient_faces, winding_occupancy
-    from ..features.surface import sample_surface
-
-    samples = sample_surface(vertices, faces, grid, per_voxel_area=8)
-    surface = np.zeros(grid.shape, bool)
-    surface.flat[samples.voxel] = True
-    inside = winding_occupancy(vertices, orient_faces(vertices, faces), grid, surface)
-    return inside | surface
 
 
 def _vertex_adjacency(vertices: np.ndarray, faces: np.ndarray) -> sp.csr_matrix:
@@ -81,7 +70,7 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
     f_ok = f[area > 0]
     pts = np.concatenate([v, skel.positions])
     grid = grid_for_bounds(np.stack([pts.min(0), pts.max(0)]), s.grid, margin=3)
-    solid = _solid(v, f_ok, grid)
+    solid = solid_voxels(v, f_ok, grid)
     speed = np.where(solid, 1.0, s.outside_speed)
     J = len(skel)
     movers = np.flatnonzero(np.isin(np.arange(J), skel.parents[skel.parents >= 0]))
@@ -104,18 +93,20 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
     w = np.zeros((len(v), J))
     d = np.maximum(dist[:, movers], 0.5)  # voxels: a vertex on a bone is half a voxel from it
     w[:, movers] = d ** (-s.falloff)
-    w = _keep_top(w, s.max_influences, s.min_weight)
+    w = limit_influences(w, s.max_influences, s.min_weight)
     A, P = _vertex_adjacency(v, f)
     # smooth on unique positions (so seams and soups move together), then back to vertices
     counts = np.asarray(P.sum(axis=0)).ravel()
     u = (P.T @ w) / np.maximum(counts, 1)[:, None]
     for _ in range(s.smooth_iterations):
         u = (1 - s.smooth_amount) * u + s.smooth_amount * (A @ u)
-    w = _keep_top(P @ u, s.max_influences, s.min_weight)
+    w = limit_influences(P @ u, s.max_influences, s.min_weight)
     return sp.csr_matrix(w)
 
 
-def _keep_top(w: np.ndarray, k: int, min_weight: float) -> np.ndarray:
+def limit_influences(w: np.ndarray, k: int = 4, min_weight: float = 0.01) -> np.ndarray:
+    """(V,J) dense weights normalized per row, keeping the ``k`` largest and dropping those under
+    ``min_weight``; rows with no weight stay zero."""
     w = np.array(w, dtype=np.float64)
     w /= np.maximum(w.sum(axis=1, keepdims=True), 1e-300)
     if w.shape[1] > k:
@@ -123,11 +114,7 @@ def _keep_top(w: np.ndarray, k: int, min_weight: float) -> np.ndarray:
         np.put_along_axis(w, drop, 0.0, axis=1)
     w[w < min_weight] = 0.0
     total = w.sum(axis=1, keepdims=True)
-    empty = total[:, 0] <= 0
-    w = np.divide(w, total, out=np.zeros_like(w), where=total > 0)
-    if empty.any():  # nothing reached: follow the root
-        w[empty] = 0.0
-    return w
+    return np.divide(w, total, out=np.zeros_like(w), where=total > 0)
 
 
 def skin_mesh(mesh: trimesh.Trimesh, skeleton: Skeleton, features=None, settings: SkinSettings | None = None) -> Skeleton:

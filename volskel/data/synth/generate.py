@@ -91,7 +91,7 @@ def skin_weights(c: Creature, v: np.ndarray, n_joints: int, extent: float) -> sp
     np.add.at(W.T, owners, w.T)
     top = np.argsort(-W, axis=1)[:, 4:]
     np.put_along_axis(W, top, 0.0, axis=1)
-    W[W < 1e-3 * W.max(axis=1, keepdims=True)] = 0.0
+    W[W < 1e-3 * W.max(axis=1, keepdims=True)] = 0.0  # relative to the row's largest weight
     W /= W.sum(axis=1, keepdims=True)
     return sp.csr_matrix(W)
 

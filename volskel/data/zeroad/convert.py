@@ -25,7 +25,7 @@ import igl
 import numpy as np
 import scipy.sparse as sp
 
-from ...rig import Skeleton, reroot_forest
+from ...rig import Skeleton, reroot_forest, unique_names
 from .pmd import PMD
 from .skeletons import StandardSkeleton
 
@@ -161,7 +161,7 @@ def convert_pmd(pmd: PMD, name: str, skeletons: list[StandardSkeleton]) -> ZeroA
     swapped = _sides_swapped(positions, names)
     if swapped:
         names = [_swap_side(n) for n in names]
-    skel = Skeleton(_clean_names(names), positions, new_parents, sp.csr_matrix(W)).validate()
+    skel = Skeleton(unique_names(names), positions, new_parents, sp.csr_matrix(W)).validate()
     dropped = [n for n, k in zip(std.names, keep) if not k and present[std.names.index(n)]]
     return ZeroADRig(verts, faces, skel, std.file, bool(turned), bool(swapped), float(fit), dropped)
 
@@ -197,9 +197,3 @@ def _sides_swapped(joints: np.ndarray, names: list[str]) -> bool:
 def _swap_side(name: str) -> str:
     """'arm_L' <-> 'arm_R', 'l_ear' <-> 'r_ear', 'fin_left' <-> 'fin_right'."""
     return _SIDE_WORD.sub(lambda m: _SIDE_SWAP[m.group(1)], name)
-
-
-def _clean_names(names: list[str]) -> list[str]:
-    from ...io.gltf import _unique_names
-
-    return _unique_names(names)

@@ -1,0 +1,37 @@
+"""``volskel tune DATA --weights model.onnx``: tune the extraction settings on validation data."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def cmd_tune(args) -> int:
+    from ..eval.tune import save_tuned, tune_extraction
+    from ..io.dataset import RigDataset
+    from ..model.runtime import Predictor
+
+    predictor = Predictor(args.weights)
+    result = tune_extraction([RigDataset(d) for d in args.data], args.split, predictor, args.granularity, args.limit)
+    table, best = result["table"], result["best"]
+    print(f"{'sigma':>6s} {'t':>7s} {'CD-J2J':>8s} {'MR-ref':>7s} {'IoU':>6s} {'joints':>7s}")
+    for row in sorted(table, key=lambda r: (r["sigma"], r["threshold"])):
+        mark = " *" if row is best else ""
+        print(f"{row['sigma']:6.1f} {row['threshold']:7.3f} {100 * row['cd_j2j']:8.2f} {100 * row['mr_ref']:7.1f} "
+              f"{100 * row['iou']:6.1f} {row['joints']:7.1f}{mark}")
+    if args.save:
+        save_tuned(Path(predictor.path), result)
+        print(f"saved sigma={best['sigma']} threshold={best['threshold']} in {Path(predictor.path).with_suffix('.json')}")
+    return 0
+
+
+def register(sub, common) -> None:
+    p = sub.add_parser("tune", parents=[common], help="tune the extraction settings of a model on validation data",
+                       description="Grid-search the soft-NMS width and stop threshold on a dataset split "
+                                   "(default val), minimizing mean CD-J2J; --save records them in the model's JSON.")
+    p.add_argument("data", nargs="+", help="RigNet-layout dataset folder(s)")
+    p.add_argument("--split", default="val")
+    p.add_argument("--weights", help="model (.onnx with a .json beside it); default: the shipped one")
+    p.add_argument("--granularity", type=float, default=0.02)
+    p.add_argument("--limit", type=int, help="at most N models per dataset")
+    p.add_argument("--save", action="store_true", help="write the best settings into the model's JSON")
+    p.set_defaults(func=cmd_tune)

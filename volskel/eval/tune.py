@@ -1,0 +1,57 @@
+"""Tune the extraction settings (soft-NMS σ and stop threshold) of a model on validation data.
+
+The network runs once per model; every (σ, t) pair then re-runs only the extraction and the
+scoring. The objective is the mean CD-J2J (the field's headline metric), ties broken by MR-ref.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..util import progress, write_text_atomic
+
+SIGMAS = (2.5, 3.5, 4.5, 5.5, 7.0)
+THRESHOLDS = (0.005, 0.013, 0.03, 0.06, 0.1, 0.2, 0.35)
+
+
+def tune_extraction(datasets: list, split: str, predictor, granularity: float = 0.02, limit: int | None = None,
+                    sigmas=SIGMAS, thresholds=THRESHOLDS) -> dict:
+    """Grid search of (sigma, threshold) over one split of several RigDatasets (at most ``limit``
+    models each), every model weighing the same. Returns {"best": {...}, "table": [...], ...}."""
+    from ..pipeline import predict_skeleton
+    from ..skeleton import ExtractionSettings, extract_skeleton
+    from .metrics import joint_tolerances, score_rig
+
+    items = [(d, i) for d in datasets for i in d.ids(split)[:limit]]
+    cached = []
+    for data, model_id in progress(items, desc="network", unit="model"):
+        mesh, ref = data.load(model_id)
+        pred = predict_skeleton(mesh, predictor, granularity, ExtractionSettings(threshold=0.99))
+        v, f = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+        cached.append((pred, ref, v, f, joint_tolerances(ref, v, f)))
+    table = []
+    for sigma, t in progress(list(itertools.product(sigmas, thresholds)), desc="settings", unit="setting"):
+        s = ExtractionSettings(sigma=sigma, threshold=t)
+        scores = []
+        for pred, ref, v, f, tol in cached:
+            canon = extract_skeleton(pred.joint_prob, pred.bone_prob, pred.features.mask, pred.features.grid, pred.plane, s)
+            skel = canon.with_positions(pred.features.normalization.to_input(canon.positions))
+            scores.append(score_rig(skel, ref, v, f, tol).to_dict() | {"joints": len(skel)})
+        row = {"sigma": sigma, "threshold": t} | {k: float(np.mean([x[k] for x in scores])) for k in scores[0]}
+        table.append(row)
+    best = min(table, key=lambda r: (round(r["cd_j2j"], 4), -r["mr_ref"]))
+    return {"best": best, "table": table, "split": split, "models": len(items), "granularity": granularity}
+
+
+def save_tuned(model_path: Path, result: dict) -> None:
+    """Record the best settings in the model's JSON (``extraction``) so every runtime uses them."""
+    meta_path = model_path.with_suffix(".json")
+    meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
+    meta["extraction"] = {"sigma": result["best"]["sigma"], "threshold": result["best"]["threshold"]}
+    meta["extraction_tuning"] = {k: result[k] for k in ("split", "models", "granularity")} | {
+        "cd_j2j": result["best"]["cd_j2j"], "mr_ref": result["best"]["mr_ref"], "iou": result["best"]["iou"]}
+    write_text_atomic(meta_path, json.dumps(meta, indent=1))
