@@ -6,7 +6,7 @@ BIN     = $(VENV)/bin
 OUT    ?= out
 EXAMPLE = examples/soup_humanoid.glb
 
-.PHONY: demo test install dev bench clean
+.PHONY: demo test install dev bench results clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -36,6 +36,12 @@ test: $(VENV)/.installed-dev $(NODE_TOOLS)
 
 bench: $(VENV)/.installed-dev
 	$(BIN)/python bench/features.py
+	$(BIN)/python bench/predict.py
+
+# docs/results.md: volskel and the baselines on the 0 A.D. test split (needs data/zeroad: volskel data zeroad)
+results: $(VENV)/.installed-dev
+	$(BIN)/volskel eval data/zeroad --split test --method all --out $(OUT)/eval-zeroad-test
+	$(BIN)/python bench/results_doc.py $(OUT)/eval-zeroad-test docs
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache

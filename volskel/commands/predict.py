@@ -92,9 +92,8 @@ def cmd_predict(args) -> int:
 
 
 def register(sub, common) -> None:
-    from ..io.mesh import DEFAULT_MAX_FACES
-    from ..io.normalize import AXES
     from ..pipeline import DEFAULT_GRANULARITY
+    from .features import add_mesh_options
 
     p = sub.add_parser("predict", parents=[common], help="predict the skeleton of a mesh (or a folder of meshes)",
                        description="Predict an animation skeleton and write it as a rig in the input's own frame: "
@@ -111,7 +110,5 @@ def register(sub, common) -> None:
     p.add_argument("--no-skin", dest="skin", action="store_false", help="write the GLB without skin weights")
     p.add_argument("--sigma", type=float, help="override the soft-NMS width (voxels at 88³)")
     p.add_argument("--threshold", type=float, help="override the soft-NMS stop threshold")
-    p.add_argument("--up", default="+y", choices=list(AXES))
-    p.add_argument("--front", default="+z", choices=list(AXES))
-    p.add_argument("--max-faces", type=int, default=DEFAULT_MAX_FACES)
+    add_mesh_options(p)
     p.set_defaults(func=cmd_predict)

@@ -13,7 +13,7 @@ def cmd_skin(args) -> int:
     timer = Timer()
     with timer("load"):
         mesh = load_mesh(args.mesh, max_faces=args.max_faces)
-        skel = read_skeleton(args.rig)
+        skel = read_skeleton(args.rig)  # in the mesh's own frame (--up/--front do not apply)
     with timer("skinning"):
         skinned = skin_mesh(mesh, skel, settings=SkinSettings(grid=args.grid, falloff=args.falloff))
     with timer("write"):
@@ -28,7 +28,7 @@ def cmd_skin(args) -> int:
 
 
 def register(sub, common) -> None:
-    from ..io.mesh import DEFAULT_MAX_FACES
+    from .features import add_mesh_options
 
     p = sub.add_parser("skin", parents=[common], help="skin a mesh to a given skeleton (geodesic voxel binding)",
                        description="Compute skin weights for a skeleton (RigNet .txt, .bvh or .glb, in the mesh's "
@@ -38,5 +38,5 @@ def register(sub, common) -> None:
     p.add_argument("-o", "--output", required=True, help=".glb (skinned) or .txt (RigNet with skin lines)")
     p.add_argument("--grid", type=int, default=56, help="voxels per side of the binding grid (default 56)")
     p.add_argument("--falloff", type=float, default=2.0, help="weight = distance^-falloff (default 2)")
-    p.add_argument("--max-faces", type=int, default=DEFAULT_MAX_FACES)
+    add_mesh_options(p)
     p.set_defaults(func=cmd_skin)

@@ -1,0 +1,60 @@
+"""``volskel features MESH -o OUT.npz``: the 5-channel volumetric representation."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def grid_size(value: str) -> int:
+    n = int(value)
+    if n < 16 or n % 8:
+        raise argparse.ArgumentTypeError("grid must be a multiple of 8, at least 16")
+    return n
+
+
+def add_mesh_options(p) -> None:
+    """--up, --front and --max-faces, shared by every command that reads a mesh."""
+    from ..io.mesh import DEFAULT_MAX_FACES
+    from ..io.normalize import AXES
+
+    p.add_argument("--up", default="+y", choices=list(AXES), help="the input's up axis (default +y)")
+    p.add_argument("--front", default="+z", choices=list(AXES), help="the axis the character faces (default +z)")
+    p.add_argument("--max-faces", type=int, default=DEFAULT_MAX_FACES, metavar="N",
+                   help=f"refuse meshes with more faces (default {DEFAULT_MAX_FACES:,})")
+
+
+def cmd_features(args) -> int:
+    from ..features import compute_features
+    from ..io.mesh import load_mesh
+    from ..util import Timer
+
+    timer = Timer()
+    with timer("load"):
+        mesh = load_mesh(args.mesh, max_faces=args.max_faces)
+    feats = compute_features(mesh, grid=args.grid, up=args.up, front=args.front)
+    timer.seconds.update(feats.seconds)
+    out = Path(args.output) if args.output else Path(args.mesh).with_suffix(".features.npz")
+    with timer("write"):
+        feats.save(out)
+        if args.png:
+            from ..viz import save_feature_slices
+
+            save_feature_slices(feats, args.png)
+    print(f"wrote {out} ({args.grid}³ grid, {int(feats.mask.sum())} mask voxels, voxel {feats.grid.voxel_size:.5f})"
+          + (f" and {args.png}" if args.png else ""))
+    if args.verbose:
+        timer.report()
+    return 0
+
+
+def register(sub, common) -> None:
+    p = sub.add_parser("features", parents=[common], help="compute the 5-channel volumetric features of a mesh",
+                       description="Compute the 5-channel N³ features (sdf, k1, k2, shape diameter, vertex density) "
+                                   "and the interior+surface mask of a mesh, written as an .npz.")
+    p.add_argument("mesh", help="input mesh (obj ply stl off glb gltf; fbx dae x ... with assimp)")
+    p.add_argument("-o", "--output", help="output .npz (default: MESH.features.npz)")
+    p.add_argument("--grid", type=grid_size, default=88, help="voxels per side (default 88, the paper's)")
+    p.add_argument("--png", help="also write a PNG of each channel's mid cross-sections")
+    add_mesh_options(p)
+    p.set_defaults(func=cmd_features)
