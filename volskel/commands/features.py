@@ -13,13 +13,14 @@ def grid_size(value: str) -> int:
     return n
 
 
-def add_mesh_options(p) -> None:
-    """--up, --front and --max-faces, shared by every command that reads a mesh."""
+def add_mesh_options(p, frame: bool = True) -> None:
+    """--max-faces and (with ``frame``) --up and --front, shared by the commands that read a mesh."""
     from ..io.mesh import DEFAULT_MAX_FACES
     from ..io.normalize import AXES
 
-    p.add_argument("--up", default="+y", choices=list(AXES), help="the input's up axis (default +y)")
-    p.add_argument("--front", default="+z", choices=list(AXES), help="the axis the character faces (default +z)")
+    if frame:
+        p.add_argument("--up", default="+y", choices=list(AXES), help="the input's up axis (default +y)")
+        p.add_argument("--front", default="+z", choices=list(AXES), help="the axis the character faces (default +z)")
     p.add_argument("--max-faces", type=int, default=DEFAULT_MAX_FACES, metavar="N",
                    help=f"refuse meshes with more faces (default {DEFAULT_MAX_FACES:,})")
 

@@ -13,7 +13,7 @@ def cmd_skin(args) -> int:
     timer = Timer()
     with timer("load"):
         mesh = load_mesh(args.mesh, max_faces=args.max_faces)
-        skel = read_skeleton(args.rig)  # in the mesh's own frame (--up/--front do not apply)
+        skel = read_skeleton(args.rig)  # in the mesh's own frame
     with timer("skinning"):
         skinned = skin_mesh(mesh, skel, settings=SkinSettings(grid=args.grid, falloff=args.falloff))
     with timer("write"):
@@ -38,5 +38,5 @@ def register(sub, common) -> None:
     p.add_argument("-o", "--output", required=True, help=".glb (skinned) or .txt (RigNet with skin lines)")
     p.add_argument("--grid", type=int, default=56, help="voxels per side of the binding grid (default 56)")
     p.add_argument("--falloff", type=float, default=2.0, help="weight = distance^-falloff (default 2)")
-    add_mesh_options(p)
+    add_mesh_options(p, frame=False)
     p.set_defaults(func=cmd_skin)
