@@ -1,7 +1,9 @@
 """Tune the extraction settings (soft-NMS σ and stop threshold) of a model on validation data.
 
 The network runs once per model; every (σ, t) pair then re-runs only the extraction and the
-scoring. The objective is the mean CD-J2J (the field's headline metric), ties broken by MR-ref.
+scoring. Objective: the lowest mean CD-J2J (the field's headline metric); among the settings within
+5% of it, the one with the highest joint IoU — CD-J2J alone barely penalizes surplus joints, IoU
+does, so this picks the accurate setting with a sensible joint count.
 """
 
 from __future__ import annotations
@@ -43,8 +45,14 @@ def tune_extraction(datasets: list, split: str, predictor, granularity: float = 
             scores.append(score_rig(skel, ref, v, f, tol).to_dict() | {"joints": len(skel)})
         row = {"sigma": sigma, "threshold": t} | {k: float(np.mean([x[k] for x in scores])) for k in scores[0]}
         table.append(row)
-    best = min(table, key=lambda r: (round(r["cd_j2j"], 4), -r["mr_ref"]))
+    best = pick_best(table)
     return {"best": best, "table": table, "split": split, "models": len(items), "granularity": granularity}
+
+
+def pick_best(table: list[dict], slack: float = 0.05) -> dict:
+    lowest = min(r["cd_j2j"] for r in table)
+    near = [r for r in table if r["cd_j2j"] <= lowest * (1 + slack)]
+    return max(near, key=lambda r: (r["iou"], -r["cd_j2j"]))
 
 
 def save_tuned(model_path: Path, result: dict) -> None:
