@@ -135,3 +135,28 @@ def test_two_process_gloo_training(tiny_shards):
     assert r.returncode == 0, r.stderr[-2000:]
     assert "done at step 2" in r.stdout
     assert (tiny_shards / "ddp" / "checkpoint.pt").is_file()
+
+
+@pytest.mark.parametrize("name", ["paper-88", "cpu-48", "ablation-1-module", "ablation-2-modules", "ablation-sdf-only",
+                                  "ablation-no-granularity"])
+def test_shipped_configs_load(name):
+    from volskel.train.config import load_config
+
+    cfg = load_config(name)
+    assert cfg.net.grid in (48, 88) and cfg.train and cfg.val
+    expected = {"ablation-1-module": (1, None, True), "ablation-2-modules": (2, None, True),
+                "ablation-sdf-only": (4, [0], True), "ablation-no-granularity": (4, None, False)}
+    if name in expected:
+        assert (cfg.net.modules, cfg.channels, cfg.net.use_granularity) == expected[name]
+
+
+def test_bad_config_is_a_clean_error(tmp_path):
+    from volskel.errors import InputError
+    from volskel.train.config import load_config
+
+    p = tmp_path / "bad.toml"
+    p.write_text("[data]\ntrain = []\nval = []\n[train]\nlearning_rate = 1\n")
+    with pytest.raises(InputError, match="unknown"):
+        load_config(str(p))
+    with pytest.raises(InputError, match="no such config"):
+        load_config("nope")

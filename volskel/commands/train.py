@@ -24,7 +24,7 @@ def cmd_train(args) -> int:
     if trainer.rank == 0:
         print(f"training {cfg.name}: {len(trainer.train_set)} samples, {len(trainer.val_set)} validation, "
               f"{cfg.net.grid}³, step {trainer.step}/{cfg.steps} -> {cfg.out}")
-    trainer.train()
+    trainer.train(max_steps=max(0, args.stop_at - trainer.step) if args.stop_at else None)
     if trainer.rank == 0:
         print(f"done at step {trainer.step}; best validation loss {trainer.best_val:.5f} ({cfg.out}/best.pt)")
     return 0
@@ -50,7 +50,9 @@ def register(sub, common) -> None:
                                    "path). Checkpoints every few minutes; --resume continues exactly.")
     p.add_argument("config", help="config name or TOML file")
     p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
-    p.add_argument("--steps", type=int, help="override the number of steps")
+    p.add_argument("--steps", type=int, help="override the number of steps (the learning-rate schedule follows)")
+    p.add_argument("--stop-at", type=int, metavar="STEP",
+                   help="stop at this step, keeping the schedule of the full run (for ablations at equal steps)")
     p.add_argument("--out", help="override the run folder")
     p.add_argument("--device", choices=["cpu", "cuda"], help="default: cuda when available")
     p.set_defaults(func=cmd_train)
