@@ -44,13 +44,20 @@ def extract_skeleton(joint_prob: np.ndarray, bone_prob: np.ndarray, mask: np.nda
         jp = symmetrize_volume(jp, grid, plane)
         bp = symmetrize_volume(bp, grid, plane)
     sigma = s.sigma * grid.size / 88.0
-    vox = soft_nms(jp, sigma, s.threshold, s.max_joints)
+    if symmetric:
+        # joints are found on one half (the plane's voxels included) and mirrored, so pairs are
+        # exact and a peak on the plane gives one joint, not two half a voxel either side
+        side = plane.side(grid.centers()).reshape(grid.shape)
+        half = np.where(side >= -0.75 * grid.voxel_size, jp, 0.0)
+        vox = soft_nms(half, sigma, s.threshold, (s.max_joints + 1) // 2)
+    else:
+        vox = soft_nms(jp, sigma, s.threshold, s.max_joints)
     if len(vox) == 0:  # nothing above threshold: one joint at the most probable voxel
         vox = np.array(np.unravel_index(int(np.argmax(jp)), jp.shape), dtype=np.float64)[None]
     pos = grid.to_canonical(vox)
     mirror = np.arange(len(pos))
     if symmetric:
-        pos, mirror = mirror_joints(pos, plane, tolerance=1.5 * sigma * grid.voxel_size)
+        pos, mirror = mirror_joints(pos, plane, tolerance=max(0.5 * sigma, 1.0) * grid.voxel_size)
         vox = grid.to_voxel(pos)
     centroid = grid.to_canonical(np.argwhere(mask).mean(axis=0)[None])[0] if mask.any() else pos.mean(0)
     root = int(np.argmin(np.linalg.norm(pos - centroid, axis=1)))

@@ -21,28 +21,22 @@ def symmetrize_volume(volume: np.ndarray, grid: Grid, plane: SymmetryPlane) -> n
     return 0.5 * (volume + reflect_volume(volume, grid, plane))
 
 
-def mirror_joints(positions: np.ndarray, plane: SymmetryPlane, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
-    """Make mirrored joint pairs exactly mirrored and put near-plane joints on the plane.
+def mirror_joints(half: np.ndarray, plane: SymmetryPlane, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
+    """Complete joints found on one side of the plane into an exactly mirrored set.
 
-    positions (J,3) canonical; ``tolerance`` in canonical units. Returns new positions and (J,)
-    the index of each joint's mirror (itself when on the plane or unpaired). Pairs are mutual
-    nearest neighbours of each other's reflection within ``tolerance``.
+    ``half`` (K,3) canonical joints on the plane's positive side (or near it); a joint within
+    ``tolerance`` (canonical units) of the plane is snapped onto it, every other one gets its
+    mirror image. Returns (J,3) positions and (J,) the index of each joint's mirror (itself on the plane).
     """
-    p = np.asarray(positions, dtype=np.float64).copy()
-    J = len(p)
-    mirror = np.arange(J)
+    p = np.asarray(half, dtype=np.float64).reshape(-1, 3)
     side = plane.side(p)
-    on_plane = np.abs(side) < 0.5 * tolerance
-    refl = plane.reflect(p)
-    d = np.linalg.norm(refl[:, None] - p[None], axis=-1)
-    np.fill_diagonal(d, np.inf)
-    nearest = d.argmin(axis=1)
-    for j in range(J):
-        k = nearest[j]
-        if on_plane[j] or on_plane[k] or nearest[k] != j or d[j, k] > tolerance or j > k:
-            continue
-        mirror[j], mirror[k] = k, j
-        avg = 0.5 * (p[j] + refl[k])
-        p[j], p[k] = avg, plane.reflect(avg[None])[0]
-    p[on_plane] -= side[on_plane, None] * plane.normal
-    return p, mirror
+    on = np.abs(side) < tolerance
+    p = p.copy()
+    p[on] -= side[on, None] * plane.normal
+    off = np.flatnonzero(~on)
+    twins = plane.reflect(p[off])
+    positions = np.concatenate([p, twins])
+    mirror = np.arange(len(positions))
+    mirror[off] = len(p) + np.arange(len(off))
+    mirror[len(p):] = off
+    return positions, mirror
