@@ -23,8 +23,9 @@ install: $(VENV)/.installed
 dev: $(VENV)/.installed-dev
 
 demo: $(VENV)/.installed
-	$(BIN)/volskel features $(EXAMPLE) -o $(OUT)/demo.features.npz --png $(OUT)/demo_features.png -v
-	@echo "open $(OUT)/demo_features.png to see the channels' mid cross-sections"
+	$(BIN)/volskel predict $(EXAMPLE) -o $(OUT)/ --format all --preview -v
+	$(BIN)/volskel features $(EXAMPLE) -o $(OUT)/soup_humanoid.features.npz --grid 88 --png $(OUT)/soup_humanoid_features.png
+	@echo "rig: $(OUT)/soup_humanoid_rig.glb (Blender, three.js, Unity, Godot), .txt, .bvh; preview: $(OUT)/soup_humanoid_rig.png"
 
 VALIDATOR = tools/gltf-validator/node_modules/.installed
 $(VALIDATOR): tools/gltf-validator/package.json tools/gltf-validator/package-lock.json
