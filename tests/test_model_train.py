@@ -115,14 +115,16 @@ def test_onnx_matches_torch(tiny_shards, tmp_path):
     torch.save({"model": net.state_dict(), "net": net.cfg.to_dict()}, ckpt)
     export_onnx(net, tmp_path / "m.onnx")
     feats = np.random.default_rng(0).normal(size=(5, 16, 16, 16)).astype(np.float32)
-    j1, b1 = Predictor(tmp_path / "m.onnx").predict(feats, 0.03)
+    j1, b1 = Predictor(tmp_path / "m.onnx", backend="onnx").predict(feats, 0.03)
     from volskel.model.inputs import network_input
 
     with torch.no_grad():
         j2, b2 = net.predict(torch.from_numpy(network_input(feats))[None], torch.tensor([0.03]))
     assert np.abs(j1 - j2[0, 0].numpy()).max() < 1e-3 and np.abs(b1 - b2[0, 0].numpy()).max() < 1e-3
-    # the bf16 torch runtime stays within bf16 rounding of fp32
-    j3, _ = Predictor(ckpt).predict(feats, 0.03)
+    # the bf16 torch runtime stays within bf16 rounding of fp32; 'auto' takes the .pt twin when torch is there
+    auto = Predictor(tmp_path / "m.onnx")
+    assert auto.backend == "torch" and auto.path == ckpt
+    j3, _ = auto.predict(feats, 0.03)
     assert np.abs(j3 - j1).max() < 2e-2
 
 

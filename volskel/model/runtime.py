@@ -16,15 +16,26 @@ SHIPPED = "volskel.weights"
 
 
 def shipped_model_path() -> Path:
-    """The model inside the package (``volskel/weights/model.onnx``)."""
+    """The model inside the package (``volskel/weights/model.onnx``; ``model.pt`` beside it)."""
     return Path(str(resources.files(SHIPPED) / "model.onnx"))
+
+
+def torch_available() -> bool:
+    try:
+        import torch  # noqa: F401
+    except ImportError:
+        return False
+    return True
 
 
 class Predictor:
     """predict(channels (5,N,N,N), granularity) -> joint (N,N,N), bone (N,N,N) float32 probabilities.
 
     ``weights``: an .onnx file (onnxruntime) or a .pt checkpoint (torch); None = the shipped model.
-    ``backend``: 'onnx' | 'torch' | 'auto' (the file's kind). ``device``: 'cpu' | 'cuda'.
+    ``backend``: 'onnx' | 'torch' | 'auto'. With 'auto', a .pt runs on torch, and an .onnx with a
+    .pt twin beside it runs on torch when torch is installed — bf16 torch was measured 4.7x faster
+    than onnxruntime at 48³ on this CPU (0.077 s vs 0.365 s) — and on onnxruntime otherwise, so
+    the base install (no torch) predicts with onnxruntime alone. ``device``: 'cpu' | 'cuda'.
     """
 
     def __init__(self, weights: str | os.PathLike | None = None, backend: str = "auto", device: str = "cpu",
@@ -32,8 +43,20 @@ class Predictor:
         path = Path(weights) if weights else shipped_model_path()
         if not path.is_file():
             raise InputError(f"no such model: {path}" + ("" if weights else " (the package ships without weights)"))
+        if backend == "auto":
+            twin = path.with_suffix(".pt")
+            if path.suffix in (".pt", ".pth"):
+                backend = "torch"
+            elif twin.is_file() and torch_available():
+                backend, path = "torch", twin
+            else:
+                backend = "onnx"
+        elif backend == "torch" and path.suffix == ".onnx":
+            if not path.with_suffix(".pt").is_file():
+                raise InputError(f"{path.name} has no torch twin ({path.with_suffix('.pt').name}); use --backend onnx")
+            path = path.with_suffix(".pt")
         self.path = path
-        self.backend = backend if backend != "auto" else ("torch" if path.suffix in (".pt", ".pth") else "onnx")
+        self.backend = backend
         self.device = device
         if self.backend == "onnx":
             import onnxruntime as ort
@@ -61,7 +84,10 @@ class Predictor:
             self.grid = self.model.cfg.grid
             self.in_channels = self.model.cfg.in_channels
             self.net = self.model.cfg.to_dict()
-            self.extraction = torch.load(path, map_location="cpu", weights_only=False).get("extraction")
+            # the tuned extraction settings live in the .json beside the model (or in the checkpoint)
+            meta_path = path.with_suffix(".json")
+            self.extraction = (json.loads(meta_path.read_text()).get("extraction") if meta_path.is_file()
+                               else torch.load(path, map_location="cpu", weights_only=False).get("extraction"))
 
     def predict(self, channels: np.ndarray, granularity: float = 0.02, channel_index=None) -> tuple[np.ndarray, np.ndarray]:
         if channels.shape[1] != self.grid:
