@@ -184,10 +184,23 @@ class Trainer:
                                                               "params": parameter_count(self.model),
                                                               "train": cfg.train, "val": cfg.val}, indent=1))
         losses = []
-        last_ckpt = time.monotonic()
-        t_log, n_log = time.monotonic(), 0
         bar = progress(total=cfg.steps, initial=self.step, desc=cfg.name, unit="step", disable=self.quiet or None)
         self.model.train()
+        try:
+            self._run(end, bar, losses, checkpoint_at)
+        except KeyboardInterrupt:  # Ctrl-C keeps the work: checkpoint, then stop
+            self.checkpoint()
+            raise
+        bar.close()
+        self.checkpoint()
+        if self.distributed:
+            dist.barrier()
+        return losses
+
+    def _run(self, end: int, bar, losses: list, checkpoint_at) -> None:
+        cfg = self.cfg
+        last_ckpt = time.monotonic()
+        t_log, n_log = time.monotonic(), 0
         while self.step < end:
             for batch in self._loader():
                 if self.step >= end:
@@ -228,8 +241,3 @@ class Trainer:
             else:
                 self.epoch += 1
                 self.pos = 0
-        bar.close()
-        self.checkpoint()
-        if self.distributed:
-            dist.barrier()
-        return losses
