@@ -27,10 +27,11 @@ demo: $(VENV)/.installed
 	$(BIN)/volskel features $(EXAMPLE) -o $(OUT)/soup_humanoid.features.npz --grid 88 --png $(OUT)/soup_humanoid_features.png
 	@echo "rig: $(OUT)/soup_humanoid_rig.glb (Blender, three.js, Unity, Godot), .txt, .bvh; preview: $(OUT)/soup_humanoid_rig.png"
 
-VALIDATOR = tools/gltf-validator/node_modules/.installed
-$(VALIDATOR): tools/gltf-validator/package.json tools/gltf-validator/package-lock.json
-	@if command -v npm >/dev/null; then cd tools/gltf-validator && npm ci --no-audit --no-fund --silent && touch node_modules/.installed; \
-	else echo "npm not found: the glTF validator tests will be skipped"; fi
+# Node tools the tests call: the Khronos glTF validator and a headless-Chromium driver for the viewer.
+NODE_TOOLS = tools/gltf-validator/node_modules/.installed tools/browser-test/node_modules/.installed
+tools/%/node_modules/.installed: tools/%/package.json tools/%/package-lock.json
+	@if command -v npm >/dev/null; then cd tools/$* && npm ci --no-audit --no-fund --silent && touch node_modules/.installed; \
+	else echo "npm not found: tests that need tools/$* will be skipped"; fi
 
 test: $(VENV)/.installed-dev $(NODE_TOOLS)
 	$(BIN)/python -m pytest

@@ -16,3 +16,10 @@ PY
 $v tune data/zeroad data/synth --split val --limit 15 --weights volskel/weights/model.onnx --save
 $v eval data/zeroad --split test --method all --out out/eval-zeroad-test
 .venv/bin/python bench/results_doc.py out/eval-zeroad-test docs
+# MODEL.md scores the shipped model the way a user would: `volskel predict` on the test meshes, then `volskel score`
+rm -rf out/test-obj out/test-pred && mkdir -p out/test-obj
+.venv/bin/python -c "import json; print('\n'.join(json.load(open('data/zeroad/split.json'))['test']))" |
+  while read -r id; do ln -s "$PWD/data/zeroad/obj/$id.obj" out/test-obj/; done
+$v predict out/test-obj -o out/test-pred --format txt
+$v score data/zeroad out/test-pred --split test --json out/test-score.json
+.venv/bin/python bench/model_card.py "$(dirname "$CKPT")" out/test-score.json out/eval-zeroad-test/results.json

@@ -5,6 +5,7 @@ import shutil
 import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -27,50 +28,50 @@ def example(tmp_path_factory):
     return p
 
 
+class SlidingPredictor:
+    """A stand-in for the network whose joint count is a known function of the granularity:
+    blobs at k(g) farthest-point-sampled interior voxels, k from 8 (g = 0) down to 2 (g >= 0.2),
+    and bone probability 0.9 inside the shape. Lets the tests check that the API and the page
+    follow the slider without depending on what a trained model happens to do."""
+
+    grid = 32
+    extraction = {"sigma": 2.0, "threshold": 0.5, "symmetrize": False}
+    backend = "stub"
+
+    def predict(self, channels, granularity=0.02, channel_index=None):
+        inside = channels[0] < -0.5
+        idx = np.argwhere(inside).astype(np.float32)
+        k = 2 + int(round(6 * (1 - min(granularity / 0.2, 1.0))))
+        chosen = [idx[np.argmin(idx[:, 1])]]
+        d2 = ((idx - chosen[0]) ** 2).sum(1)
+        for _ in range(k - 1):
+            chosen.append(idx[np.argmax(d2)])
+            d2 = np.minimum(d2, ((idx - chosen[-1]) ** 2).sum(1))
+        ijk = np.stack(np.meshgrid(*[np.arange(self.grid)] * 3, indexing="ij"), -1).reshape(-1, 1, 3)
+        dist2 = ((ijk - np.array(chosen)[None]) ** 2).sum(-1).min(1).reshape((self.grid,) * 3)
+        joint = np.exp(-dist2 / 2.0).astype(np.float32)
+        bone = np.where(channels[0] <= 0.5, 0.9, 1e-4).astype(np.float32)
+        return joint, bone
+
+
 @pytest.fixture(scope="module")
-def responsive_model(tmp_path_factory, example):
-    """An untrained 32³ model with an extraction threshold chosen so that the joint count differs
-    between the slider's ends (granularity 0.002 and 0.63): enough to test that the page follows."""
-    from volskel.io.mesh import load_mesh
-    from volskel.model.export import export_onnx
-    from volskel.model.hourglass import NetConfig, SkeletonNet
-    from volskel.model.runtime import Predictor
-    from volskel.pipeline import analyse, run_network_and_extract
-    from volskel.skeleton import ExtractionSettings
-
-    torch.manual_seed(0)
-    path = tmp_path_factory.mktemp("model") / "m.onnx"
-    net = SkeletonNet(NetConfig(grid=32, modules=1)).eval()
-    export_onnx(net, path)
-    pred = Predictor(path)
-    feats, plane = analyse(load_mesh(example), 32)
-    lo, _ = pred.predict(feats.channels, 0.002)
-    hi, _ = pred.predict(feats.channels, 0.63)
-    inside = feats.mask
-    for t in np.quantile(np.r_[lo[inside], hi[inside]], [0.999, 0.995, 0.99, 0.98, 0.95, 0.9]):
-        s = ExtractionSettings(sigma=8.0, threshold=float(t))
-        a = len(run_network_and_extract(feats, plane, pred, 0.002, s).canonical)
-        b = len(run_network_and_extract(feats, plane, pred, 0.63, s).canonical)
-        if a != b and max(a, b) < 60:
-            export_onnx(net, path, meta={"extraction": {"sigma": 8.0, "threshold": float(t)}})
-            return path
-    pytest.fail("no threshold separates the slider's ends for this model")
+def stub_predictor():
+    return SlidingPredictor()
 
 
-def test_api_roundtrip_and_errors(responsive_model, example):
+def test_api_roundtrip_and_errors(stub_predictor, example):
     from starlette.testclient import TestClient
 
-    from volskel.model.runtime import Predictor
     from volskel.viewer.app import create_app
 
-    client = TestClient(create_app(Predictor(responsive_model), example))
+    client = TestClient(create_app(stub_predictor, example))
     cfg = client.get("/api/config").json()
     sid = cfg["initial"]
     model = client.get(f"/api/model?id={sid}").json()
     assert len(model["positions"]) % 3 == 0 and len(model["indices"]) % 3 == 0
     a = client.get(f"/api/predict?id={sid}&g=0.002").json()
     b = client.get(f"/api/predict?id={sid}&g=0.63").json()
-    assert a["count"] != b["count"] and len(a["names"]) == a["count"]
+    assert a["count"] == 8 and b["count"] == 2 and len(a["names"]) == a["count"]
     skin = client.get(f"/api/skin?id={sid}&g=0.02").json()
     w = np.array(skin["skin_weight"]).reshape(-1, 4)
     assert np.allclose(w.sum(axis=1), 1, atol=1e-3)
@@ -96,28 +97,58 @@ def _free_port():
 
 @pytest.mark.skipif(shutil.which("node") is None or not Path("/usr/bin/chromium").exists(),
                     reason="needs node and Debian's chromium (.ci/run installs them)")
-def test_page_end_to_end_in_headless_chromium(responsive_model, example, tmp_path):
+def test_page_end_to_end_in_headless_chromium(stub_predictor, example, tmp_path):
+    import uvicorn
+
+    from volskel.viewer.app import create_app
+
     if not (BROWSER_TOOL / "node_modules" / "playwright-core").is_dir():
         pytest.fail("playwright-core is not installed: npm ci --prefix tools/browser-test (make test does)")
     port = _free_port()
-    server = subprocess.Popen([sys.executable, "-m", "volskel", "view", str(example), "--no-browser", "--port", str(port),
-                               "--weights", str(responsive_model)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    server = uvicorn.Server(uvicorn.Config(create_app(stub_predictor, example), host="127.0.0.1", port=port,
+                                           log_level="warning"))
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
     try:
         for _ in range(600):
-            try:
-                socket.create_connection(("127.0.0.1", port), timeout=0.2).close()
+            if server.started:
                 break
-            except OSError:
-                time.sleep(0.1)
+            time.sleep(0.1)
         r = subprocess.run(["node", str(BROWSER_TOOL / "viewer.mjs"), f"http://127.0.0.1:{port}/", str(tmp_path)],
                            capture_output=True, text=True, timeout=600)
         assert r.returncode == 0, r.stderr[-3000:]
         out = json.loads(r.stdout.strip().splitlines()[-1])
     finally:
-        server.terminate()
-        server.wait(timeout=10)
-    assert len(set(out["counts"])) > 1, out  # moving the slider changed the joint count
+        server.should_exit = True
+        thread.join(timeout=10)
+    # initial g = 0.02, then the slider at 0 (g = 0), 100 (g = 0.63), 70 (g = 0.11): k(g) joints
+    assert out["counts"] == [7, 8, 2, 5], out
     assert out["pageError"] == "" and not out["errors"], out
     assert out["glbBytes"] > 1000
     assert validate_gltf(out["glb"])["numErrors"] == 0
     assert (tmp_path / "viewer.png").stat().st_size > 10_000
+
+
+def test_view_command_serves_the_shipped_model(example):
+    """`volskel view` starts a server on the shipped model that answers the page and its config."""
+    import urllib.request
+
+    port = _free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "volskel", "view", str(example), "--no-browser", "--port", str(port)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        for _ in range(600):
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/api/config", timeout=1) as r:
+                    cfg = json.loads(r.read())
+                break
+            except OSError:
+                time.sleep(0.2)
+        else:
+            pytest.fail("the viewer did not start")
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=5) as r:
+            assert b"granularity" in r.read()
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+    assert cfg["grid"] == 48 and cfg["initial"]
