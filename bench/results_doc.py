@@ -29,6 +29,8 @@ def main(src: str, docs: str) -> None:
     r = json.loads((src / "results.json").read_text())
     img = docs / "img"
     img.mkdir(parents=True, exist_ok=True)
+    for old in img.glob("*.png"):  # pictures of an earlier evaluation
+        old.unlink()
     methods = list(r["methods"])
     first = r["methods"][methods[0]]["per_model"]
     # a few pictures: the best, a median and the worst model of volskel by CD-J2J, every method
@@ -51,7 +53,7 @@ def main(src: str, docs: str) -> None:
              "## Per category", "", "CD-J2J:", "", category_table(r, "cd_j2j"), "", "MR-ref:", "",
              category_table(r, "mr_ref"), "", "## Pictures", "",
              "Reference green, prediction blue, mesh grey; front and side views; best, median and worst volskel "
-             "models by CD-J2J.", ""]
+             "models by CD-J2J. The characters are 0 A.D. art, © Wildfire Games, CC BY-SA 3.0.", ""]
     for mid, m, rel in pictures:
         lines.append(f"![{m} on {mid}]({rel})")
     lines += ["", PAPER_NOTE, ""]

@@ -13,7 +13,7 @@ s = torch.load(sys.argv[1], map_location="cpu", weights_only=False)
 keep = {k: s[k] for k in ("model", "net", "step", "val_loss", "config", "channels") if k in s}
 torch.save(keep, "volskel/weights/model.pt")
 PY
-$v tune data/zeroad data/synth --split val --limit 15 --weights volskel/weights/model.onnx --save
+$v tune data/zeroad data/synth --split val --limit 40 --weights volskel/weights/model.onnx --save
 $v eval data/zeroad --split test --method all --out out/eval-zeroad-test
 .venv/bin/python bench/results_doc.py out/eval-zeroad-test docs
 # MODEL.md scores the shipped model the way a user would: `volskel predict` on the test meshes, then `volskel score`

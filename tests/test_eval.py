@@ -64,3 +64,13 @@ def test_eval_writes_results_pictures_and_handles_failures(tmp_path, run_cli, mo
     assert "| thinning |" in (out / "results.md").read_text()
     code, stdout, _ = run_cli("eval", "--compare", out / "results.json", out / "results.json")
     assert code == 0 and stdout.count("thinning") == 2
+
+
+def test_tuning_weighs_each_dataset_the_same_and_picks_iou_near_the_lowest_cd():
+    from volskel.eval.tune import mean_over_datasets, pick_best
+
+    # dataset 0 has one model, dataset 1 three: per-model averaging would give 2.5, per-dataset 2.0
+    scores = [{"cd_j2j": 1.0}, {"cd_j2j": 3.0}, {"cd_j2j": 3.0}, {"cd_j2j": 3.0}]
+    assert mean_over_datasets(scores, [0, 1, 1, 1]) == {"cd_j2j": 2.0}
+    table = [{"cd_j2j": 2.00, "iou": 0.5}, {"cd_j2j": 2.09, "iou": 0.7}, {"cd_j2j": 2.20, "iou": 0.9}]
+    assert pick_best(table) == table[1]  # 2.20 is more than 5% above the lowest

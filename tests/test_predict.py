@@ -70,7 +70,18 @@ def test_batch_with_a_broken_file_finishes_the_rest(tmp_path, run_cli, tiny_mode
     code, out, err = run_cli("predict", folder, "-o", tmp_path / "out", "--weights", tiny_model, "--format", "txt")
     assert code == 1
     assert "rigged 2/3" in out and "broken.stl" in err
-    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["a_rig.txt", "b_rig.txt"]
+    # a batch writes the RigNet layout <stem>.txt that `volskel score` reads
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["a.txt", "b.txt"]
+
+
+def test_batch_output_never_overwrites_its_input(tmp_path):
+    from volskel.commands.predict import _targets
+
+    src = tmp_path / "hero.glb"
+    assert _targets(src, str(tmp_path), "glb", batch=True) == [tmp_path / "hero_rig.glb"]
+    assert _targets(src, str(tmp_path / "out"), "all", batch=True) == [tmp_path / "out" / f"hero.{e}"
+                                                                       for e in ("glb", "txt", "bvh")]
+    assert _targets(src, None, "txt", batch=False) == [tmp_path / "hero_rig.txt"]
 
 
 @pytest.mark.parametrize("content,message", [(None, "no such file"), (b"v 0 0 0\n", "no faces"),

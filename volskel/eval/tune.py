@@ -16,14 +16,16 @@ import numpy as np
 
 from ..util import progress, write_text_atomic
 
-SIGMAS = (2.5, 3.5, 4.5, 5.5, 7.0)
-THRESHOLDS = (0.005, 0.013, 0.03, 0.06, 0.1, 0.2, 0.35)
+SIGMAS = (1.5, 2.0, 2.5, 3.5, 4.5, 5.5, 7.0)
+THRESHOLDS = (0.005, 0.013, 0.03, 0.06, 0.1, 0.2, 0.35, 0.5, 0.65)
 
 
 def tune_extraction(datasets: list, split: str, predictor, granularity: float = 0.02, limit: int | None = None,
                     sigmas=SIGMAS, thresholds=THRESHOLDS) -> dict:
     """Grid search of (sigma, threshold) over one split of several RigDatasets (at most ``limit``
-    models each), every model weighing the same. Returns {"best": {...}, "table": [...], ...}."""
+    models each). Metrics are averaged per dataset, then over datasets, so each dataset weighs the
+    same however many models it has: a large procedural validation set does not outvote the
+    artist-rigged one. Returns {"best": {...}, "table": [...], ...}."""
     from ..pipeline import predict_skeleton
     from ..skeleton import ExtractionSettings, extract_skeleton
     from .metrics import joint_tolerances, score_rig
@@ -34,22 +36,30 @@ def tune_extraction(datasets: list, split: str, predictor, granularity: float = 
         mesh, ref = data.load(model_id)
         pred = predict_skeleton(mesh, predictor, granularity, ExtractionSettings(threshold=0.99))
         v, f = np.asarray(mesh.vertices), np.asarray(mesh.faces)
-        cached.append((pred, ref, v, f, joint_tolerances(ref, v, f)))
+        cached.append((datasets.index(data), pred, ref, v, f, joint_tolerances(ref, v, f)))
     table = []
     for sigma, t in progress(list(itertools.product(sigmas, thresholds)), desc="settings", unit="setting"):
         s = ExtractionSettings(sigma=sigma, threshold=t)
         scores = []
-        for pred, ref, v, f, tol in cached:
+        for _, pred, ref, v, f, tol in cached:
             canon = extract_skeleton(pred.joint_prob, pred.bone_prob, pred.features.mask, pred.features.grid, pred.plane, s)
             skel = canon.with_positions(pred.features.normalization.to_input(canon.positions))
             scores.append(score_rig(skel, ref, v, f, tol).to_dict() | {"joints": len(skel)})
-        row = {"sigma": sigma, "threshold": t} | {k: float(np.mean([x[k] for x in scores])) for k in scores[0]}
+        row = {"sigma": sigma, "threshold": t} | mean_over_datasets(scores, [c[0] for c in cached])
         table.append(row)
     best = pick_best(table)
     return {"best": best, "table": table, "split": split, "models": len(items), "granularity": granularity}
 
 
+def mean_over_datasets(scores: list[dict], dataset: list[int]) -> dict:
+    """Mean of each metric per dataset (``dataset[i]`` is score i's), then the mean of those."""
+    which = np.asarray(dataset)
+    return {k: float(np.mean([np.mean([x[k] for x, w in zip(scores, which) if w == d]) for d in np.unique(which)]))
+            for k in scores[0]}
+
+
 def pick_best(table: list[dict], slack: float = 0.05) -> dict:
+    """The row of highest joint IoU among those whose CD-J2J is within ``slack`` of the lowest."""
     lowest = min(r["cd_j2j"] for r in table)
     near = [r for r in table if r["cd_j2j"] <= lowest * (1 + slack)]
     return max(near, key=lambda r: (r["iou"], -r["cd_j2j"]))
