@@ -17,6 +17,14 @@ const page = await browser.newPage({ viewport: { width: 1200, height: 800 }, acc
 const errors = [];
 page.on("pageerror", (e) => errors.push(String(e)));
 page.on("console", (m) => { if (m.type() === "error") errors.push(m.text()); });
+page.on("requestfailed", (r) => errors.push(`request failed: ${r.url()}`));
+page.on("response", (r) => { if (r.status() >= 400) errors.push(`HTTP ${r.status()}: ${r.url()}`); });
+// a failure says what the page saw, not only which wait timed out
+process.on("uncaughtException", async (e) => {
+  const pageError = await page.textContent("#error").catch(() => "?");
+  console.error(JSON.stringify({ failure: String(e), pageError, errors }));
+  process.exit(1);
+});
 await page.goto(url);
 const count = async () => Number(await page.textContent("#joint-count"));
 await page.waitForFunction(() => /^\d+$/.test(document.querySelector("#joint-count").textContent), null, { timeout: 120000 });
