@@ -1,6 +1,6 @@
 """End-to-end prediction time for a ~21k-vertex, 19-component character on this machine.
 
-    python bench/predict.py [--weights model.onnx|best.pt] [--grid 88] [--repeat 3] [--backend onnx|torch]
+    python bench/predict.py [--weights model.onnx|best.pt] [--grid 88 [--norm none|group]] [--repeat 3] [--backend onnx|torch]
 
 Without --weights: the shipped model. With --grid and no weights: an untrained model of that grid
 (exported to ONNX on the fly; needs torch) — the network's speed does not depend on its weights.
@@ -28,6 +28,7 @@ def main():
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--backend", default="auto")
     ap.add_argument("--no-skin", action="store_true")
+    ap.add_argument("--norm", default="none", help="with --grid: the untrained model's normalization (group|none)")
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp())
     weights = args.weights
@@ -38,8 +39,10 @@ def main():
         from volskel.model.hourglass import NetConfig, SkeletonNet
 
         torch.manual_seed(0)
+        net = SkeletonNet(NetConfig(grid=args.grid, norm=args.norm)).eval()
         weights = tmp / f"untrained{args.grid}.onnx"
-        export_onnx(SkeletonNet(NetConfig(grid=args.grid)).eval(), weights, meta={"extraction": {"threshold": 0.9}})
+        export_onnx(net, weights, meta={"extraction": {"threshold": 0.9}})
+        torch.save({"model": net.state_dict(), "net": net.cfg.to_dict()}, weights.with_suffix(".pt"))  # torch twin
     predictor = Predictor(weights, backend=args.backend)
     src = tmp / "character.obj"
     soup_humanoid().export(src)
