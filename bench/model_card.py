@@ -15,9 +15,9 @@ import platform
 import sys
 from pathlib import Path
 
+from volskel.eval.runner import markdown_table
+
 WEIGHTS = Path(__file__).resolve().parents[1] / "volskel" / "weights"
-METRICS = [("cd_j2j", "CD-J2J %"), ("cd_j2b", "CD-J2B %"), ("cd_b2b", "CD-B2B %"), ("mr_pred", "MR-pred %"),
-           ("mr_ref", "MR-ref %"), ("iou", "IoU %"), ("prec", "Prec. %"), ("rec", "Rec. %")]
 
 
 def training_log(run: Path, last_step: int) -> tuple[float, list[tuple[int, float]]]:
@@ -33,15 +33,6 @@ def training_log(run: Path, last_step: int) -> tuple[float, list[tuple[int, floa
         if r["val_loss"]:
             val[int(r["step"])] = float(r["val_loss"])  # a resumed step overwrites the earlier row
     return seconds / 3600, sorted(val.items())
-
-
-def table(rows: dict[str, dict]) -> str:
-    head = "| method | " + " | ".join(n for _, n in METRICS) + " | failures |"
-    lines = [head, "|" + "---|" * (len(METRICS) + 2)]
-    for name, r in rows.items():
-        cells = [f"{100 * r['mean'][k]:.2f}" if r["mean"].get(k) is not None else "–" for k, _ in METRICS]
-        lines.append(f"| {name} | " + " | ".join(cells) + f" | {len(r.get('failures', []))} |")
-    return "\n".join(lines)
 
 
 def main(run: Path, score_json: Path, eval_json: Path) -> None:
@@ -74,10 +65,10 @@ Validation loss during training (step: loss): {', '.join(f'{s}: {v:.3f}' for s, 
 
 ## 0 A.D. test split ({score['count']} characters)
 
-Distances are divided by the longest side of the character's bounding box; MR tolerance is the
+Distances (in %) are divided by the longest side of the character's bounding box, rates in %; MR tolerance is the
 local shape diameter at the reference joint. Reproduce with `bench/ship_model.sh`.
 
-{table(rows)}
+{markdown_table({"methods": rows})}
 """
     (WEIGHTS / "MODEL.md").write_text(text)
     print(text)

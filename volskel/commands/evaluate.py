@@ -36,6 +36,8 @@ def cmd_eval(args) -> int:
 
 
 def register(sub, common) -> None:
+    from ..pipeline import DEFAULT_GRANULARITY
+
     p = sub.add_parser("eval", parents=[common], help="evaluate volskel and baselines on a dataset",
                        description="Run methods (volskel, mcf, thinning, volskel-euclidean) on every model of a "
                                    "RigNet-layout dataset, score them, write results.json, results.md and pictures.")
@@ -45,7 +47,7 @@ def register(sub, common) -> None:
     p.add_argument("--out", default="eval_out", help="output folder")
     p.add_argument("--weights", help="model for the volskel methods (default: the shipped one)")
     p.add_argument("--name", help="report the volskel method under this name (e.g. an ablation)")
-    p.add_argument("--granularity", type=float, default=0.02)
+    p.add_argument("--granularity", type=float, default=DEFAULT_GRANULARITY)
     p.add_argument("--timeout", type=float, default=300.0, help="seconds per model and method")
     p.add_argument("--no-pictures", action="store_true")
     p.add_argument("--compare", nargs="+", metavar="RESULTS_JSON", help="print a side-by-side table of results files")

@@ -20,8 +20,8 @@ def _targets(src: Path, out: str | None, fmt: str, batch: bool) -> list[Path]:
     folder = Path(out) if out else src.parent
     # a batch writes OUT/<stem>.<ext> (RigNet layout: `volskel score` reads it as is); a single mesh,
     # or a batch target that would overwrite its own input, gets <stem>_rig.<ext>
-    names = [folder / f"{src.stem}.{f}" for f in formats] if batch else []
-    if not names or any(t.resolve() == src.resolve() for t in names):
+    names = [folder / f"{src.stem if batch else src.stem + '_rig'}.{f}" for f in formats]
+    if any(t.resolve() == src.resolve() for t in names):
         names = [folder / f"{src.stem}_rig.{f}" for f in formats]
     return names
 

@@ -25,13 +25,16 @@ def cmd_tune(args) -> int:
 
 
 def register(sub, common) -> None:
+    from ..pipeline import DEFAULT_GRANULARITY
+
     p = sub.add_parser("tune", parents=[common], help="tune the extraction settings of a model on validation data",
                        description="Grid-search the soft-NMS width and stop threshold on a dataset split "
-                                   "(default val), minimizing mean CD-J2J; --save records them in the model's JSON.")
+                                   "(default val): the best joint IoU among settings within 5% of the lowest mean CD-J2J, each dataset "
+                                   "weighing the same; --save records them in the model's JSON.")
     p.add_argument("data", nargs="+", help="RigNet-layout dataset folder(s)")
     p.add_argument("--split", default="val")
     p.add_argument("--weights", help="model (.onnx with a .json beside it); default: the shipped one")
-    p.add_argument("--granularity", type=float, default=0.02)
+    p.add_argument("--granularity", type=float, default=DEFAULT_GRANULARITY)
     p.add_argument("--limit", type=int, help="at most N models per dataset")
     p.add_argument("--save", action="store_true", help="write the best settings into the model's JSON")
     p.set_defaults(func=cmd_tune)

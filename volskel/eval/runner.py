@@ -124,7 +124,8 @@ def markdown_table(results: dict, stat: str = "mean") -> str:
     lines = [head, "|" + "---|" * (len(METRICS) + 3)]
     for name, r in results["methods"].items():
         vals = " | ".join(f"{100 * r[stat][m]:.2f}" for m in METRICS)
-        lines.append(f"| {name} | {vals} | {len(r['failures'])} | {r['seconds_per_model']:.2f} |")
+        secs = f"{r['seconds_per_model']:.2f}" if "seconds_per_model" in r else "–"  # `volskel score` has no timing
+        lines.append(f"| {name} | {vals} | {len(r['failures'])} | {secs} |")
     return "\n".join(lines)
 
 
