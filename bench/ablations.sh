@@ -5,8 +5,9 @@
 set -euo pipefail
 STEP=${STEP:-3000}
 v=.venv/bin/volskel
+H=${VOLSKEL_HOME:-.}      # where runs/ lives
 for a in ablation-1-module ablation-2-modules ablation-sdf-only ablation-no-granularity; do
-  [ -f runs/$a/best.pt ] || $v train $a --stop-at $STEP
+  [ -f "$H/runs/$a/best.pt" ] || $v train $a --stop-at $STEP
   $v export-onnx runs/$a/best.pt -o runs/$a/model.onnx
   $v tune data/zeroad data/synth --split val --limit 15 --weights runs/$a/model.onnx --save
   $v eval data/zeroad --split test --method volskel --weights runs/$a/model.onnx --name $a --no-pictures --out out/ablations/$a

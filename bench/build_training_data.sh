@@ -5,16 +5,17 @@ set -euo pipefail
 GRID=${GRID:-48}
 SYNTH=${SYNTH:-4000}      # synthetic characters used for training (0 .. SYNTH-1)
 AUG=${AUG:-5}             # augmented variants per 0 A.D. character (paper: 5)
-v=.venv/bin/volskel
-[ -d data/zeroad ] || $v data zeroad --out data/zeroad
-[ -d data/synth ] || $v data synth --count 10000 --seed 0 --out data/synth
+v=volskel; [ -x .venv/bin/volskel ] && v=.venv/bin/volskel
+H=${VOLSKEL_HOME:-.}      # where data/ lives (volskel resolves data/... there too)
+[ -d "$H/data/zeroad" ] || $v data zeroad --out data/zeroad
+[ -d "$H/data/synth" ] || $v data synth --count 10000 --seed 0 --out data/synth
 # a view of the synthetic set for train (first SYNTH) and validation (last 200), as RigNet layouts
-python3 - "$SYNTH" <<'PY'
+python3 - "$SYNTH" "$H" <<'PY'
 import json, os, sys
-n = int(sys.argv[1])
-meta = json.load(open("data/synth/meta.json"))["models"]
+n, home = int(sys.argv[1]), sys.argv[2]
+meta = json.load(open(f"{home}/data/synth/meta.json"))["models"]
 ids = sorted(meta)
-json.dump({"train": ids[:n], "val": ids[-200:], "test": []}, open("data/synth/split.json", "w"))
+json.dump({"train": ids[:n], "val": ids[-200:], "test": []}, open(f"{home}/data/synth/split.json", "w"))
 PY
 $v data build data/zeroad --split train --grid $GRID --augment $AUG --out data/shards/zeroad-$GRID-train
 $v data build data/zeroad --split val --grid $GRID --out data/shards/zeroad-$GRID-val

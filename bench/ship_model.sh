@@ -6,6 +6,7 @@
 set -euo pipefail
 CKPT=${1:-runs/cpu-48/best.pt}
 v=.venv/bin/volskel
+H=${VOLSKEL_HOME:-.}      # where data/ lives
 $v export-onnx "$CKPT" -o volskel/weights/model.onnx
 .venv/bin/python - "$CKPT" <<'PY'
 import sys, torch
@@ -18,8 +19,8 @@ $v eval data/zeroad --split test --method all --out out/eval-zeroad-test
 .venv/bin/python bench/results_doc.py out/eval-zeroad-test docs
 # MODEL.md scores the shipped model the way a user would: `volskel predict` on the test meshes, then `volskel score`
 rm -rf out/test-obj out/test-pred && mkdir -p out/test-obj
-.venv/bin/python -c "import json; print('\n'.join(json.load(open('data/zeroad/split.json'))['test']))" |
-  while read -r id; do ln -s "$PWD/data/zeroad/obj/$id.obj" out/test-obj/; done
+.venv/bin/python -c "import json; print('\n'.join(json.load(open('$H/data/zeroad/split.json'))['test']))" |
+  while read -r id; do ln -s "$(cd "$H" && pwd)/data/zeroad/obj/$id.obj" out/test-obj/; done
 $v predict out/test-obj -o out/test-pred --format txt
 $v score data/zeroad out/test-pred --split test --json out/test-score.json
 .venv/bin/python bench/model_card.py "$(dirname "$CKPT")" out/test-score.json out/eval-zeroad-test/results.json

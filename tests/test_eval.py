@@ -74,3 +74,13 @@ def test_tuning_weighs_each_dataset_the_same_and_picks_iou_near_the_lowest_cd():
     assert mean_over_datasets(scores, [0, 1, 1, 1]) == {"cd_j2j": 2.0}
     table = [{"cd_j2j": 2.00, "iou": 0.5}, {"cd_j2j": 2.09, "iou": 0.7}, {"cd_j2j": 2.20, "iou": 0.9}]
     assert pick_best(table) == table[1]  # 2.20 is more than 5% above the lowest
+
+
+def test_tuning_never_picks_more_bad_bones_than_the_reference_rigs_have():
+    from volskel.eval.tune import pick_best
+
+    table = [{"cd_j2j": 2.00, "iou": 0.7, "bad_bones": 0.010}, {"cd_j2j": 2.05, "iou": 0.6, "bad_bones": 0.0},
+             {"cd_j2j": 2.5, "iou": 0.9, "bad_bones": 0.0}]
+    assert pick_best(table) == table[0]
+    assert pick_best(table, max_bad_bones=0.002) == table[1]
+    assert pick_best(table, max_bad_bones=-1.0) == table[0]  # nothing qualifies: every row is considered

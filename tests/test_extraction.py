@@ -10,10 +10,11 @@ from volskel.features import compute_features, detect_symmetry
 from volskel.features.grid import grid_for_bounds
 from volskel.rig import Skeleton
 from volskel.skeleton import ExtractionSettings, extract_skeleton
-from volskel.skeleton.bones import OUTSIDE_COST, prim_tree, segment_costs, voxel_costs
+from volskel.skeleton.bones import OUTSIDE_COST_PER_VOXEL, edge_cost_matrix, prim_tree, segment_costs, voxel_costs
 from volskel.skeleton.nms import soft_nms
 
 GT_SETTINGS = ExtractionSettings(sigma=4.5, threshold=0.1)  # rendered targets are sharper than network maps
+GT48 = ExtractionSettings(sigma=8.0, threshold=0.2)  # the same targets (1.5 voxels wide) at 48³
 
 
 @pytest.fixture(scope="module")
@@ -84,8 +85,9 @@ def test_segment_through_zero_probability_costs_more_than_any_inside_path():
     assert through > around
     mask[:, :, :] = True
     mask[5, 5, 5] = False
-    out = segment_costs(np.array([[5.0, 0, 5]]), np.array([[5.0, 10, 5]]), voxel_costs(prob, mask))[0]
-    assert out >= OUTSIDE_COST
+    w, out = edge_cost_matrix(np.array([[5.0, 0, 5], [5.0, 10, 5]]), prob, mask)
+    assert out[0, 1] == pytest.approx(1.0)  # one voxel of its length is outside
+    assert w[0, 1] >= OUTSIDE_COST_PER_VOXEL
 
 
 def test_exact_grid_traversal_counts_every_crossed_voxel():
@@ -127,3 +129,192 @@ def test_euclidean_mst_ablation(humanoid):
     got = extract_skeleton(joint_map(feats.grid, ref), bone_map(feats.grid, ref), feats.mask, feats.grid, None,
                            ExtractionSettings(sigma=4.5, threshold=0.1, mst="euclidean"))
     assert len(got) == len(ref)
+
+
+def bone_set(skel):
+    return {frozenset((int(p), int(c))) for p, c in skel.bones}
+
+
+def is_mirror_symmetric(skel, plane, atol=1e-6):
+    """Every joint has a mirror twin and every bone's mirror image is a bone."""
+    twin = plane.reflect(skel.positions)
+    d = np.linalg.norm(twin[:, None] - skel.positions[None], axis=-1)
+    m = d.argmin(axis=1)
+    if d.min(axis=1).max() > atol:
+        return False
+    return {frozenset((int(m[p]), int(m[c]))) for p, c in skel.bones} == bone_set(skel)
+
+
+def test_symmetric_tree_is_its_own_mirror_image():
+    from volskel.skeleton.bones import symmetric_tree
+
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        centre = np.c_[np.zeros(4), rng.random((4, 2))]
+        left = np.c_[rng.uniform(0.05, 1, 6), rng.random((6, 2))]
+        pos = np.concatenate([centre, left, left * [-1, 1, 1]])
+        mirror = np.r_[np.arange(4), np.arange(10, 16), np.arange(4, 10)]
+        noise = rng.random((16, 16))
+        noise = noise + noise.T + (noise + noise.T)[np.ix_(mirror, mirror)]  # symmetric under the mirror
+        w = np.linalg.norm(pos[:, None] - pos[None], axis=-1) + 0.3 * noise
+        parents = symmetric_tree(w, 0, mirror, pos[:, 0])
+        assert (parents < 0).sum() == 1 and parents[0] == -1
+        bones = {frozenset((j, int(p))) for j, p in enumerate(parents) if p >= 0}
+        assert {frozenset((int(mirror[a]), int(mirror[b]))) for a, b in map(tuple, bones)} == bones
+        assert len(bones) == 15
+        # connected: every joint reaches the root
+        for j in range(16):
+            k, steps = j, 0
+            while parents[k] >= 0 and steps < 20:
+                k, steps = parents[k], steps + 1
+            assert k == 0
+
+
+def two_legs(gap_voxels: float, grid: int = 48):
+    """A pelvis block on two vertical legs whose inner surfaces are ``gap_voxels`` apart at
+    ``grid``³, with its reference skeleton (canonical frame = this frame: height 1, centred)."""
+    import trimesh
+
+    r = 0.06
+    height = 1.0
+    voxel = height / (grid - 8)
+    half = r + 0.5 * gap_voxels * voxel  # leg axis at +-half
+    parts = [trimesh.creation.box(extents=[2 * half + 2 * r, 0.2, 2 * r]).apply_translation([0, 0.9, 0])]
+    for x in (-half, half):
+        parts.append(trimesh.creation.cylinder(radius=r, height=0.8, sections=48).apply_transform(
+            trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0])).apply_translation([x, 0.4, 0]))
+    mesh = trimesh.util.concatenate(parts)
+    names = ["hips", "l_hip", "l_knee", "l_foot", "r_hip", "r_knee", "r_foot"]
+    pos = [[0, 0.9, 0], [half, 0.82, 0], [half, 0.45, 0], [half, 0.05, 0], [-half, 0.82, 0], [-half, 0.45, 0],
+           [-half, 0.05, 0]]
+    return mesh, Skeleton(names, pos, [-1, 0, 1, 2, 0, 4, 5])
+
+
+def test_bone_across_touching_legs_costs_more_than_any_inside_path():
+    from volskel.pipeline import shape_query
+
+    mesh, ref = two_legs(gap_voxels=0.4)
+    feats = compute_features(as_mesh(mesh), grid=48)
+    canon = ref.with_positions(feats.normalization.to_canonical(ref.positions))
+    vox = feats.grid.to_voxel(canon.positions)
+    knees = vox[[2, 5]]
+    mid = feats.grid.voxel_index(canon.positions[[2]] * [0, 1, 1])[0]
+    assert feats.mask[tuple(mid)]  # the grid sees the gap between the knees as solid
+    bm = bone_map(feats.grid, canon)
+    w, out = edge_cost_matrix(vox, bm, feats.mask, feats.surface, shape_query(feats).inside, feats.grid.to_canonical)
+    assert out[2, 5] > 0.2  # the mesh does not: the knee-to-knee bone is partly in the air
+    inside_tree = sum(w[j, p] for j, p in enumerate(ref.parents) if p >= 0)
+    assert w[2, 5] > inside_tree
+    _, mask_only = edge_cost_matrix(vox, bm, feats.mask)
+    assert mask_only[2, 5] == 0.0
+    # and the extracted rig has no left-right bone
+    plane = detect_symmetry(feats.samples.points)
+    got = extract_skeleton(joint_map(feats.grid, canon), bm, feats.mask, feats.grid, plane, GT48,
+                           shape_query(feats), feats.surface)
+    side = plane.side(got.positions)
+    side = np.where(np.abs(side) < 1e-6, 0.0, np.sign(side))
+    assert (side > 0).sum() == (side < 0).sum() == 3
+    assert all(side[p] * side[c] >= 0 for p, c in got.bones)
+
+
+def test_separate_part_hangs_on_by_the_least_length_outside():
+    import trimesh
+
+    from volskel.pipeline import shape_query
+
+    body = trimesh.creation.capsule(height=0.6, radius=0.12).apply_transform(
+        trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0])).apply_translation([0, 0.45, 0])
+    hat = trimesh.creation.icosphere(3, radius=0.08).apply_translation([0.05, 1.0, 0])
+    mesh = trimesh.util.concatenate([body, hat])
+    ref = Skeleton(["root", "chest", "head", "hat"], [[0, 0.2, 0], [0, 0.45, 0], [0, 0.72, 0], [0.05, 1.0, 0]],
+                   [-1, 0, 1, 2])
+    feats = compute_features(as_mesh(mesh), grid=48)
+    canon = ref.with_positions(feats.normalization.to_canonical(ref.positions))
+    got = extract_skeleton(joint_map(feats.grid, canon), bone_map(feats.grid, canon), feats.mask, feats.grid, None,
+                           GT48, shape_query(feats), feats.surface)
+    assert len(got) == 4 and (got.parents < 0).sum() == 1
+    hat_j = int(np.argmax(got.positions[:, 1]))
+    head_j = int(np.argsort(got.positions[:, 1])[-2])
+    assert got.parents[hat_j] == head_j
+
+
+def test_symmetric_synthetic_characters_get_symmetric_trees():
+    from volskel.data.synth.generate import generate_character
+    from volskel.pipeline import shape_query
+
+    done = 0
+    for index in range(40):
+        v, f, skel, meta = generate_character(index, seed=7)
+        if meta["asymmetric_pose"]:
+            continue
+        import trimesh
+
+        feats = compute_features(as_mesh(trimesh.Trimesh(v, f, process=False)), grid=48)
+        plane = detect_symmetry(feats.samples.points)
+        if not plane.symmetric:
+            continue
+        canon = skel.with_positions(feats.normalization.to_canonical(skel.positions))
+        got = extract_skeleton(joint_map(feats.grid, canon), bone_map(feats.grid, canon), feats.mask, feats.grid,
+                               plane, GT48, shape_query(feats), feats.surface)
+        assert is_mirror_symmetric(got, plane), (index, meta["body_plan"])
+        done += 1
+        if done == 4:
+            break
+    assert done == 4
+
+
+def test_centring_moves_an_off_axis_joint_onto_the_axis_but_not_a_leaf_along_it():
+    import trimesh
+
+    from volskel.skeleton.refine import centre_joints
+    from volskel.skeleton.shape import ShapeQuery
+
+    cyl = trimesh.creation.cylinder(radius=0.1, height=1.0, sections=64)  # along z, z in [-0.5, 0.5]
+    shape = ShapeQuery(cyl.vertices, cyl.faces)
+    pos = np.array([[0.0, 0.0, -0.4], [0.03, -0.02, 0.0], [0.02, 0.0, 0.3]])
+    got = centre_joints(pos, np.array([-1, 0, 1]), shape, max_shift=0.05, iterations=3)
+    np.testing.assert_allclose(got[1, :2], 0.0, atol=2e-3)  # the middle joint is centred
+    assert got[1, 2] == pytest.approx(0.0, abs=2e-3)  # along its bone it stays
+    # the leaf is centred across its bone, never moved along it: it stays at the end of its part
+    bone = (pos[2] - pos[1]) / np.linalg.norm(pos[2] - pos[1])
+    assert abs((got[2] - pos[2]) @ bone) < 1e-9
+    assert np.linalg.norm(got[2, :2]) < 0.1 * np.linalg.norm(pos[2, :2])
+    # allowed to stay half-way off centre: a joint at 30% of the radius is left alone
+    same = centre_joints(np.array([[0, 0, -0.4], [0.03, 0, 0], [0, 0, 0.3]]), np.array([-1, 0, 1]), shape, 0.05,
+                         off_centre=0.5)
+    assert same[1, 0] == pytest.approx(0.03, abs=1e-6)
+
+
+def test_close_joints_merge_and_short_low_probability_leaves_go():
+    from volskel.skeleton.extract import merge_close, short_leaves
+
+    vox = np.array([[0.0, 0, 0], [0.6, 0, 0], [3.0, 0, 0], [3.0, 0.9, 0.0]])
+    np.testing.assert_array_equal(merge_close(vox, 1.0), vox[[0, 2]])
+    np.testing.assert_array_equal(merge_close(vox, 0.0), vox)
+    # root - chest (5) - head (5) with two leaves on the head: a 1-voxel weak spur, a 1-voxel strong one
+    pos = np.array([[0.0, 0, 0], [0, 5, 0], [0, 10, 0], [1, 10, 0], [-1, 10, 0]])
+    parents = np.array([-1, 0, 1, 2, 2])
+    prob = np.array([0.9, 0.9, 0.9, 0.1, 0.8])
+    np.testing.assert_array_equal(short_leaves(pos, parents, prob, length=2.0, min_prob=0.45),
+                                  [False, False, False, True, False])
+    assert not short_leaves(pos, parents, prob, length=0.5, min_prob=0.45).any()  # long enough
+
+
+def test_the_shipped_model_rigs_the_example_symmetrically_without_cross_bones():
+    """The bundled example with the shipped model: no knee-to-knee or foot-to-foot bone (no bone
+    joins the two sides) and every bone has its mirror image."""
+    from pathlib import Path
+
+    from volskel.io.mesh import load_mesh
+    from volskel.model.runtime import Predictor
+    from volskel.pipeline import predict_skeleton
+
+    mesh = load_mesh(Path(__file__).resolve().parents[1] / "examples" / "soup_humanoid.glb")
+    pred = predict_skeleton(mesh, Predictor(backend="onnx"))
+    assert pred.plane.symmetric
+    c = pred.canonical
+    side = pred.plane.side(c.positions)
+    side = np.where(np.abs(side) < 1e-6, 0.0, np.sign(side))
+    assert all(side[p] * side[k] >= 0 for p, k in c.bones)
+    assert is_mirror_symmetric(c, pred.plane)
+    assert (side > 0).sum() >= 6  # two arms and a leg on each side

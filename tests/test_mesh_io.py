@@ -156,3 +156,14 @@ def test_missing_assimp_names_the_package(tmp_path, monkeypatch):
 def test_load_mesh_raises_input_error(tmp_path):
     with pytest.raises(InputError):
         load_mesh(tmp_path / "nothing.obj")
+
+
+def test_assimp_comes_with_the_install(monkeypatch):
+    """FBX/DAE/X read after `pip install` alone: the cmeel-assimp wheel's libassimp is found first."""
+    import volskel.io.assimp as assimp
+
+    monkeypatch.delenv("VOLSKEL_ASSIMP_LIB", raising=False)
+    monkeypatch.setattr(assimp, "_LIB", None)
+    wheel = assimp._wheel_libraries()
+    assert wheel, "cmeel-assimp is a dependency: its libassimp must be installed"
+    assert assimp.library()._name in wheel

@@ -5,8 +5,9 @@ import pytest
 import trimesh
 
 from rigs_util import biped, chain_skeleton
-from volskel.eval.metrics import (bone_directions, cd_b2b, cd_j2b, cd_j2j, chamfer, hungarian_match,
-                                  local_shape_diameter, match_rates, sample_bones, score_rig)
+from volskel.eval.metrics import (bone_directions, bones_outside, cd_b2b, cd_j2b, cd_j2j, chamfer, detour_rate,
+                                  hungarian_match, joint_tolerances, local_shape_diameter, match_rates, sample_bones,
+                                  score_rig)
 from volskel.rig import Skeleton
 
 
@@ -111,3 +112,44 @@ def test_score_uses_longest_bbox_side():
     pred = ref.with_positions(ref.positions + [0, 0, 0.05])
     r = score_rig(pred, ref, v, f)
     assert r.cd_j2j == pytest.approx(0.05 / scale)
+
+
+def test_scores_do_not_depend_on_face_orientation():
+    """An inside-out copy of the mesh (w = -1 inside) gives identical tolerances and scores."""
+    v, f = body_mesh()
+    ref = biped()
+    rng = np.random.default_rng(3)
+    pred = ref.with_positions(ref.positions + rng.normal(0, 0.03, ref.positions.shape))
+    inverted = f[:, ::-1]
+    # (Embree's float32 hit distances differ in the 8th digit with the winding)
+    np.testing.assert_allclose(joint_tolerances(ref, v, f), joint_tolerances(ref, v, inverted), rtol=1e-6)
+    a, b = score_rig(pred, ref, v, f).to_dict(), score_rig(pred, ref, v, inverted).to_dict()
+    assert a == pytest.approx(b, rel=1e-6)
+    # and the tolerance is the local diameter, not the outside fallback (2 x distance to surface)
+    tol = joint_tolerances(ref, v, inverted)
+    assert tol.max() > 0.2
+
+
+def test_bone_out_and_bad_bones_hand_case():
+    cube = trimesh.creation.box(bounds=[[0, 0, 0], [1, 1, 1]])
+    v, f = np.asarray(cube.vertices), np.asarray(cube.faces)
+    # bone 0: (0.5,.5,.5) -> (1.5,.5,.5): samples t = k/23 inside for k <= 11, so 12/24 outside;
+    # bone 1: fully inside, length 0.4
+    s = Skeleton(["a", "b", "c"], [[0.5, 0.5, 0.5], [1.5, 0.5, 0.5], [0.5, 0.9, 0.5]], [-1, 0, 0])
+    out, bad = bones_outside(s, v, f)
+    assert out == pytest.approx(0.5 * 1.0 / 1.4)
+    assert bad == 0.5
+    assert bones_outside(s, v, f[:, ::-1]) == (out, bad)
+    assert bones_outside(Skeleton(["a"], [[0.5, 0.5, 0.5]], [-1]), v, f) == (0.0, 0.0)
+
+
+def test_detour_flags_a_foot_to_foot_bone():
+    # reference: hips at (0,1,0), a leg to each foot at (+-0.3, 0, 0)
+    ref = Skeleton(["hips", "l_foot", "r_foot"], [[0, 1, 0], [0.3, 0, 0], [-0.3, 0, 0]], [-1, 0, 0])
+    good = Skeleton(["hips", "l_knee", "l_foot", "r_foot"], [[0, 1, 0], [0.15, 0.5, 0], [0.3, 0, 0], [-0.3, 0, 0]],
+                    [-1, 0, 1, 0])
+    assert detour_rate(good, ref) == 0.0
+    # the right foot hangs from the left foot: the reference joins them by 2 x 1.044 > 2 x 0.6 + 0.05
+    bad = Skeleton(["hips", "l_foot", "r_foot"], [[0, 1, 0], [0.3, 0, 0], [-0.3, 0, 0]], [-1, 0, 1])
+    assert detour_rate(bad, ref) == 0.5
+    assert detour_rate(ref, ref) == 0.0

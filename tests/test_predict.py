@@ -13,14 +13,16 @@ torch = pytest.importorskip("torch")
 
 @pytest.fixture(scope="module")
 def tiny_model(tmp_path_factory):
-    """An untrained 24³ model: its maps are arbitrary, enough to drive the whole pipeline."""
+    """An untrained 24³ model: its maps are arbitrary, enough to drive the whole pipeline (its peaks
+    are as often just outside the surface as inside, so they are kept: these tests are about the
+    files, not the joints)."""
     from volskel.model.export import export_onnx
     from volskel.model.hourglass import NetConfig, SkeletonNet
 
     torch.manual_seed(0)
     path = tmp_path_factory.mktemp("model") / "tiny.onnx"
     export_onnx(SkeletonNet(NetConfig(grid=24, modules=1)).eval(), path,
-                meta={"extraction": {"sigma": 18.0, "threshold": 0.3}})
+                meta={"extraction": {"sigma": 18.0, "threshold": 0.3, "drop_outside": "none"}})
     return path
 
 

@@ -33,7 +33,8 @@ def test_score_command_table_json_and_failures(tmp_path, run_cli):
     assert code == 0
     assert "m0" in stdout and "mean (3 models)" in stdout and "1 failed: m2" in stdout
     r = json.loads(out.read_text())
-    assert set(r["mean"]) == {"cd_j2j", "cd_j2b", "cd_b2b", "mr_pred", "mr_ref", "iou", "prec", "rec"}
+    assert set(r["mean"]) == {"cd_j2j", "cd_j2b", "cd_b2b", "mr_pred", "mr_ref", "iou", "prec", "rec", "bone_out",
+                              "bad_bones", "detour"}
     assert r["per_model"]["m0"]["cd_j2j"] == 0 and r["per_model"]["m0"]["iou"] == 1
     assert abs(r["per_model"]["m1"]["cd_j2j"] - 0.1 / scale) < 1e-9
     assert r["per_model"]["m2"]["cd_j2j"] == 0.5 and r["per_model"]["m2"]["mr_ref"] == 0

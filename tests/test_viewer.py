@@ -64,8 +64,9 @@ def test_api_roundtrip_and_errors(stub_predictor, example):
 
     from volskel.viewer.app import create_app
 
-    client = TestClient(create_app(stub_predictor, example))
+    client = TestClient(create_app(stub_predictor, example), base_url="http://127.0.0.1:8765")
     cfg = client.get("/api/config").json()
+    client.headers["X-Volskel-Token"] = cfg["token"]
     sid = cfg["initial"]
     model = client.get(f"/api/model?id={sid}").json()
     assert len(model["positions"]) % 3 == 0 and len(model["indices"]) % 3 == 0
@@ -152,3 +153,139 @@ def test_view_command_serves_the_shipped_model(example):
         proc.terminate()
         proc.wait(timeout=10)
     assert cfg["grid"] == 48 and cfg["initial"]
+
+
+@pytest.fixture
+def client(stub_predictor, example):
+    from starlette.testclient import TestClient
+
+    from volskel.viewer.app import create_app
+
+    c = TestClient(create_app(stub_predictor, example), base_url="http://127.0.0.1:8765")
+    c.token = c.get("/api/config").json()["token"]
+    return c
+
+
+def test_only_loopback_hosts_and_the_page_token_are_served(client):
+    """DNS rebinding (a foreign Host) and cross-site requests (no token, a foreign Origin) get nothing."""
+    sid = client.get("/api/config").json()["initial"]
+    assert client.get("/api/config", headers={"Host": "evil.example"}).status_code == 400
+    assert client.get(f"/api/model?id={sid}", headers={"Host": "evil.example:8765"}).status_code == 400
+    assert client.get(f"/api/model?id={sid}").status_code == 403  # no token
+    ok = {"X-Volskel-Token": client.token}
+    assert client.get(f"/api/model?id={sid}", headers=ok).status_code == 200
+    assert client.get(f"/api/model?id={sid}", headers={"Host": "localhost:8765"} | ok).status_code == 200
+    mesh = ("a.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "text/plain")
+    assert client.post("/api/upload", files={"mesh": mesh}, headers={"Origin": "http://evil.example"} | ok
+                       ).status_code == 403
+    assert client.post("/api/upload", files={"mesh": mesh}).status_code == 403
+    assert client.post("/api/upload", files={"mesh": mesh}, headers={"Origin": "http://127.0.0.1:8765"} | ok
+                       ).status_code == 200
+
+
+def test_the_model_opened_with_view_is_never_evicted_and_caches_are_bounded(client):
+    from volskel.viewer.app import MAX_CACHED_PREDICTIONS, MAX_SESSIONS
+
+    ok = {"X-Volskel-Token": client.token}
+    sid = client.get("/api/config").json()["initial"]
+    mesh = ("a.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 3 4\nf 1 4 2\nf 2 4 3\n", "text/plain")
+    for _ in range(MAX_SESSIONS + 4):
+        assert client.post("/api/upload", files={"mesh": mesh}, headers=ok).status_code == 200
+    assert client.get(f"/api/model?id={sid}", headers=ok).status_code == 200
+    for k in range(3 * MAX_CACHED_PREDICTIONS):
+        assert client.get(f"/api/predict?id={sid}&g={0.001 * (k + 1):.3f}", headers=ok).status_code == 200
+    from volskel.viewer import app as viewer_app
+
+    sizes = [len(s.predictions) for s in viewer_app.LAST_VIEWER.sessions.values()]
+    assert max(sizes) <= MAX_CACHED_PREDICTIONS and len(viewer_app.LAST_VIEWER.sessions) <= MAX_SESSIONS
+
+
+def test_upload_limit_is_enforced_while_streaming(client, monkeypatch):
+    """A chunked upload (no Content-Length) is refused once it passes the limit: the server stops
+    reading instead of buffering the whole body first."""
+    import asyncio
+
+    from volskel.viewer import app as viewer_app
+
+    monkeypatch.setattr(viewer_app, "MAX_UPLOAD_BYTES", 1 << 20)
+    pulled, sent = [], []
+
+    async def receive():
+        pulled.append(1)
+        return {"type": "http.request", "body": b"x" * 65536, "more_body": len(pulled) < 1000}
+
+    async def send(message):
+        sent.append(message)
+
+    scope = {"type": "http", "asgi": {"version": "3.0"}, "http_version": "1.1", "method": "POST", "scheme": "http",
+             "path": "/api/upload", "raw_path": b"/api/upload", "query_string": b"", "root_path": "",
+             "server": ("127.0.0.1", 8765), "client": ("127.0.0.1", 5000),
+             "headers": [(b"host", b"127.0.0.1:8765"), (b"x-volskel-token", client.token.encode()),
+                         (b"content-type", b"multipart/form-data; boundary=b"), (b"transfer-encoding", b"chunked")]}
+    asyncio.run(client.app(scope, receive, send))
+    assert sent[0]["status"] == 400 and b"too large" in sent[1]["body"]
+    assert len(pulled) < 30  # ~1 MB read, not 65 MB
+
+
+def test_upload_and_download_edge_cases(client):
+    ok = {"X-Volskel-Token": client.token}
+    mesh = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 3 4\nf 1 4 2\nf 2 4 3\n"
+    two = client.post("/api/upload", files=[("mesh", ("a.obj", mesh, "text/plain")), ("mesh", ("b.obj", mesh, "text/plain"))],
+                      headers=ok)
+    assert two.status_code == 400 and "error" in two.json()
+    empty = client.post("/api/upload", files={"mesh": ("empty.obj", b"", "text/plain")}, headers=ok)
+    assert empty.status_code == 400
+    msg = empty.json()["error"]
+    assert "empty.obj" in msg and "/tmp" not in msg and "upload.obj" not in msg
+    up = client.post("/api/upload", files={"mesh": ("Élan vital 鳥.obj", mesh, "text/plain")}, headers=ok).json()
+    r = client.get(f"/api/glb?id={up['id']}&g=0.02&token={client.token}")
+    assert r.status_code == 200 and r.content[:4] == b"glTF"
+    assert "filename*=UTF-8''%C3%89lan%20vital%20%E9%B3%A5_rig.glb" in r.headers["content-disposition"]
+
+
+def test_heavy_work_does_not_block_the_page(stub_predictor, example):
+    """While a large mesh is being analysed, GET / still answers at once."""
+    import urllib.request
+
+    import trimesh
+    import uvicorn
+
+    from volskel.viewer.app import create_app
+
+    big = trimesh.creation.icosphere(subdivisions=7)  # 328k faces: seconds of features
+    data = big.export(file_type="ply")
+    port = _free_port()
+    server = uvicorn.Server(uvicorn.Config(create_app(stub_predictor, example), host="127.0.0.1", port=port,
+                                           log_level="warning"))
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    try:
+        for _ in range(600):
+            if server.started:
+                break
+            time.sleep(0.1)
+        base = f"http://127.0.0.1:{port}"
+        with urllib.request.urlopen(f"{base}/api/config", timeout=10) as r:
+            token = json.loads(r.read())["token"]
+        done = {}
+
+        def upload():
+            import httpx
+
+            t0 = time.perf_counter()
+            httpx.post(f"{base}/api/upload", files={"mesh": ("big.ply", data)}, headers={"X-Volskel-Token": token},
+                       timeout=300)
+            done["upload"] = time.perf_counter() - t0
+
+        worker = threading.Thread(target=upload)
+        worker.start()
+        time.sleep(1.0)  # the upload is being analysed now
+        t0 = time.perf_counter()
+        with urllib.request.urlopen(f"{base}/", timeout=30) as r:
+            assert r.status == 200
+        page = time.perf_counter() - t0
+        worker.join(timeout=300)
+        assert done["upload"] > 2.0 and page < 0.5 * done["upload"], (page, done)
+    finally:
+        server.should_exit = True
+        thread.join(timeout=10)

@@ -1,5 +1,8 @@
 """0 A.D. import: PMD parsing, the frame conversion and the joint rules, on hand-made fixtures."""
 
+from pathlib import Path
+
+import igl
 import numpy as np
 import pytest
 import trimesh
@@ -8,6 +11,8 @@ from volskel.data.zeroad.convert import HELPER_BONE, _swap_side, convert_pmd
 from volskel.data.zeroad.pmd import PMD, parse_pmd, write_pmd
 from volskel.data.zeroad.skeletons import parse_skeleton_xml
 from volskel.errors import InputError
+
+DATASET = Path(__file__).resolve().parents[1] / "data" / "zeroad"
 
 XML = b"""<skeletons><standard_skeleton id="Test" title="Test">
   <bone name="root">
@@ -40,8 +45,12 @@ def fixture_pmd(face_game_front=True):
     head = v[:, 2] * s > 1.05  # the caps; the ring at |z| = 1 belongs to the body
     bi[:, 0] = np.where(head, 2, np.where(v[:, 2] * s < -1.05, 4, 1))
     bw[:, 0] = 1.0
+    # PMD's real winding: clockwise seen from outside in these (left-handed game) coordinates,
+    # i.e. negative signed volume when read as right-handed, as every 0 A.D. mesh has
+    faces = np.asarray(cap.faces)[:, ::-1]
+    assert trimesh.Trimesh(v, faces, process=False).volume < 0
     return PMD(4, v, np.asarray(cap.vertex_normals), np.zeros((len(v), 1, 2), np.float32), bi, bw,
-               np.asarray(cap.faces), bones_t, q, [("prop_head", np.zeros(3), np.array([0, 0, 0, 1.0]), 2)])
+               faces, bones_t, q, [("prop_head", np.zeros(3), np.array([0, 0, 0, 1.0]), 2)])
 
 
 def test_pmd_roundtrip_and_exact_end():
@@ -82,8 +91,10 @@ def test_joint_rules_and_frame():
     # game faces -z: after conversion the head is at +z, and no turn was needed
     assert not rig.turned
     assert rig.skeleton.positions[1, 2] > 0.5
-    # faces stay outward: positive signed volume
+    # faces come out outward: positive signed volume, winding number +1 at the joints
     assert trimesh.Trimesh(rig.vertices, rig.faces, process=False).volume > 0
+    w = igl.fast_winding_number(rig.vertices, rig.faces.astype(np.int64), rig.skeleton.positions)
+    np.testing.assert_allclose(w, 1.0, atol=0.05)
     # weights rows sum to 1 and follow the body parts
     W = rig.skeleton.weights.toarray()
     np.testing.assert_allclose(W.sum(axis=1), 1)
@@ -105,3 +116,18 @@ def test_side_names_and_helpers():
         assert HELPER_BONE.search(n), n
     for n in ("hip", "spine1", "head", "forearm_L", "tail_tip"):
         assert not HELPER_BONE.search(n), n
+
+
+@pytest.mark.skipif(not (DATASET / "meta.json").is_file(), reason="needs data/zeroad (volskel data zeroad)")
+def test_real_package_output_is_outward():
+    """Every converted 0 A.D. mesh has positive signed volume and w = +1 at most of its joints
+    (game meshes are open and layered, so a few joints sit in gaps)."""
+    from volskel.io.dataset import RigDataset
+
+    ds = RigDataset(DATASET)
+    for mid in ds.ids():
+        mesh, rig = ds.load(mid)
+        v, f = np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64)
+        assert trimesh.Trimesh(v, f, process=False).volume > 0, mid
+        w = igl.fast_winding_number(v, f, rig.positions)
+        assert np.median(w) > 0.5, mid

@@ -14,14 +14,21 @@ from . import __version__
 from .errors import VolskelError
 
 
+class _Parser(argparse.ArgumentParser):
+    """Usage errors on one line, exit code 2 (subcommand parsers inherit the class)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def _parser() -> argparse.ArgumentParser:
     from . import commands
 
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="volskel",
         description="Animation skeletons for 3D character meshes (volumetric networks, Xu et al. 3DV 2019).")
     parser.add_argument("--version", action="version", version=f"volskel {__version__}")
-    common = argparse.ArgumentParser(add_help=False)
+    common = _Parser(add_help=False)
     common.add_argument("-v", "--verbose", action="store_true", help="print the time of each stage")
     common.add_argument("--debug", action="store_true", help="show full tracebacks of internal errors")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")

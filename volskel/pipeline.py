@@ -10,9 +10,10 @@ import trimesh
 from .features import Features, SymmetryPlane, compute_features, detect_symmetry
 from .rig import Skeleton
 from .skeleton import ExtractionSettings, extract_skeleton
+from .skeleton.shape import ShapeQuery
 from .util import Timer
 
-DEFAULT_GRANULARITY = 0.02
+from .defaults import DEFAULT_GRANULARITY  # noqa: F401  (re-exported)
 
 
 @dataclass
@@ -36,6 +37,11 @@ def settings_for(predictor, **overrides) -> ExtractionSettings:
     return ExtractionSettings(**tuned)
 
 
+def shape_query(feats: Features) -> ShapeQuery | None:
+    """The exact mesh of the features, for extraction (None for features loaded from a file)."""
+    return ShapeQuery(feats.vertices, feats.faces) if feats.vertices is not None else None
+
+
 def analyse(mesh: trimesh.Trimesh, grid: int, up: str = "+y", front: str = "+z", timer: Timer | None = None
             ) -> tuple[Features, SymmetryPlane]:
     """Features and symmetry plane of a mesh (the part of prediction that does not depend on g)."""
@@ -55,7 +61,8 @@ def run_network_and_extract(feats: Features, plane: SymmetryPlane, predictor, gr
     with timer("network"):
         jp, bp = predictor.predict(feats.channels, granularity, channel_index)
     with timer("extraction"):
-        canon = extract_skeleton(jp, bp, feats.mask, feats.grid, plane, settings or settings_for(predictor))
+        canon = extract_skeleton(jp, bp, feats.mask, feats.grid, plane, settings or settings_for(predictor),
+                                 shape_query(feats), feats.surface)
     skel = canon.with_positions(feats.normalization.to_input(canon.positions))
     return Prediction(skel, canon, feats, plane, jp, bp, timer.seconds)
 

@@ -10,8 +10,6 @@ import time
 from pathlib import Path
 from typing import Iterator
 
-from tqdm.auto import tqdm
-
 
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
@@ -19,9 +17,19 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
 
     A crash or error inside the block never leaves a half-written ``path`` behind.
     """
+    from .errors import InputError
+
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp" + path.suffix, dir=path.parent)
+    if path.is_dir():
+        raise InputError(f"cannot write {path}: it is a folder")
+    blocking = next((p for p in path.parents if p.exists() and not p.is_dir()), None)
+    if blocking is not None:
+        raise InputError(f"cannot write {path}: {blocking} is a file, not a folder")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp" + path.suffix, dir=path.parent)
+    except OSError as exc:  # read-only, a file where a folder should be, no space, no permission
+        raise InputError(f"cannot write {path}: {exc.strerror or exc}") from None
     os.close(fd)
     tmp = Path(tmp)
     umask = os.umask(0)
@@ -30,6 +38,8 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     try:
         yield tmp
         os.replace(tmp, path)
+    except OSError as exc:
+        raise InputError(f"cannot write {path}: {exc.strerror or exc}") from None
     finally:
         if tmp.exists():
             tmp.unlink()
@@ -71,4 +81,25 @@ def progress(iterable=None, **kwargs):
     kwargs.setdefault("file", sys.stderr)
     kwargs.setdefault("dynamic_ncols", True)
     kwargs.setdefault("disable", None)  # None: disabled automatically on non-TTY
+    from tqdm.auto import tqdm  # here, not at the top: `volskel --help` stays light
+
     return tqdm(iterable, **kwargs)
+
+
+def number_in(lo: float, hi: float, lo_open: bool = True, hi_open: bool = False):
+    """An argparse type: a finite float in the interval lo..hi (open or closed at each end)."""
+    import argparse
+    import math
+
+    def parse(text: str) -> float:
+        try:
+            x = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        ok = math.isfinite(x) and (x > lo if lo_open else x >= lo) and (x < hi if hi_open else x <= hi)
+        if not ok:
+            interval = f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
+            raise argparse.ArgumentTypeError(f"must be a number in {interval}, got {text}")
+        return x
+
+    return parse

@@ -7,6 +7,8 @@ import os
 import time
 from pathlib import Path
 
+from ..paths import resolve
+
 
 def _default_cache() -> Path:
     return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "volskel"
@@ -16,7 +18,7 @@ def cmd_zeroad(args) -> int:
     from ..data.zeroad.build import build_zeroad
 
     t0 = time.perf_counter()
-    summary = build_zeroad(Path(args.out), Path(args.cache), Path(args.deb) if args.deb else None, args.resplit)
+    summary = build_zeroad(resolve(args.out), Path(args.cache), Path(args.deb) if args.deb else None, args.resplit)
     print(json.dumps(summary, indent=1))
     print(f"wrote {summary['models']} rigs to {args.out} in {time.perf_counter() - t0:.1f} s")
     return 0
@@ -26,7 +28,7 @@ def cmd_synth(args) -> int:
     from ..data.synth.generate import generate_dataset
 
     t0 = time.perf_counter()
-    summary = generate_dataset(Path(args.out), args.count, args.seed, workers=args.workers, start=args.start)
+    summary = generate_dataset(resolve(args.out), args.count, args.seed, workers=args.workers, start=args.start)
     dt = time.perf_counter() - t0
     print(json.dumps(summary["per_body_plan"], indent=1))
     print(f"wrote {summary['written']} characters ({summary['skipped']} already there) to {args.out} "
@@ -38,7 +40,7 @@ def cmd_build(args) -> int:
     from ..data.shards import build_shards
 
     t0 = time.perf_counter()
-    summary = build_shards(Path(args.source), Path(args.out), grid=args.grid, augment=args.augment,
+    summary = build_shards(resolve(args.source), resolve(args.out), grid=args.grid, augment=args.augment,
                            split=args.split, workers=args.workers, seed=args.seed, shard_size=args.shard_size,
                            limit=args.limit)
     dt = time.perf_counter() - t0

@@ -15,11 +15,11 @@ def cmd_eval(args) -> int:
         return 0
     if not args.data:
         raise InputError("give a dataset folder (or --compare A.json B.json)")
-    from ..eval.runner import BASELINES, evaluate, markdown_table, write_report
+    from ..eval.runner import BASELINES, REFERENCE, evaluate, markdown_table, write_report
     from ..io.dataset import RigDataset
 
     data = RigDataset(args.data)
-    methods = ["volskel", *BASELINES] if args.method == "all" else args.method.split(",")
+    methods = ["volskel", *BASELINES, REFERENCE] if args.method == "all" else args.method.split(",")
     predictor = None
     if any(m.startswith("volskel") for m in methods):
         from ..model.runtime import Predictor
@@ -36,18 +36,22 @@ def cmd_eval(args) -> int:
 
 
 def register(sub, common) -> None:
-    from ..pipeline import DEFAULT_GRANULARITY
+    from ..defaults import DEFAULT_GRANULARITY
+    from ..util import number_in
 
     p = sub.add_parser("eval", parents=[common], help="evaluate volskel and baselines on a dataset",
-                       description="Run methods (volskel, mcf, thinning, volskel-euclidean) on every model of a "
-                                   "RigNet-layout dataset, score them, write results.json, results.md and pictures.")
+                       description="Run methods (volskel, mcf, thinning, volskel-euclidean, reference) on every model "
+                                   "of a RigNet-layout dataset, score them (joint metrics and the topology metrics "
+                                   "bone out, bad bones, detour), write results.json, results.md and pictures.")
     p.add_argument("data", nargs="?", help="dataset folder (obj/, rig_info/)")
     p.add_argument("--split", default="test", help="split to evaluate (default test; 'all' for every model)")
-    p.add_argument("--method", default="volskel", help="volskel, mcf, thinning, volskel-euclidean, a comma list, or all")
+    p.add_argument("--method", default="volskel",
+                   help="volskel, mcf, thinning, volskel-euclidean, reference (the reference rig itself: its own "
+                        "bone out and bad bones), a comma list, or all")
     p.add_argument("--out", default="eval_out", help="output folder")
     p.add_argument("--weights", help="model for the volskel methods (default: the shipped one)")
     p.add_argument("--name", help="report the volskel method under this name (e.g. an ablation)")
-    p.add_argument("--granularity", type=float, default=DEFAULT_GRANULARITY)
+    p.add_argument("--granularity", type=number_in(0.0, 1.0, lo_open=False), default=DEFAULT_GRANULARITY)
     p.add_argument("--timeout", type=float, default=300.0, help="seconds per model and method")
     p.add_argument("--no-pictures", action="store_true")
     p.add_argument("--compare", nargs="+", metavar="RESULTS_JSON", help="print a side-by-side table of results files")

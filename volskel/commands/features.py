@@ -15,8 +15,7 @@ def grid_size(value: str) -> int:
 
 def add_mesh_options(p, frame: bool = True) -> None:
     """--max-faces and (with ``frame``) --up and --front, shared by the commands that read a mesh."""
-    from ..io.mesh import DEFAULT_MAX_FACES
-    from ..io.normalize import AXES
+    from ..defaults import AXES, DEFAULT_MAX_FACES
 
     if frame:
         p.add_argument("--up", default="+y", choices=list(AXES), help="the input's up axis (default +y)")

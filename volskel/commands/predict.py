@@ -9,21 +9,58 @@ from pathlib import Path
 FORMATS = ("glb", "txt", "bvh")
 
 
-def _targets(src: Path, out: str | None, fmt: str, batch: bool) -> list[Path]:
-    """The files to write for one input mesh."""
+def _targets(src: Path, out: str | None, fmt: str, batch: bool, stem: str | None = None) -> list[Path]:
+    """The files to write for one input mesh (``stem``: the batch's name for it)."""
+    from ..errors import InputError
+
     formats = FORMATS if fmt == "all" else (fmt,)
-    if out and not batch and Path(out).suffix.lower() in tuple(f".{f}" for f in FORMATS) and not Path(out).is_dir():
-        if fmt == "all":
-            base = Path(out).with_suffix("")
-            return [base.with_suffix(f".{f}") for f in formats]
-        return [Path(out)]
+    suffix = Path(out).suffix.lower() if out else ""
+    if out and not batch and not Path(out).is_dir() and suffix:
+        if suffix not in tuple(f".{f}" for f in FORMATS):
+            raise InputError(f"cannot write a rig as '{suffix}' ({out}): use .glb, .txt or .bvh, or a folder")
+        targets = [Path(out).with_suffix(f".{f}") for f in formats] if fmt == "all" else [Path(out)]
+        if any(t.resolve() == src.resolve() for t in targets):
+            raise InputError(f"{out} is the input mesh: choose another output")
+        return targets
     folder = Path(out) if out else src.parent
     # a batch writes OUT/<stem>.<ext> (RigNet layout: `volskel score` reads it as is); a single mesh,
     # or a batch target that would overwrite its own input, gets <stem>_rig.<ext>
-    names = [folder / f"{src.stem if batch else src.stem + '_rig'}.{f}" for f in formats]
+    stem = stem or src.stem
+    names = [folder / f"{stem if batch else stem + '_rig'}.{f}" for f in formats]
     if any(t.resolve() == src.resolve() for t in names):
-        names = [folder / f"{src.stem}_rig.{f}" for f in formats]
+        names = [folder / f"{stem}_rig.{f}" for f in formats]
     return names
+
+
+def written_by_volskel(path: Path) -> bool:
+    """True for a glTF/GLB whose asset says volskel wrote it (a batch never rigs its own outputs)."""
+    import json
+    import struct
+
+    ext = path.suffix.lower()
+    if ext not in (".glb", ".gltf"):
+        return False
+    try:
+        with open(path, "rb") as fh:
+            if ext == ".glb":
+                head = fh.read(20)
+                if len(head) < 20 or head[:4] != b"glTF":
+                    return False
+                doc = json.loads(fh.read(struct.unpack_from("<I", head, 12)[0]))
+            else:
+                doc = json.load(fh)
+        return str(doc.get("asset", {}).get("generator", "")).startswith("volskel")
+    except (OSError, ValueError, AttributeError):
+        return False  # not ours to judge: the loader reports what is wrong with it
+
+
+def batch_stems(meshes: list[Path]) -> dict[Path, str]:
+    """Each mesh's output stem: its own, or ``<stem>_<ext>`` where two inputs share a stem
+    (``same.obj`` and ``same.ply`` would otherwise write one ``same.glb``)."""
+    count: dict[str, int] = {}
+    for m in meshes:
+        count[m.stem] = count.get(m.stem, 0) + 1
+    return {m: m.stem if count[m.stem] == 1 else f"{m.stem}_{m.suffix[1:].lower()}" for m in meshes}
 
 
 def predict_one(src: Path, targets: list[Path], predictor, args, timer=None) -> dict:
@@ -62,7 +99,9 @@ def cmd_predict(args) -> int:
     from ..model.runtime import Predictor
     from ..util import Timer, progress
 
-    src = Path(args.input)
+    from ..paths import resolve
+
+    src = resolve(args.input)
     if not src.exists():
         raise InputError(f"no such file or folder: {src}")
     predictor = Predictor(args.weights, backend=args.backend, device=args.device)
@@ -75,16 +114,18 @@ def cmd_predict(args) -> int:
         if args.verbose:
             timer.report()
         return 0
-    meshes = sorted(p for p in src.iterdir() if p.is_file() and p.suffix.lower() in MESH_FORMATS)
+    meshes = sorted(p for p in src.iterdir() if p.is_file() and p.suffix.lower() in MESH_FORMATS
+                    and not written_by_volskel(p))
     if not meshes:
         raise InputError(f"{src}: no mesh files ({' '.join(MESH_FORMATS)})")
-    out = Path(args.output) if args.output else src.parent / f"{src.name}_rigs"
+    out = Path(args.output) if args.output else src.resolve().parent / f"{src.resolve().name}_rigs"
     if out.exists() and not out.is_dir():
         raise InputError(f"{out} exists and is not a folder")
+    stems = batch_stems(meshes)
     failed, t0 = [], time.perf_counter()
     for m in progress(meshes, desc="rigging", unit="mesh"):
         try:
-            predict_one(m, _targets(m, str(out), args.format, batch=True), predictor, args)
+            predict_one(m, _targets(m, str(out), args.format, batch=True, stem=stems[m]), predictor, args)
         except VolskelError as exc:
             failed.append((m.name, str(exc)))
         except Exception as exc:  # one broken file never stops a batch
@@ -97,7 +138,8 @@ def cmd_predict(args) -> int:
 
 
 def register(sub, common) -> None:
-    from ..pipeline import DEFAULT_GRANULARITY
+    from ..defaults import DEFAULT_GRANULARITY
+    from ..util import number_in
     from .features import add_mesh_options
 
     p = sub.add_parser("predict", parents=[common], help="predict the skeleton of a mesh (or a folder of meshes)",
@@ -106,14 +148,14 @@ def register(sub, common) -> None:
     p.add_argument("input", help="a mesh file, or a folder of meshes (batch)")
     p.add_argument("-o", "--output", help="a .glb/.txt/.bvh file, or a folder (default: beside the input)")
     p.add_argument("--format", choices=FORMATS + ("all",), default="glb", help="rig format(s) (default glb)")
-    p.add_argument("--granularity", type=float, default=DEFAULT_GRANULARITY,
+    p.add_argument("--granularity", type=number_in(0.0, 1.0, lo_open=False), default=DEFAULT_GRANULARITY,
                    help=f"skeleton detail, 0..1: smaller gives more joints in thin parts (default {DEFAULT_GRANULARITY})")
     p.add_argument("--preview", action="store_true", help="also write a PNG of the rig (front and side)")
     p.add_argument("--weights", help="a model (.onnx, or .pt with torch); default: the shipped model")
     p.add_argument("--backend", choices=["auto", "onnx", "torch"], default="auto")
     p.add_argument("--device", choices=["cpu", "cuda"], default="cpu")
     p.add_argument("--no-skin", dest="skin", action="store_false", help="write the GLB without skin weights")
-    p.add_argument("--sigma", type=float, help="override the soft-NMS width (voxels at 88³)")
-    p.add_argument("--threshold", type=float, help="override the soft-NMS stop threshold")
+    p.add_argument("--sigma", type=number_in(0.0, 1e3), help="override the soft-NMS width (voxels at 88³)")
+    p.add_argument("--threshold", type=number_in(0.0, 1.0, hi_open=True), help="override the soft-NMS stop threshold")
     add_mesh_options(p)
     p.set_defaults(func=cmd_predict)

@@ -5,24 +5,31 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import numpy as np
-
 
 def score_predictions(data, pred_dir: Path, split: str | None = None, progress=True) -> dict:
     """Score ``pred_dir/<id>.txt`` for every model of the RigDataset ``data`` (or one split).
 
-    Returns {"mean": {metric: value}, "per_model": {id: {...}}, "failures": [{"id", "reason"}]};
-    a missing or unreadable prediction is a failure scored with the worst values.
+    Returns {"mean": {metric: value}, "per_category": {category: {metric: value, "count"}},
+    "per_model": {id: {...}}, "failures": [{"id", "reason"}], "reference": {"bone_out", "bad_bones"}
+    (the reference rigs' own means)}; a missing or unreadable prediction is a failure scored with
+    the worst values.
     """
+    import numpy as np
+
     from ..errors import VolskelError
-    from ..eval.metrics import METRICS, RigScore, score_rig
+    from ..eval.metrics import METRICS, RigScore, bones_outside, score_rig
     from ..io.rignet import read_rignet
     from ..util import progress as bar
 
     per_model, failures = {}, []
     ids = data.ids(split)
+    broken = []
     for model_id in bar(ids, desc="scoring", unit="model", disable=None if progress else True):
-        mesh, ref = data.load(model_id)
+        try:
+            mesh, ref = data.load(model_id)
+        except VolskelError as exc:  # a broken reference: listed, not scored
+            broken.append({"id": model_id, "reason": str(exc)})
+            continue
         p = pred_dir / f"{model_id}.txt"
         try:
             pred = read_rignet(p)
@@ -32,9 +39,17 @@ def score_predictions(data, pred_dir: Path, split: str | None = None, progress=T
             failures.append({"id": model_id, "reason": str(exc)})
             row = RigScore.worst().to_dict() | {"joints_pred": 0, "joints_ref": len(ref), "failed": True}
         row["category"] = data.category(model_id)
+        row["ref_bone_out"], row["ref_bad_bones"] = bones_outside(ref, mesh.vertices, mesh.faces)
         per_model[model_id] = row
-    mean = {k: float(np.mean([r[k] for r in per_model.values()])) if per_model else float("nan") for k in METRICS}
-    return {"mean": mean, "per_model": per_model, "failures": failures, "count": len(per_model)}
+    rows = list(per_model.values())
+    mean = lambda rs, keys: {k: float(np.mean([r[k] for r in rs])) if rs else None for k in keys}  # noqa: E731
+    cats = sorted({r["category"] for r in rows})
+    return {"mean": mean(rows, METRICS),
+            "per_category": {c: mean([r for r in rows if r["category"] == c], METRICS)
+                             | {"count": sum(r["category"] == c for r in rows)} for c in cats},
+            "reference": {k: v for k, v in zip(("bone_out", "bad_bones"),
+                                                mean(rows, ("ref_bone_out", "ref_bad_bones")).values())},
+            "per_model": per_model, "failures": failures, "broken_references": broken, "count": len(per_model)}
 
 
 def format_table(result: dict, per_model: bool = True) -> str:
@@ -48,10 +63,18 @@ def format_table(result: dict, per_model: bool = True) -> str:
             lines.append(f"{mid[:28]:<28s} {js:>7s} " + " ".join(f"{r[m]:8.4f}" for m in METRICS)
                          + ("  FAILED" if r.get("failed") else ""))
         lines.append("-" * len(head))
+    if not result["count"]:
+        lines.append("no models")
+        return "\n".join(lines)
     lines.append(f"{'mean (' + str(result['count']) + ' models)':<28s} {'':>7s} "
                  + " ".join(f"{result['mean'][m]:8.4f}" for m in METRICS))
+    ref = result["reference"]
+    lines.append(f"reference rigs: bone_out {ref['bone_out']:.4f}, bad_bones {ref['bad_bones']:.4f}")
     if result["failures"]:
         lines.append(f"{len(result['failures'])} failed: " + ", ".join(f["id"] for f in result["failures"]))
+    if result.get("broken_references"):
+        lines.append("not scored (broken reference): " + ", ".join(f"{b['id']} ({b['reason']})"
+                                                               for b in result["broken_references"]))
     return "\n".join(lines)
 
 
@@ -60,8 +83,10 @@ def cmd_score(args) -> int:
     from ..io.dataset import RigDataset
     from ..util import write_text_atomic
 
+    from ..paths import resolve
+
     data = RigDataset(args.data)
-    pred_dir = Path(args.pred_dir)
+    pred_dir = resolve(args.pred_dir)
     if not pred_dir.is_dir():
         raise InputError(f"no such folder: {pred_dir}")
     result = score_predictions(data, pred_dir, args.split)
@@ -75,7 +100,11 @@ def register(sub, common) -> None:
     p = sub.add_parser("score", parents=[common], help="score predicted rigs against a RigNet-layout dataset",
                        description="Score PRED_DIR/<id>.txt (RigNet text) against DATA/rig_info/<id>.txt: "
                                    "CD-J2J, CD-J2B, CD-B2B (/ longest bbox side), MR-pred, MR-ref, joint IoU, "
-                                   "precision, recall. Missing predictions count as failures with the worst values.")
+                                   "precision, recall, and the topology metrics bone_out (share of bone length "
+                                   "outside the mesh), bad_bones (bones > 25% outside) and detour (bones whose ends "
+                                   "the reference tree joins by a far longer path); the reference rigs' own "
+                                   "bone_out and bad_bones too. Missing predictions count as failures with the "
+                                   "worst values.")
     p.add_argument("data", help="dataset folder with obj/ and rig_info/")
     p.add_argument("pred_dir", help="folder of predicted <id>.txt rigs")
     p.add_argument("--split", help="score only this split (split.json or <split>_final.txt)")

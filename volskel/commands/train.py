@@ -19,7 +19,9 @@ def cmd_train(args) -> int:
     if args.steps:
         cfg.steps = args.steps
     if args.out:
-        cfg.out = args.out
+        from ..paths import resolve
+
+        cfg.out = str(resolve(args.out))
     trainer = Trainer(cfg, resume=args.resume, device=args.device)
     if trainer.rank == 0:
         print(f"training {cfg.name}: {len(trainer.train_set)} samples, {len(trainer.val_set)} validation, "
@@ -31,13 +33,25 @@ def cmd_train(args) -> int:
 
 
 def cmd_export(args) -> int:
+    from ..errors import InputError, MissingDependencyError
+    from ..paths import resolve
+
+    try:
+        import torch
+    except ImportError as exc:
+        raise MissingDependencyError("exporting a checkpoint needs PyTorch: pip install 'volskel[train]'") from exc
     from ..model.export import export_onnx
     from ..train.loop import load_model
 
-    import torch
-
-    model = load_model(args.checkpoint)
-    state = torch.load(args.checkpoint, map_location="cpu", weights_only=False)
+    ckpt = resolve(args.checkpoint)
+    if not ckpt.is_file():
+        raise InputError(f"no such checkpoint: {ckpt} (volskel train writes OUT/best.pt)")
+    try:
+        model = load_model(ckpt)
+        state = torch.load(ckpt, map_location="cpu", weights_only=False)
+    except Exception as exc:  # not a checkpoint of ours: one line naming the file
+        detail = str(exc).strip().splitlines()[0][:160] if str(exc).strip() else type(exc).__name__
+        raise InputError(f"cannot load the checkpoint {ckpt}: {detail}") from None
     export_onnx(model, args.output, meta={"step": state.get("step"), "val_loss": state.get("val_loss"),
                                           "config": state.get("config"), "channels": state.get("channels")})
     print(f"wrote {args.output} and {Path(args.output).with_suffix('.json')}")

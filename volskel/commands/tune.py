@@ -13,11 +13,16 @@ def cmd_tune(args) -> int:
     predictor = Predictor(args.weights)
     result = tune_extraction([RigDataset(d) for d in args.data], args.split, predictor, args.granularity, args.limit)
     table, best = result["table"], result["best"]
-    print(f"{'sigma':>6s} {'t':>7s} {'CD-J2J':>8s} {'MR-ref':>7s} {'IoU':>6s} {'joints':>7s}")
+    print(f"{'sigma':>6s} {'t':>7s} {'CD-J2J':>8s} {'MR-ref':>7s} {'IoU':>6s} {'bad bones':>9s} {'joints':>7s}")
     for row in sorted(table, key=lambda r: (r["sigma"], r["threshold"])):
         mark = " *" if row is best else ""
         print(f"{row['sigma']:6.1f} {row['threshold']:7.3f} {100 * row['cd_j2j']:8.2f} {100 * row['mr_ref']:7.1f} "
-              f"{100 * row['iou']:6.1f} {row['joints']:7.1f}{mark}")
+              f"{100 * row['iou']:6.1f} {100 * row['bad_bones']:9.2f} {row['joints']:7.1f}{mark}")
+    print(f"reference rigs' bad bones: {100 * result['reference_bad_bones']:.2f}% (the most a setting may have)")
+    print(f"best (sigma {best['sigma']}, t {best['threshold']}) per dataset:")
+    for name, r in best["per_dataset"].items():
+        print(f"  {name}: CD-J2J {100 * r['cd_j2j']:.2f}%, MR-ref {100 * r['mr_ref']:.1f}%, IoU {100 * r['iou']:.1f}%, "
+              f"bad bones {100 * r['bad_bones']:.2f}%, {r['joints']:.1f} joints")
     if args.save:
         save_tuned(Path(predictor.path), result)
         print(f"saved sigma={best['sigma']} threshold={best['threshold']} in {Path(predictor.path).with_suffix('.json')}")
@@ -25,16 +30,18 @@ def cmd_tune(args) -> int:
 
 
 def register(sub, common) -> None:
-    from ..pipeline import DEFAULT_GRANULARITY
+    from ..defaults import DEFAULT_GRANULARITY
+    from ..util import number_in
 
     p = sub.add_parser("tune", parents=[common], help="tune the extraction settings of a model on validation data",
                        description="Grid-search the soft-NMS width and stop threshold on a dataset split "
-                                   "(default val): the best joint IoU among settings within 5% of the lowest mean CD-J2J, each dataset "
+                                   "(default val): among the settings with no more bad bones than the reference rigs "
+                                   "have, the best joint IoU within 5% of the lowest mean CD-J2J, each dataset "
                                    "weighing the same; --save records them in the model's JSON.")
     p.add_argument("data", nargs="+", help="RigNet-layout dataset folder(s)")
     p.add_argument("--split", default="val")
     p.add_argument("--weights", help="model (.onnx with a .json beside it); default: the shipped one")
-    p.add_argument("--granularity", type=float, default=DEFAULT_GRANULARITY)
+    p.add_argument("--granularity", type=number_in(0.0, 1.0, lo_open=False), default=DEFAULT_GRANULARITY)
     p.add_argument("--limit", type=int, help="at most N models per dataset")
     p.add_argument("--save", action="store_true", help="write the best settings into the model's JSON")
     p.set_defaults(func=cmd_tune)

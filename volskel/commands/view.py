@@ -25,6 +25,18 @@ def cmd_serve(args) -> int:
     return _run(args, None)
 
 
+def port_number(text: str) -> int:
+    import argparse
+
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a port number: {text!r}") from None
+    if not 1 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"a port is 1..65535, got {port}")
+    return port
+
+
 def register(sub, common) -> None:
     for name, help_text, fn in (("view", "open a mesh in the local web viewer", cmd_view),
                                 ("serve", "start the local web viewer (drag and drop meshes into it)", cmd_serve)):
@@ -34,7 +46,7 @@ def register(sub, common) -> None:
                                        "pose preview. Bound to localhost only.")
         if name == "view":
             p.add_argument("file", help="a mesh file")
-        p.add_argument("--port", type=int, default=8765)
+        p.add_argument("--port", type=port_number, default=8765, help="port on 127.0.0.1 (default 8765)")
         p.add_argument("--weights", help="model (default: the shipped one)")
         p.add_argument("--no-browser", action="store_true", help="do not open a browser")
         p.set_defaults(func=fn)

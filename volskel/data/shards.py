@@ -141,6 +141,11 @@ class ShardReader:
 
     def __init__(self, folder: str | os.PathLike):
         self.folder = Path(folder)
+        if not (self.folder / "manifest.json").is_file():
+            from ..errors import InputError
+
+            raise InputError(f"no training shards in {self.folder}: build them with `volskel data build` "
+                             "(bench/build_training_data.sh builds every folder the shipped configs use)")
         manifest = json.loads((self.folder / "manifest.json").read_text())
         self.settings = manifest["settings"]
         self.samples = manifest["samples"]

@@ -21,7 +21,16 @@ BONE_SAMPLE_STEP = 0.005
 TOLERANCE_FRACTION = 0.5
 #: Rays around the bone axis for the local shape diameter (7 opposite pairs).
 DIAMETER_RAYS = 14
-WORST = {"cd_j2j": 0.5, "cd_j2b": 0.5, "cd_b2b": 0.5, "mr_pred": 0.0, "mr_ref": 0.0, "iou": 0.0, "prec": 0.0, "rec": 0.0}
+#: Evenly spaced samples per bone (both joints included) for ``bone_out`` and ``bad_bones``.
+BONE_OUT_SAMPLES = 24
+#: A bone is bad when more than this share of its samples lies outside the mesh.
+BAD_BONE_OUTSIDE = 0.25
+#: A predicted bone is a detour when the reference tree joins its ends by a path longer than
+#: DETOUR_FACTOR × its length + DETOUR_SLACK × scale.
+DETOUR_FACTOR = 2.0
+DETOUR_SLACK = 0.05
+WORST = {"cd_j2j": 0.5, "cd_j2b": 0.5, "cd_b2b": 0.5, "mr_pred": 0.0, "mr_ref": 0.0, "iou": 0.0, "prec": 0.0, "rec": 0.0,
+         "bone_out": 1.0, "bad_bones": 1.0, "detour": 1.0}
 METRICS = tuple(WORST)
 
 
@@ -97,7 +106,7 @@ def local_shape_diameter(points: np.ndarray, axes: np.ndarray, vertices: np.ndar
 
     ``n_rays`` rays leave each point perpendicular to its axis; the diameter is the mean over
     opposite pairs that both hit of the sum of the two first-hit distances. A point outside the
-    mesh (winding number < 0.5), or one where no pair hits, gets twice its distance to the surface.
+    mesh (:func:`inside_mesh` false), or one where no pair hits, gets twice its distance to the surface.
     """
     from ..features.diameter import first_hits, ray_scene
     from ..features.surface import local_frames
@@ -112,13 +121,23 @@ def local_shape_diameter(points: np.ndarray, axes: np.ndarray, vertices: np.ndar
     pair = hits[:, :half] + hits[:, half:2 * half]
     ok = np.isfinite(pair)
     diam = np.where(ok.any(axis=1), np.where(ok, pair, 0).sum(axis=1) / np.maximum(ok.sum(axis=1), 1), np.nan)
-    inside = igl.fast_winding_number(np.ascontiguousarray(vertices, np.float64), np.ascontiguousarray(faces, np.int64), points) > 0.5
+    inside = inside_mesh(points, vertices, faces)
     fallback = ~inside | ~np.isfinite(diam)
     if fallback.any():
         sq, _, _ = igl.point_mesh_squared_distance(points[fallback], np.ascontiguousarray(vertices, np.float64),
                                                     np.ascontiguousarray(faces, np.int64))
         diam[fallback] = 2.0 * np.sqrt(sq)
     return diam
+
+
+def inside_mesh(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(P,) bool: |generalized winding number| >= 0.5 at (P,3) points. The absolute value makes
+    the test independent of face orientation (an inside-out mesh has w = -1 inside)."""
+    if len(points) == 0:
+        return np.zeros(0, bool)
+    w = igl.fast_winding_number(np.ascontiguousarray(vertices, np.float64), np.ascontiguousarray(faces, np.int64),
+                                np.ascontiguousarray(points, np.float64))
+    return np.abs(w) >= 0.5
 
 
 def joint_tolerances(ref: Skeleton, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -147,6 +166,74 @@ def hungarian_match(pred: np.ndarray, ref: np.ndarray, tolerance: np.ndarray) ->
     return m, m / len(pred), m / len(ref), 2.0 * m / (len(pred) + len(ref))
 
 
+def bones_outside(skel: Skeleton, vertices: np.ndarray, faces: np.ndarray,
+                  samples: int = BONE_OUT_SAMPLES) -> tuple[float, float]:
+    """(bone_out, bad_bones) of a rig in its mesh's frame.
+
+    Each bone is sampled at ``samples`` evenly spaced points, joints included; a point is outside
+    when :func:`inside_mesh` is false. bone_out: the outside share of the total bone length
+    (each bone's outside fraction weighted by its length); bad_bones: the share of bones with
+    more than BAD_BONE_OUTSIDE of their samples outside. A rig without bones scores (0, 0).
+    """
+    if len(skel) < 2:
+        return 0.0, 0.0
+    a, b = segments(skel)
+    t = np.linspace(0.0, 1.0, samples)
+    pts = a[:, None] + t[None, :, None] * (b - a)[:, None]
+    outside = ~inside_mesh(pts.reshape(-1, 3), vertices, faces).reshape(len(a), samples)
+    frac = outside.mean(axis=1)
+    length = np.linalg.norm(b - a, axis=1)
+    bone_out = float((frac * length).sum() / length.sum()) if length.sum() > 0 else float(frac.mean())
+    return bone_out, float(np.mean(frac > BAD_BONE_OUTSIDE))
+
+
+def nearest_on_bones(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For (P,3) points and (S,3)-(S,3) segments: (P,) index of the nearest segment and (P,)
+    parameter t in [0, 1] of the closest point on it."""
+    ab = b - a
+    denom = np.maximum(np.einsum("sd,sd->s", ab, ab), 1e-300)
+    t = np.clip(np.einsum("psd,sd->ps", points[:, None, :] - a[None], ab) / denom, 0.0, 1.0)
+    d = np.linalg.norm(a[None] + t[..., None] * ab[None] - points[:, None, :], axis=-1)
+    s = np.argmin(d, axis=1)
+    return s, t[np.arange(len(points)), s]
+
+
+def tree_distances(skel: Skeleton) -> np.ndarray:
+    """(J,J) distance between joints along the bones of the tree."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import shortest_path
+
+    b = skel.bones
+    length = np.linalg.norm(skel.positions[b[:, 0]] - skel.positions[b[:, 1]], axis=1)
+    # a zero-length bone must still connect: csgraph drops explicit zeros
+    g = coo_matrix((np.maximum(length, 1e-12), (b[:, 0], b[:, 1])), shape=(len(skel),) * 2)
+    return shortest_path(g.tocsr(), directed=False)
+
+
+def detour_rate(pred: Skeleton, ref: Skeleton, scale: float = 1.0) -> float:
+    """``detour``: the share of predicted bones whose two joints, each projected onto its nearest
+    reference bone, are joined along the reference tree by a path longer than
+    DETOUR_FACTOR × the predicted bone's length + DETOUR_SLACK × scale (a foot-to-foot or
+    hand-to-hip bone). 0 when either rig has no bones."""
+    if len(pred) < 2 or len(ref) < 2:
+        return 0.0
+    ra, rb = segments(ref)
+    rbones = ref.bones
+    seg, t = nearest_on_bones(pred.positions, ra, rb)
+    L = np.linalg.norm(rb - ra, axis=1)
+    D = tree_distances(ref)
+    ends = rbones[seg]  # (P,2) the parent and child joint of each joint's nearest reference bone
+    off = np.stack([t * L[seg], (1.0 - t) * L[seg]], axis=1)  # (P,2) distance to each of them
+    i, j = pred.bones[:, 0], pred.bones[:, 1]
+    # through the ends of the two bones: min over the four combinations (exact on a tree)
+    via = off[i][:, :, None] + D[ends[i][:, :, None], ends[j][:, None, :]] + off[j][:, None, :]
+    path = via.reshape(len(i), 4).min(axis=1)
+    same = seg[i] == seg[j]
+    path[same] = np.abs(t[i] - t[j])[same] * L[seg[i]][same]
+    length = np.linalg.norm(pred.positions[i] - pred.positions[j], axis=1)
+    return float(np.mean(path > DETOUR_FACTOR * length + DETOUR_SLACK * scale))
+
+
 @dataclass
 class RigScore:
     """All metrics of one predicted rig against its reference (distances / scale)."""
@@ -159,6 +246,9 @@ class RigScore:
     iou: float
     prec: float
     rec: float
+    bone_out: float
+    bad_bones: float
+    detour: float
 
     def to_dict(self) -> dict:
         return {k: float(v) for k, v in asdict(self).items()}
@@ -177,5 +267,6 @@ def score_rig(pred: Skeleton, ref: Skeleton, ref_vertices: np.ndarray, ref_faces
     tol = joint_tolerances(ref, v, ref_faces) if tolerance is None else tolerance
     mr_pred, mr_ref = match_rates(pred.positions, ref.positions, tol)
     _, prec, rec, iou = hungarian_match(pred.positions, ref.positions, tol)
+    bone_out, bad_bones = bones_outside(pred, v, ref_faces)
     return RigScore(cd_j2j(pred, ref, scale), cd_j2b(pred, ref, scale), cd_b2b(pred, ref, scale),
-                    mr_pred, mr_ref, iou, prec, rec)
+                    mr_pred, mr_ref, iou, prec, rec, bone_out, bad_bones, detour_rate(pred, ref, scale))

@@ -16,6 +16,9 @@ from ..util import progress, write_text_atomic
 from .metrics import METRICS, RigScore, joint_tolerances, score_rig
 
 BASELINES = ("mcf", "thinning", "volskel-euclidean")
+#: The reference rig scored as a method: its own bone_out and bad_bones (game meshes are layered
+#: and open, so artist bones leave the surface too); its joint metrics are exact by definition.
+REFERENCE = "reference"
 
 
 @contextmanager
@@ -34,29 +37,32 @@ def time_limit(seconds: float):
 
 
 def make_method(name: str, predictor=None, granularity: float = 0.02):
-    """A function (mesh) -> Skeleton in the mesh's frame, for a method name."""
+    """A function (mesh, reference) -> Skeleton in the mesh's frame, for a method name."""
+    if name == REFERENCE:
+        return lambda mesh, ref: Skeleton(ref.names, ref.positions, ref.parents)
     if name in ("mcf", "thinning"):
         from . import baselines
 
         fn = baselines.mcf_skeleton if name == "mcf" else baselines.thinning_skeleton
-        return lambda mesh: fn(np.asarray(mesh.vertices), np.asarray(mesh.faces))
+        return lambda mesh, ref: fn(np.asarray(mesh.vertices), np.asarray(mesh.faces))
     if predictor is None:
         raise ValueError(f"method {name} needs a model")
     from ..pipeline import predict_skeleton, settings_for
 
     mst = "euclidean" if name.endswith("-euclidean") else "bone"
     settings = settings_for(predictor, mst=mst)
-    return lambda mesh: predict_skeleton(mesh, predictor, granularity, settings).skeleton
+    return lambda mesh, ref: predict_skeleton(mesh, predictor, granularity, settings).skeleton
 
 
 def summarize(per_model: dict, failures: list, seconds: list) -> dict:
     rows = list(per_model.values())
     cats = sorted({r["category"] for r in rows})
-    agg = lambda f, rs: {m: float(f([r[m] for r in rs])) for m in METRICS}  # noqa: E731
+    # None (JSON null), not NaN, when there is nothing to average
+    agg = lambda f, rs: {m: float(f([r[m] for r in rs])) if rs else None for m in METRICS}  # noqa: E731
     return {"mean": agg(np.mean, rows), "median": agg(np.median, rows),
             "per_category": {c: agg(np.mean, [r for r in rows if r["category"] == c]) | {"count": sum(r["category"] == c for r in rows)}
                              for c in cats},
-            "failures": failures, "seconds_per_model": float(np.mean(seconds)) if seconds else float("nan"),
+            "failures": failures, "seconds_per_model": float(np.mean(seconds)) if seconds else None,
             "count": len(rows), "per_model": per_model}
 
 
@@ -75,8 +81,15 @@ def evaluate(data, split: str | None, methods: list[str], out: Path, predictor=N
     per = {m: {} for m in methods}
     fails = {m: [] for m in methods}
     secs = {m: [] for m in methods}
+    from ..errors import VolskelError
+
+    broken = []
     for model_id in progress(data.ids(split), desc="evaluating", unit="model"):
-        mesh, ref = data.load(model_id)
+        try:
+            mesh, ref = data.load(model_id)
+        except VolskelError as exc:  # a broken reference is not any method's failure: listed, not scored
+            broken.append({"id": model_id, "reason": str(exc)})
+            continue
         v, f = np.asarray(mesh.vertices), np.asarray(mesh.faces)
         tol = joint_tolerances(ref, v, f)
         cat = data.category(model_id)
@@ -85,7 +98,7 @@ def evaluate(data, split: str | None, methods: list[str], out: Path, predictor=N
             t0 = time.perf_counter()
             try:
                 with time_limit(timeout):
-                    pred = runners[m](mesh)
+                    pred = runners[m](mesh, ref)
                 dt = time.perf_counter() - t0
                 score = score_rig(pred, ref, v, f, tol).to_dict() | {"joints_pred": len(pred)}
             except Exception as exc:  # a failure of the method, scored as the worst
@@ -101,7 +114,7 @@ def evaluate(data, split: str | None, methods: list[str], out: Path, predictor=N
                     _picture(save_rig_preview, out / label / "png" / f"{model_id}.png", v, f, pred, ref,
                              f"{model_id} ({cat}) · {label}: {len(pred)} joints, reference {len(ref)}")
     return {"methods": {names.get(m, m): summarize(per[m], fails[m], secs[m]) for m in methods},
-            "dataset": str(data.root), "split": split}
+            "dataset": str(data.root), "split": split, "broken_references": broken}
 
 
 def _picture(save, path, v, f, pred: Skeleton, ref: Skeleton, title: str) -> None:
@@ -113,18 +126,23 @@ def _picture(save, path, v, f, pred: Skeleton, ref: Skeleton, title: str) -> Non
 
 
 LABELS = {"cd_j2j": "CD-J2J", "cd_j2b": "CD-J2B", "cd_b2b": "CD-B2B", "mr_pred": "MR-pred", "mr_ref": "MR-ref",
-          "iou": "IoU", "prec": "Prec", "rec": "Rec"}
-PERCENT = ("cd_j2j", "cd_j2b", "cd_b2b", "mr_pred", "mr_ref", "iou", "prec", "rec")
+          "iou": "IoU", "prec": "Prec", "rec": "Rec", "bone_out": "bone out", "bad_bones": "bad bones",
+          "detour": "detour"}
+LOWER_IS_BETTER = ("cd_j2j", "cd_j2b", "cd_b2b", "bone_out", "bad_bones", "detour")
+
+
+def _pct(x) -> str:
+    return "–" if x is None else f"{100 * x:.2f}"
 
 
 def markdown_table(results: dict, stat: str = "mean") -> str:
     """A Markdown table of one statistic per method (distances and rates in %)."""
-    head = "| method | " + " | ".join(LABELS[m] + (" ↓" if m.startswith("cd") else " ↑") for m in METRICS) + \
+    head = "| method | " + " | ".join(LABELS[m] + (" ↓" if m in LOWER_IS_BETTER else " ↑") for m in METRICS) + \
            " | failures | s/model |"
     lines = [head, "|" + "---|" * (len(METRICS) + 3)]
     for name, r in results["methods"].items():
-        vals = " | ".join(f"{100 * r[stat][m]:.2f}" for m in METRICS)
-        secs = f"{r['seconds_per_model']:.2f}" if "seconds_per_model" in r else "–"  # `volskel score` has no timing
+        vals = " | ".join(_pct(r[stat][m]) for m in METRICS)
+        secs = f"{r['seconds_per_model']:.2f}" if r.get("seconds_per_model") is not None else "–"  # `volskel score` has no timing
         lines.append(f"| {name} | {vals} | {len(r['failures'])} | {secs} |")
     return "\n".join(lines)
 
@@ -134,7 +152,7 @@ def category_table(results: dict, metric: str = "cd_j2j") -> str:
     lines = [f"| method ({LABELS[metric]}, %) | " + " | ".join(f"{c} ({next(iter(results['methods'].values()))['per_category'].get(c, {}).get('count', 0)})" for c in cats) + " |",
              "|" + "---|" * (len(cats) + 1)]
     for name, r in results["methods"].items():
-        lines.append(f"| {name} | " + " | ".join(f"{100 * r['per_category'].get(c, {}).get(metric, float('nan')):.2f}" for c in cats) + " |")
+        lines.append(f"| {name} | " + " | ".join(_pct(r['per_category'].get(c, {}).get(metric)) for c in cats) + " |")
     return "\n".join(lines)
 
 
@@ -156,8 +174,11 @@ def write_report(results: dict, out: Path) -> None:
           "Means over models; distances in % of the reference bounding box's longest side, rates in %.", "",
           markdown_table(results), "", "Medians:", "", markdown_table(results, "median"), "",
           "CD-J2J per category:", "", category_table(results), "", "MR-ref per category:", "",
-          category_table(results, "mr_ref"), ""]
+          category_table(results, "mr_ref"), "", "Bad bones per category:", "", category_table(results, "bad_bones"), ""]
     for name, r in results["methods"].items():
         if r["failures"]:
             md.append(f"Failures of {name}: " + ", ".join(f"{x['id']} ({x['reason']})" for x in r["failures"]))
+    if results.get("broken_references"):
+        md.append("Not scored (broken reference): " + ", ".join(f"{x['id']} ({x['reason']})"
+                                                              for x in results["broken_references"]))
     write_text_atomic(out / "results.md", "\n".join(md) + "\n")

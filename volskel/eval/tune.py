@@ -1,9 +1,11 @@
 """Tune the extraction settings (soft-NMS σ and stop threshold) of a model on validation data.
 
 The network runs once per model; every (σ, t) pair then re-runs only the extraction and the
-scoring. Objective: the lowest mean CD-J2J (the field's headline metric); among the settings within
-5% of it, the one with the highest joint IoU — CD-J2J alone barely penalizes surplus joints, IoU
-does, so this picks the accurate setting with a sensible joint count.
+scoring. Objective: among the settings whose share of bad bones (bones more than 25% outside the
+mesh) is no higher than the reference rigs' own on the same characters, the lowest mean CD-J2J
+(the field's headline metric); among the settings within 5% of it, the one with the highest joint
+IoU — CD-J2J alone barely penalizes surplus joints, IoU does, so this picks the accurate setting
+with a sensible joint count, and never one whose fewer, longer bones cut through the air.
 """
 
 from __future__ import annotations
@@ -26,9 +28,9 @@ def tune_extraction(datasets: list, split: str, predictor, granularity: float = 
     models each). Metrics are averaged per dataset, then over datasets, so each dataset weighs the
     same however many models it has: a large procedural validation set does not outvote the
     artist-rigged one. Returns {"best": {...}, "table": [...], ...}."""
-    from ..pipeline import predict_skeleton
+    from ..pipeline import predict_skeleton, shape_query
     from ..skeleton import ExtractionSettings, extract_skeleton
-    from .metrics import joint_tolerances, score_rig
+    from .metrics import bones_outside, joint_tolerances, score_rig
 
     items = [(d, i) for d in datasets for i in d.ids(split)[:limit]]
     cached = []
@@ -42,13 +44,22 @@ def tune_extraction(datasets: list, split: str, predictor, granularity: float = 
         s = ExtractionSettings(sigma=sigma, threshold=t)
         scores = []
         for _, pred, ref, v, f, tol in cached:
-            canon = extract_skeleton(pred.joint_prob, pred.bone_prob, pred.features.mask, pred.features.grid, pred.plane, s)
+            f_ = pred.features
+            canon = extract_skeleton(pred.joint_prob, pred.bone_prob, f_.mask, f_.grid, pred.plane, s, shape_query(f_),
+                                     f_.surface)
             skel = canon.with_positions(pred.features.normalization.to_input(canon.positions))
             scores.append(score_rig(skel, ref, v, f, tol).to_dict() | {"joints": len(skel)})
-        row = {"sigma": sigma, "threshold": t} | mean_over_datasets(scores, [c[0] for c in cached])
+        which = [c[0] for c in cached]
+        row = {"sigma": sigma, "threshold": t} | mean_over_datasets(scores, which)
+        row["per_dataset"] = {str(datasets[d].root): mean_over_datasets([x for x, w in zip(scores, which) if w == d],
+                                                                        [d] * which.count(d))
+                              for d in sorted(set(which))}
         table.append(row)
-    best = pick_best(table)
-    return {"best": best, "table": table, "split": split, "models": len(items), "granularity": granularity}
+    which = [c[0] for c in cached]
+    ref_bad = mean_over_datasets([{"bad_bones": bones_outside(c[2], c[3], c[4])[1]} for c in cached], which)["bad_bones"]
+    best = pick_best(table, max_bad_bones=ref_bad)
+    return {"best": best, "table": table, "split": split, "models": len(items), "granularity": granularity,
+            "reference_bad_bones": ref_bad}
 
 
 def mean_over_datasets(scores: list[dict], dataset: list[int]) -> dict:
@@ -58,8 +69,12 @@ def mean_over_datasets(scores: list[dict], dataset: list[int]) -> dict:
             for k in scores[0]}
 
 
-def pick_best(table: list[dict], slack: float = 0.05) -> dict:
-    """The row of highest joint IoU among those whose CD-J2J is within ``slack`` of the lowest."""
+def pick_best(table: list[dict], slack: float = 0.05, max_bad_bones: float | None = None) -> dict:
+    """The row of highest joint IoU among those whose CD-J2J is within ``slack`` of the lowest,
+    considering only rows with at most ``max_bad_bones`` bad bones (all rows if none has)."""
+    if max_bad_bones is not None:
+        ok = [r for r in table if r["bad_bones"] <= max_bad_bones + 1e-12]
+        table = ok or table
     lowest = min(r["cd_j2j"] for r in table)
     near = [r for r in table if r["cd_j2j"] <= lowest * (1 + slack)]
     return max(near, key=lambda r: (r["iou"], -r["cd_j2j"]))
@@ -70,6 +85,8 @@ def save_tuned(model_path: Path, result: dict) -> None:
     meta_path = model_path.with_suffix(".json")
     meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
     meta["extraction"] = {"sigma": result["best"]["sigma"], "threshold": result["best"]["threshold"]}
-    meta["extraction_tuning"] = {k: result[k] for k in ("split", "models", "granularity")} | {
-        "cd_j2j": result["best"]["cd_j2j"], "mr_ref": result["best"]["mr_ref"], "iou": result["best"]["iou"]}
+    meta["extraction_tuning"] = {k: result[k] for k in ("split", "models", "granularity", "reference_bad_bones")} | {
+        k: result["best"][k] for k in ("cd_j2j", "mr_ref", "iou", "bad_bones")} | {
+        "per_dataset": {d: {k: r[k] for k in ("cd_j2j", "mr_ref", "iou", "bad_bones", "joints")}
+                        for d, r in result["best"]["per_dataset"].items()}}
     write_text_atomic(meta_path, json.dumps(meta, indent=1))

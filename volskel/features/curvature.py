@@ -53,7 +53,7 @@ def principal_curvatures(centers: np.ndarray, center_normals: np.ndarray, points
 
 
 def _fit_chunk(c, n, points, normals, tree, k):
-    dist, idx = tree.query(c, k=k, workers=-1)
+    dist, idx = tree.query(c, k=list(range(1, k + 1)), workers=-1)  # a list keeps (C,k) even for k = 1
     t1, t2 = local_frames(n)
     # fit in units of the patch radius so that every column of the system is O(1)
     radius = np.maximum(dist[:, -1:], 1e-12)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import igl
-import igl.embree
 import numpy as np
 import skfmm
 from scipy import ndimage
@@ -18,19 +17,66 @@ _PROBES_PER_REGION = 48
 _SEED_OFFSET = 0.9
 
 
-def orient_faces(vertices: np.ndarray, faces: np.ndarray, rays_total: int = 20_000) -> np.ndarray:
-    """(F,3) faces re-wound so that every patch faces outward (Takayama et al. 2014, libigl).
+def orient_faces(vertices: np.ndarray, faces: np.ndarray, rays_total: int = 20_000, min_rays: int = 10,
+                 seed: int = 0) -> np.ndarray:
+    """(F,3) faces re-wound so that every patch faces outward (after Takayama et al. 2014).
 
     A flipped face counts negatively in the winding number, so a soup with random winding
     would read as outside everywhere. Vertices are merged by position first, so patches span
-    the duplicated vertices of UV seams and per-face soups; each manifold patch is then turned
-    towards the side from which it is less occluded (ray casting with Embree).
+    the duplicated vertices of UV seams and per-face soups; libigl's BFS makes each connected
+    patch consistent, then each patch is turned towards the side from which it is less occluded:
+    about ``rays_total`` rays (at least ``min_rays`` per patch) from random points of its faces
+    into the hemisphere on either side, cast with Embree; the side whose rays escape more often
+    is outside. Written here rather than with libigl's ``reorient_facets_raycast`` because that
+    one draws its directions from an unseeded, thread-shared generator: two calls gave different
+    windings, hence different features and rigs. This one is deterministic for a given ``seed``.
     """
-    key = np.round(vertices / max(np.ptp(vertices, axis=0).max(), 1e-300), 7)
+    from .diameter import first_hits, ray_scene
+    from .surface import local_frames
+
+    extent = max(float(np.ptp(vertices, axis=0).max()), 1e-300)
+    key = np.round(vertices / extent, 7)
     _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
-    merged = inverse.reshape(-1)[faces]
-    flipped, _ = igl.embree.reorient_facets_raycast(np.ascontiguousarray(vertices[first], np.float64),
-                                                    np.ascontiguousarray(merged, np.int64), rays_total, 10)
+    merged = np.ascontiguousarray(inverse.reshape(-1)[faces], np.int64)
+    consistent, patch = igl.bfs_orient(merged)
+    v = vertices.astype(np.float64)
+    tri = v[faces]
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    vm = v[first]
+    cn = np.cross(vm[consistent[:, 1]] - vm[consistent[:, 0]], vm[consistent[:, 2]] - vm[consistent[:, 0]])
+    bfs_flip = np.einsum("fd,fd->f", normal, cn) < 0
+    area = 0.5 * np.linalg.norm(cn, axis=1)
+    n_patch = int(patch.max()) + 1 if len(patch) else 0
+    patch_area = np.bincount(patch, weights=area, minlength=n_patch)
+    rays = np.maximum(min_rays, np.ceil(rays_total * patch_area / max(patch_area.sum(), 1e-300))).astype(np.int64)
+    rng = np.random.default_rng(seed)
+    # faces by area within each patch: sort faces by patch, draw uniform positions in each patch's
+    # cumulative area (patches of zero area draw their faces uniformly)
+    order = np.argsort(patch, kind="stable")
+    w = np.where(patch_area[patch[order]] > 0, area[order], 1.0)
+    cum = np.cumsum(w)
+    start = np.searchsorted(patch[order], np.arange(n_patch))
+    base = np.where(start > 0, cum[np.maximum(start - 1, 0)], 0.0)
+    span = np.bincount(patch[order], weights=w, minlength=n_patch)
+    which = np.repeat(np.arange(n_patch), rays)
+    pick = np.searchsorted(cum, base[which] + rng.random(len(which)) * span[which], side="right")
+    face = order[np.clip(pick, 0, len(order) - 1)]
+    r1, r2 = rng.random(len(face)), rng.random(len(face))
+    flip_uv = r1 + r2 > 1
+    r1, r2 = np.where(flip_uv, 1 - r1, r1), np.where(flip_uv, 1 - r2, r2)
+    t = vm[consistent[face]]
+    points = t[:, 0] + r1[:, None] * (t[:, 1] - t[:, 0]) + r2[:, None] * (t[:, 2] - t[:, 0])
+    n = cn[face] / np.maximum(np.linalg.norm(cn[face], axis=1, keepdims=True), 1e-300)
+    t1, t2 = local_frames(n)
+    phi, cos_t = 2 * np.pi * rng.random(len(face)), np.sqrt(rng.random(len(face)))  # cosine-weighted
+    sin_t = np.sqrt(1 - cos_t**2)
+    d = (np.cos(phi) * sin_t)[:, None] * t1 + (np.sin(phi) * sin_t)[:, None] * t2 + cos_t[:, None] * n
+    eps = 1e-6 * extent
+    scene = ray_scene(vm, consistent)
+    front = ~np.isfinite(first_hits(scene, points + eps * n, d))
+    back = ~np.isfinite(first_hits(scene, points - eps * n, -d))
+    vote = np.bincount(patch[face], weights=front.astype(float) - back, minlength=n_patch)
+    flipped = bfs_flip ^ (vote < 0)[patch]
     out = faces.copy()
     out[flipped] = out[flipped][:, ::-1]
     return out

@@ -39,6 +39,8 @@ class Features:
     grid: the voxel grid in the canonical frame; normalization: input frame -> canonical frame.
     samples: the dense surface samples (canonical) with outward normals, kept for later stages
         (granularity, skinning); diameter_points/diameter_values: where the shape diameter was measured.
+    vertices, faces: the cleaned mesh in canonical coordinates, faces oriented outward (for the
+        stages that ask the exact mesh: extraction); None when loaded from an .npz.
     """
 
     channels: np.ndarray
@@ -49,6 +51,8 @@ class Features:
     diameter_points: np.ndarray | None = None
     diameter_values: np.ndarray | None = None
     seconds: dict = field(default_factory=dict)
+    vertices: np.ndarray | None = field(default=None, repr=False)
+    faces: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def surface(self) -> np.ndarray:
@@ -118,4 +122,5 @@ def compute_features(mesh: trimesh.Trimesh, grid: int = 88, up: str = "+y", fron
     with timer("density"):
         density = vertex_density(vertices, faces, g)
     channels = np.stack([sdf, k1.reshape(g.shape), k2.reshape(g.shape), diameter.reshape(g.shape), density]).astype(np.float32)
-    return Features(channels, inside | surface, g, norm, samples, samples.points[dpts], diam, timer.seconds)
+    return Features(channels, inside | surface, g, norm, samples, samples.points[dpts], diam, timer.seconds,
+                    vertices, faces)

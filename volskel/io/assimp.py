@@ -1,4 +1,4 @@
-"""A minimal ctypes binding to the assimp C library (libassimp 4.x / 5.x).
+"""A minimal ctypes binding to the assimp C library (libassimp 4.x, 5.x and 6.x).
 
 Why hand-written: pyassimp 5.2.5's ``aiBone`` lacks the ``mArmature``/``mNode`` fields that
 assimp 5 builds have, so every skinned file crashes it (NULL pointer access), and impasse targets
@@ -84,14 +84,29 @@ class _Scene(Structure):
 _LIB = None
 
 
+def _wheel_libraries() -> list[str]:
+    """libassimp from PyPI's ``cmeel-assimp`` wheel (a dependency of volskel): it installs under
+    ``<site-packages>/cmeel.prefix/lib``. The system library is the fallback."""
+    import sys
+    from pathlib import Path
+
+    out = []
+    for entry in sys.path:
+        lib = Path(entry or ".") / "cmeel.prefix" / "lib"
+        for name in ("libassimp.so", "libassimp.dylib"):
+            if (lib / name).exists():
+                out.append(str(lib / name))
+    return out
+
+
 def library():
     """The loaded libassimp (``$VOLSKEL_ASSIMP_LIB`` overrides the search); raises
     MissingDependencyError naming the package to install when it is absent."""
     global _LIB
     if _LIB is not None:
         return _LIB
-    names = [os.environ.get("VOLSKEL_ASSIMP_LIB"), ctypes.util.find_library("assimp"), "libassimp.so.5", "libassimp.so",
-             "libassimp.dylib", "assimp-vc143-mt.dll"]
+    names = [os.environ.get("VOLSKEL_ASSIMP_LIB"), *_wheel_libraries(), ctypes.util.find_library("assimp"),
+             "libassimp.so.5", "libassimp.so", "libassimp.dylib", "assimp-vc143-mt.dll"]
     for name in filter(None, names):
         try:
             lib = ctypes.CDLL(name)
@@ -101,7 +116,7 @@ def library():
     else:
         raise MissingDependencyError(
             "this format is read through the assimp library, which is not installed "
-            "(Debian/Ubuntu: apt-get install libassimp5; macOS: brew install assimp)")
+            "(pip install cmeel-assimp, or Debian/Ubuntu: apt-get install libassimp5)")
     lib.aiImportFile.restype = POINTER(_Scene)
     lib.aiImportFile.argtypes = [c_char_p, c_uint]
     lib.aiReleaseImport.argtypes = [POINTER(_Scene)]

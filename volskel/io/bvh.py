@@ -16,7 +16,7 @@ from ..rig import Skeleton
 from ..util import write_text_atomic
 
 
-def format_bvh(skel: Skeleton, precision: int = 8, frame_time: float = 1 / 30) -> str:
+def format_bvh(skel: Skeleton, precision: int = 12, frame_time: float = 1 / 30) -> str:
     skel.validate()
     lines: list[str] = ["HIERARCHY"]
     kids = [list(skel.children(j)) for j in range(len(skel))]
@@ -29,7 +29,7 @@ def format_bvh(skel: Skeleton, precision: int = 8, frame_time: float = 1 / 30) -
         off = skel.positions[j] - (skel.positions[p] if p >= 0 else 0.0)
         lines.append(f"{pad}{'ROOT' if p < 0 else 'JOINT'} {skel.names[j]}")
         lines.append(f"{pad}{{")
-        lines.append(f"{pad}  OFFSET {off[0]:.{precision}f} {off[1]:.{precision}f} {off[2]:.{precision}f}")
+        lines.append(f"{pad}  OFFSET {off[0]:.{precision}g} {off[1]:.{precision}g} {off[2]:.{precision}g}")
         if p < 0:
             lines.append(f"{pad}  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation")
             n_channels += 6
@@ -101,6 +101,10 @@ def parse_bvh(text: str, source: str = "bvh") -> Skeleton:
                 i += 1
     except (ValueError, IndexError, TypeError) as exc:
         raise InputError(f"{source}: malformed BVH hierarchy ({exc})") from None
+    if stack:
+        raise InputError(f"{source}: truncated BVH ({len(stack)} joint(s) not closed)")
+    if pos and not np.isfinite(np.array(pos)).all():
+        raise InputError(f"{source}: BVH offsets contain NaN or Inf")
     if not names:
         raise InputError(f"{source}: no joints in the BVH hierarchy")
     return Skeleton(names, np.array(pos), np.array(parents)).validate()

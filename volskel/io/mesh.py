@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from ..defaults import DEFAULT_MAX_FACES
 from ..errors import InputError, MissingDependencyError
 
 #: Formats trimesh reads natively (scene formats are flattened with node transforms applied).
@@ -21,7 +22,11 @@ TRIMESH_FORMATS = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
 ASSIMP_FORMATS = (".fbx", ".dae", ".x", ".b3d", ".3ds", ".blend", ".lwo", ".ms3d", ".ase", ".ac", ".md5mesh", ".smd", ".x3d")
 MESH_FORMATS = TRIMESH_FORMATS + ASSIMP_FORMATS
 
-DEFAULT_MAX_FACES = 5_000_000
+#: Accepted coordinates: within ±MAX_COORDINATE (glTF stores float32, whose range ends at 3.4e38)
+#: and a bounding box whose longest side is at least MIN_EXTENT (float32 keeps 7 digits of it).
+#: Everything in between works: geometry is normalized in float64 before any squaring.
+MAX_COORDINATE = 1e38
+MIN_EXTENT = 1e-30
 
 
 def load_mesh(path: str | os.PathLike, max_faces: int = DEFAULT_MAX_FACES) -> trimesh.Trimesh:
@@ -67,11 +72,19 @@ def validated_mesh(vertices, faces, name: str = "mesh", max_faces: int = DEFAULT
         raise InputError(f"{name}: vertex coordinates contain NaN or Inf")
     if faces.min() < 0 or faces.max() >= len(vertices):
         raise InputError(f"{name}: face indices out of range (corrupted file)")
-    if not (triangle_areas(vertices, faces) > 0).any():
-        raise InputError(f"{name}: every face is degenerate (zero area)")
-    extent = np.ptp(vertices[np.unique(faces)], axis=0).max()
+    used = vertices[np.unique(faces)]
+    reach = float(np.abs(used).max())
+    if reach > MAX_COORDINATE:
+        raise InputError(f"{name}: coordinates reach {reach:.3g}; volskel accepts up to ±{MAX_COORDINATE:.0e} "
+                         "(rescale the mesh)")
+    extent = float(np.ptp(used, axis=0).max())
     if not extent > 0:
         raise InputError(f"{name}: the mesh has zero size")
+    if extent < MIN_EXTENT:
+        raise InputError(f"{name}: the mesh is {extent:.3g} units across; volskel accepts {MIN_EXTENT:.0e} and more "
+                         "(rescale the mesh)")
+    if not (relative_areas(vertices, faces) > 0).any():
+        raise InputError(f"{name}: every face is degenerate (zero area)")
     return trimesh.Trimesh(vertices, faces, process=False, validate=False)
 
 
@@ -79,6 +92,16 @@ def triangle_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """(F,) float64 area of each triangle."""
     tri = vertices[faces]
     return 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+
+
+def relative_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(F,) triangle areas / the squared longest side of the bounding box: computed on scaled
+    coordinates, so they neither overflow nor underflow at any accepted scale."""
+    v = np.asarray(vertices, dtype=np.float64)
+    used = v[np.unique(faces)] if len(faces) else v
+    lo = used.min(axis=0)
+    extent = max(float(np.ptp(used, axis=0).max()), 1e-300)
+    return triangle_areas((v - lo) / extent, faces)
 
 
 def clean_soup(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray]:
@@ -90,9 +113,10 @@ def clean_soup(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray]:
     """
     v = np.asarray(mesh.vertices, dtype=np.float64)
     f = np.asarray(mesh.faces, dtype=np.int64)
-    area = triangle_areas(v, f)
     # relative threshold: slivers below 1e-12 of the bounding box area carry no surface
-    f = f[area > 1e-12 * max(np.ptp(v, axis=0).max() ** 2, 1e-300)]
+    f = f[relative_areas(v, f) > 1e-12]
+    if not len(f):
+        raise InputError("every face is degenerate at the scale of the whole mesh (is a vertex far from the rest?)")
     used, inverse = np.unique(f, return_inverse=True)
     return v[used], inverse.reshape(-1, 3).astype(np.int64)
 

@@ -31,7 +31,7 @@ def parse_rignet(text: str, source: str = "rig", n_vertices: int | None = None) 
             if tok[0] == "joints":
                 names.append(tok[1])
                 pos.append([float(t) for t in tok[2:5]])
-                if len(tok) != 5:
+                if len(tok) != 5 or not np.isfinite(pos[-1]).all():
                     raise ValueError
             elif tok[0] == "root":
                 root = tok[1]
@@ -42,6 +42,8 @@ def parse_rignet(text: str, source: str = "rig", n_vertices: int | None = None) 
                 if len(vals) % 2:
                     raise ValueError
                 skin.append((int(tok[1]), vals[0::2], [float(w) for w in vals[1::2]]))
+                if skin[-1][0] < 0 or not all(np.isfinite(w) and w >= 0 for w in skin[-1][2]):
+                    raise ValueError
             else:
                 raise ValueError
         except (ValueError, IndexError):
@@ -58,7 +60,9 @@ def parse_rignet(text: str, source: str = "rig", n_vertices: int | None = None) 
         if parents[index[c]] >= 0:
             raise InputError(f"{source}: joint {c} has two parents")
         parents[index[c]] = index[p]
-    if root is not None and root in index and parents[index[root]] >= 0:
+    if root is not None and root not in index:
+        raise InputError(f"{source}: root names an unknown joint ({root})")
+    if root is not None and parents[index[root]] >= 0:
         raise InputError(f"{source}: the root {root} has a parent")
     weights = None
     if skin:
@@ -70,6 +74,8 @@ def parse_rignet(text: str, source: str = "rig", n_vertices: int | None = None) 
                 rows.append(v)
                 cols.append(index[n])
                 vals.append(w)
+        if n_vertices is not None and max(rows) >= n_vertices:
+            raise InputError(f"{source}: skin line for vertex {max(rows)}, but the mesh has {n_vertices} vertices")
         nv = max(n_vertices or 0, max(rows) + 1)
         weights = sp.csr_matrix((vals, (rows, cols)), shape=(nv, len(names)))
     skel = Skeleton(names, np.array(pos), parents, weights)
@@ -87,13 +93,14 @@ def read_rignet(path: str | os.PathLike, n_vertices: int | None = None) -> Skele
     return parse_rignet(text, path.name, n_vertices)
 
 
-def format_rignet(skel: Skeleton, precision: int = 8) -> str:
-    """RigNet text for a skeleton: joints, root, hier in depth-first order, then skin lines."""
+def format_rignet(skel: Skeleton, precision: int = 12) -> str:
+    """RigNet text for a skeleton: joints, root, hier in depth-first order, then skin lines.
+    Coordinates keep ``precision`` significant digits, so a mesh of any scale keeps its joints."""
     skel.validate()
     lines = []
     for j in range(len(skel)):
         x, y, z = skel.positions[j]
-        lines.append(f"joints {skel.names[j]} {x:.{precision}f} {y:.{precision}f} {z:.{precision}f}")
+        lines.append(f"joints {skel.names[j]} {x:.{precision}g} {y:.{precision}g} {z:.{precision}g}")
     lines.append(f"root {skel.names[skel.root]}")
     for j in skel.depth_first():
         if skel.parents[j] >= 0:

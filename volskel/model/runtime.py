@@ -40,7 +40,9 @@ class Predictor:
 
     def __init__(self, weights: str | os.PathLike | None = None, backend: str = "auto", device: str = "cpu",
                  threads: int | None = None):
-        path = Path(weights) if weights else shipped_model_path()
+        from ..paths import resolve
+
+        path = resolve(weights) if weights else shipped_model_path()
         if not path.is_file():
             raise InputError(f"no such model: {path}" + ("" if weights else " (the package ships without weights)"))
         if backend == "auto":
@@ -58,12 +60,29 @@ class Predictor:
         self.path = path
         self.backend = backend
         self.device = device
+        try:
+            self._load(path, threads)
+        except (InputError, MissingDependencyError):
+            raise
+        except Exception as exc:  # onnxruntime / torch reject the file: say which file, on one line
+            detail = str(exc).strip().splitlines()[0][:160] if str(exc).strip() else type(exc).__name__
+            raise InputError(f"cannot load the model {path}: {detail}") from None
+
+    def _load(self, path: Path, threads: int | None) -> None:
+        device = self.device
+        if device == "cuda" and self.backend == "torch":
+            import torch
+
+            if not torch.cuda.is_available():
+                raise InputError("--device cuda: no CUDA GPU is available to torch (use --device cpu)")
         if self.backend == "onnx":
             import onnxruntime as ort
 
             opts = ort.SessionOptions()
             if threads:
                 opts.intra_op_num_threads = threads
+            if device == "cuda" and "CUDAExecutionProvider" not in ort.get_available_providers():
+                raise InputError("--device cuda: this onnxruntime has no CUDA provider (use --device cpu)")
             providers = ["CUDAExecutionProvider", "CPUExecutionProvider"] if device == "cuda" else ["CPUExecutionProvider"]
             self.session = ort.InferenceSession(str(path), opts, providers=providers)
             meta_path = path.with_suffix(".json")

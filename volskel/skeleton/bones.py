@@ -1,18 +1,57 @@
-"""Bones: minimum spanning tree over joints with costs integrated along the bone probability map."""
+"""Bones: minimum spanning tree over joints with costs integrated along the bone probability map.
+
+A candidate bone costs the paper's −Σ log P_bone over the voxels it crosses plus a penalty per
+unit of its length outside the mesh. The outside length is measured on sub-voxel samples: a
+sample in a voxel of neither interior nor surface is outside; one in a surface voxel asks the
+exact mesh (|winding number| < 0.5), so a bone across the gap between two legs that touch at the
+grid's resolution is outside too. The penalty dominates every in-shape cost, so the tree
+first minimizes its length in the air: separate parts (a hat, loose eyes, a kart) still hang on
+by the bone with the least length outside.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-#: Cost of a voxel outside the shape (per voxel crossed).
-OUTSIDE_COST = 1e5
+#: Cost per voxel of bone length outside the mesh: above any tree of in-shape bones (at most
+#: 200 joints × a grid diagonal of voxels × −log 1e-6 ≈ 3e5), so ~1/30 voxel in the air costs more.
+OUTSIDE_COST_PER_VOXEL = 1e7
+#: Sub-voxel samples per voxel of length for the outside test.
+SAMPLES_PER_VOXEL = 4
 _EPS = 1e-6
 
 
 def voxel_costs(bone_prob: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """(N,N,N) per-voxel cost: −log P_bone inside the shape, OUTSIDE_COST outside."""
-    c = -np.log(np.clip(bone_prob, _EPS, 1.0))
-    return np.where(mask, c, OUTSIDE_COST)
+    """(N,N,N) per-voxel cost −log P_bone (P taken as 0 outside the mask)."""
+    return -np.log(np.clip(np.where(mask, bone_prob, 0.0), _EPS, 1.0))
+
+
+def outside_lengths(a: np.ndarray, b: np.ndarray, mask: np.ndarray, surface: np.ndarray | None = None,
+                    inside_fn=None, to_canonical=None) -> np.ndarray:
+    """(S,) length (voxels) of each segment a[s] -> b[s] (continuous voxel coordinates) outside
+    the shape, from SAMPLES_PER_VOXEL midpoint samples per voxel of length.
+
+    A sample in a voxel outside ``mask`` is outside. With ``inside_fn`` (canonical (P,3) -> (P,)
+    bool) and ``to_canonical`` (voxel -> canonical coordinates), a sample in a ``surface`` voxel
+    (or any mask voxel when ``surface`` is None) is outside when the mesh says so; interior voxels
+    are inside throughout.
+    """
+    a = np.asarray(a, dtype=np.float64).reshape(-1, 3)
+    b = np.asarray(b, dtype=np.float64).reshape(-1, 3)
+    length = np.linalg.norm(b - a, axis=1)
+    n = np.maximum(np.ceil(length * SAMPLES_PER_VOXEL).astype(np.int64), 1)
+    seg = np.repeat(np.arange(len(a)), n)
+    k = np.arange(len(seg)) - np.repeat(np.cumsum(n) - n, n)
+    t = (k + 0.5) / n[seg]
+    pts = a[seg] + t[:, None] * (b - a)[seg]
+    idx = np.clip(np.rint(pts).astype(np.int64), 0, np.array(mask.shape) - 1)
+    outside = ~mask[idx[:, 0], idx[:, 1], idx[:, 2]]
+    if inside_fn is not None:
+        ask = ~outside if surface is None else (~outside & surface[idx[:, 0], idx[:, 1], idx[:, 2]])
+        if ask.any():
+            outside[ask] = ~inside_fn(to_canonical(pts[ask]))
+    count = np.bincount(seg, weights=outside.astype(np.float64), minlength=len(a))
+    return count / n * length
 
 
 def segment_costs(a: np.ndarray, b: np.ndarray, cost: np.ndarray) -> np.ndarray:
@@ -50,32 +89,69 @@ def segment_costs(a: np.ndarray, b: np.ndarray, cost: np.ndarray) -> np.ndarray:
     return np.where(valid, c, 0.0).sum(axis=1)
 
 
-def edge_cost_matrix(joints: np.ndarray, bone_prob: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """(J,J) symmetric cost of a bone between every pair of joints (voxel coordinates)."""
+def edge_cost_matrix(joints: np.ndarray, bone_prob: np.ndarray, mask: np.ndarray, surface: np.ndarray | None = None,
+                     inside_fn=None, to_canonical=None) -> tuple[np.ndarray, np.ndarray]:
+    """(J,J) symmetric cost of a bone between every pair of joints (voxel coordinates):
+    −Σ log P_bone over the voxels crossed + OUTSIDE_COST_PER_VOXEL × the length outside; and
+    (J,J) that outside length in voxels. Arguments as in :func:`outside_lengths`."""
     J = len(joints)
     i, j = np.triu_indices(J, k=1)
-    cost = voxel_costs(bone_prob, mask)
     w = np.zeros((J, J))
+    out = np.zeros((J, J))
     if len(i):
-        w[i, j] = w[j, i] = segment_costs(joints[i], joints[j], cost)
-    return w
+        out[i, j] = out[j, i] = outside_lengths(joints[i], joints[j], mask, surface, inside_fn, to_canonical)
+        w[i, j] = w[j, i] = segment_costs(joints[i], joints[j], voxel_costs(bone_prob, mask)) \
+            + OUTSIDE_COST_PER_VOXEL * out[i, j]
+    return w, out
 
 
-def prim_tree(weights: np.ndarray, root: int) -> np.ndarray:
+def prim_tree(weights: np.ndarray, root: int, allowed: np.ndarray | None = None,
+              parent: np.ndarray | None = None) -> np.ndarray:
     """(J,) parent of each joint in Prim's minimum spanning tree of the complete graph with
-    (J,J) edge ``weights``, grown from ``root`` (parent -1)."""
+    (J,J) edge ``weights``, grown from ``root`` (parent -1).
+
+    ``allowed`` (J,) bool restricts the tree to those joints (the others keep parent -1);
+    ``parent`` (J,) continues an existing tree: joints with a parent, and the root, are in it.
+    """
     J = len(weights)
-    parent = np.full(J, -1, dtype=np.int64)
-    in_tree = np.zeros(J, bool)
+    allowed = np.ones(J, bool) if allowed is None else allowed.copy()
+    parent = np.full(J, -1, dtype=np.int64) if parent is None else parent.copy()
+    in_tree = parent >= 0
     in_tree[root] = True
-    best = weights[root].copy()
-    best_from = np.full(J, root)
-    for _ in range(J - 1):
-        cand = np.where(in_tree, np.inf, best)
+    members = np.flatnonzero(in_tree)
+    sub = weights[members]
+    best_i = np.argmin(sub, axis=0)
+    best = sub[best_i, np.arange(J)]
+    best_from = members[best_i]
+    for _ in range(int((allowed & ~in_tree).sum())):
+        cand = np.where(in_tree | ~allowed, np.inf, best)
         k = int(np.argmin(cand))
         parent[k] = best_from[k]
         in_tree[k] = True
         closer = weights[k] < best
         best = np.where(closer, weights[k], best)
         best_from = np.where(closer, k, best_from)
+    return parent
+
+
+def symmetric_tree(weights: np.ndarray, root: int, mirror: np.ndarray, side: np.ndarray) -> np.ndarray:
+    """(J,) parents of a spanning tree that is its own mirror image: every bone's mirror is a bone.
+
+    ``mirror`` (J,) is each joint's mirror twin (itself on the plane), ``side`` (J,) its signed
+    distance to the plane. The joints on the plane are joined first among themselves (a tree that
+    is its own mirror cannot join them through a side joint), then the joints of the positive
+    side are added by Prim's rule, and the other side copies them: parent(m(j)) = m(parent(j)).
+    The cost of a bone is the mean of its own and its mirror's, so the choice never depends on
+    which side was searched. Without joints on the plane, the ordinary MST.
+    """
+    J = len(weights)
+    centre = mirror == np.arange(J)
+    if not centre[root] or J < 2:
+        return prim_tree(weights, root)
+    w = 0.5 * (weights + weights[np.ix_(mirror, mirror)])
+    parent = prim_tree(w, root, allowed=centre)
+    left = ~centre & (side > 0)
+    parent = prim_tree(w, root, allowed=centre | left, parent=parent)
+    right = np.flatnonzero(~centre & ~left)
+    parent[right] = mirror[parent[mirror[right]]]
     return parent

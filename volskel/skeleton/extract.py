@@ -1,4 +1,5 @@
-"""``extract_skeleton``: symmetrize, soft-NMS the joints, MST the bones, name the joints."""
+"""``extract_skeleton``: symmetrize, soft-NMS the joints, MST the bones, clean and refine with the
+mesh, name the joints."""
 
 from __future__ import annotations
 
@@ -9,9 +10,11 @@ import numpy as np
 from ..features.grid import Grid
 from ..features.symmetry import SymmetryPlane
 from ..rig import Skeleton
-from .bones import edge_cost_matrix, prim_tree
+from .bones import edge_cost_matrix, prim_tree, symmetric_tree
 from .naming import name_joints
 from .nms import soft_nms
+from .refine import centre_joints, in_gaps
+from .shape import ShapeQuery
 from .symmetry import mirror_joints, symmetrize_volume
 
 
@@ -19,22 +22,41 @@ from .symmetry import mirror_joints, symmetrize_volume
 class ExtractionSettings:
     """sigma: soft-NMS Gaussian width in voxels at an 88³ grid (scaled by N/88); threshold: stop
     when no voxel of the joint map exceeds it; symmetrize: use the detected plane when the shape
-    is symmetric; mst: 'bone' (the paper) or 'euclidean' (the joints-only ablation)."""
+    is symmetric; mst: 'bone' (the paper) or 'euclidean' (the joints-only ablation). With the mesh
+    at hand: refine centres joints in their part's cross-section (moving each at most
+    refine_shift voxels per step); joints closer than merge_distance voxels are one joint; a leaf
+    whose bone is shorter than short_leaf voxels and whose joint probability is below
+    short_leaf_prob (× the most probable joint's) is dropped. drop_outside: 'gaps' drops the
+    joints outside the mesh that have surface on both sides within gap_width voxels (in the air
+    between two parts the grid cannot tell apart, e.g. between the legs), 'all' every joint
+    outside the mesh, 'none' none."""
 
     sigma: float = 4.5
     threshold: float = 0.013
     symmetrize: bool = True
     mst: str = "bone"
     max_joints: int = 200
+    refine: bool = False
+    drop_outside: str = "gaps"
+    refine_shift: float = 1.0
+    merge_distance: float = 1.0
+    short_leaf: float = 2.0
+    short_leaf_prob: float = 0.5
+    gap_width: float = 2.0
 
 
 def extract_skeleton(joint_prob: np.ndarray, bone_prob: np.ndarray, mask: np.ndarray, grid: Grid,
-                     plane: SymmetryPlane | None = None, settings: ExtractionSettings | None = None) -> Skeleton:
+                     plane: SymmetryPlane | None = None, settings: ExtractionSettings | None = None,
+                     shape: ShapeQuery | None = None, surface: np.ndarray | None = None) -> Skeleton:
     """A Skeleton in canonical coordinates from (N,N,N) joint and bone probabilities.
 
     Maps are zeroed outside ``mask`` (the network is not trained there). With a symmetric
-    ``plane`` the maps are averaged with their mirror images and mirrored joint pairs are made
-    exactly mirrored. The root is the joint nearest the centroid of the shape's voxels.
+    ``plane`` the maps are averaged with their mirror images, mirrored joint pairs are made
+    exactly mirrored and the tree is its own mirror image. ``shape`` (the mesh in canonical
+    coordinates) decides which bones leave the body, at sub-voxel resolution in the ``surface``
+    voxels (N,N,N bool; all mask voxels when None), and refines the joints; without it, the
+    mask alone. The root is the joint nearest the centroid of the shape's voxels (on the plane
+    when there is one).
     """
     s = settings or ExtractionSettings()
     jp = np.where(mask, joint_prob, 0.0)
@@ -54,23 +76,103 @@ def extract_skeleton(joint_prob: np.ndarray, bone_prob: np.ndarray, mask: np.nda
         vox = soft_nms(jp, sigma, s.threshold, s.max_joints)
     if len(vox) == 0:  # nothing above threshold: one joint at the most probable voxel
         vox = np.array(np.unravel_index(int(np.argmax(jp)), jp.shape), dtype=np.float64)[None]
+    vox = merge_close(vox, s.merge_distance)
     pos = grid.to_canonical(vox)
     mirror = np.arange(len(pos))
     if symmetric:
         pos, mirror = mirror_joints(pos, plane, tolerance=max(0.5 * sigma, 1.0) * grid.voxel_size)
         vox = grid.to_voxel(pos)
+    side = plane.side(pos) if symmetric else np.zeros(len(pos))
+    if shape is not None and s.drop_outside != "none" and len(pos) > 1:
+        keep = shape.inside(pos)
+        if s.drop_outside == "gaps":
+            out = np.flatnonzero(~keep)
+            keep[out] = ~in_gaps(pos[out], shape, s.gap_width * grid.voxel_size)
+        keep &= keep[mirror]
+        if keep.any():
+            pos, _, mirror, side = _subset(keep, pos, np.full(len(pos), -1), mirror, side)
+            vox = grid.to_voxel(pos)
+    on_plane = mirror == np.arange(len(pos))
     centroid = grid.to_canonical(np.argwhere(mask).mean(axis=0)[None])[0] if mask.any() else pos.mean(0)
-    root = int(np.argmin(np.linalg.norm(pos - centroid, axis=1)))
+    dist = np.linalg.norm(pos - centroid, axis=1)
+    root = int(np.argmin(np.where(on_plane, dist, np.inf) if symmetric and on_plane.any() else dist))
     if s.mst == "euclidean":
         w = np.linalg.norm(pos[:, None] - pos[None], axis=-1)
     else:
-        w = edge_cost_matrix(vox, bp, mask)
+        inside_fn = shape.inside if shape is not None else None
+        w, _ = edge_cost_matrix(vox, bp, mask, surface, inside_fn, grid.to_canonical)
         # ties (e.g. two bones through the same outside voxels) go to the shorter bone
         w = w + 1e-6 * np.linalg.norm(vox[:, None] - vox[None], axis=-1)
-    parents = prim_tree(w, root)
-    side = plane.side(pos) if plane is not None else pos[:, 0]
-    names = name_joints(pos, parents, side, mirror if symmetric else None, side_tolerance=0.5 * grid.voxel_size)
+    parents = symmetric_tree(w, root, mirror, side) if symmetric else prim_tree(w, root)
+    prob = _sample(jp, grid.to_voxel(pos))
+    keep = ~short_leaves(pos, parents, prob, s.short_leaf * grid.voxel_size, s.short_leaf_prob * prob.max())
+    keep &= keep[mirror]  # twins go together
+    if not keep.all():
+        pos, parents, mirror, side = _subset(keep, pos, parents, mirror, side)
+    if shape is not None and s.refine:
+        pos = centre_joints(pos, parents, shape, s.refine_shift * grid.voxel_size)
+        if symmetric:
+            pos = _resymmetrize(pos, mirror, plane)
+    names = name_joints(pos, parents, plane.side(pos) if plane is not None else pos[:, 0],
+                        mirror if symmetric else None, side_tolerance=0.5 * grid.voxel_size)
     return depth_first_order(Skeleton(names, pos, parents)).validate()
+
+
+def merge_close(vox: np.ndarray, distance: float) -> np.ndarray:
+    """(K,3) joints in soft-NMS order with every joint closer than ``distance`` (voxels) to an
+    earlier, more probable one dropped."""
+    if len(vox) < 2 or distance <= 0:
+        return vox
+    d = np.linalg.norm(vox[:, None] - vox[None], axis=-1)
+    keep = np.ones(len(vox), bool)
+    for k in range(1, len(vox)):
+        keep[k] = not np.any(d[k, :k][keep[:k]] < distance)
+    return vox[keep]
+
+
+def short_leaves(pos: np.ndarray, parents: np.ndarray, prob: np.ndarray, length: float, min_prob: float) -> np.ndarray:
+    """(J,) bool: leaf joints whose bone is shorter than ``length`` and whose joint probability is
+    below ``min_prob``: a spur of the soft-NMS, not a part of the body."""
+    J = len(pos)
+    leaf = np.bincount(parents[parents >= 0], minlength=J) == 0
+    leaf &= parents >= 0
+    bone = np.linalg.norm(pos - pos[np.maximum(parents, 0)], axis=1)
+    return leaf & (bone < length) & (prob < min_prob)
+
+
+def _sample(volume: np.ndarray, vox: np.ndarray) -> np.ndarray:
+    idx = np.clip(np.rint(vox).astype(np.int64), 0, np.array(volume.shape) - 1)
+    return volume[idx[:, 0], idx[:, 1], idx[:, 2]]
+
+
+def _subset(keep: np.ndarray, pos, parents, mirror, side):
+    """The joints where ``keep``; parents re-linked to the nearest kept ancestor, mirror indices
+    renumbered (a dropped joint's twin is dropped with it: both are short leaves alike)."""
+    new = np.cumsum(keep) - 1
+    par = parents.copy()
+    for j in np.flatnonzero(keep):
+        a = par[j]
+        while a >= 0 and not keep[a]:
+            a = parents[a]
+        par[j] = a
+    idx = np.flatnonzero(keep)
+    mir = np.where(keep[mirror], mirror, np.arange(len(mirror)))
+    return pos[idx], np.where(par[idx] >= 0, new[np.maximum(par[idx], 0)], -1), new[mir[idx]], side[idx]
+
+
+def _resymmetrize(pos: np.ndarray, mirror: np.ndarray, plane: SymmetryPlane) -> np.ndarray:
+    """Exactly mirrored joints again after a per-joint move: each pair takes the mean of one and
+    the other's reflection; joints on the plane are projected onto it."""
+    out = pos.copy()
+    twin = plane.reflect(pos[mirror])
+    mean = 0.5 * (pos + twin)
+    on = mirror == np.arange(len(pos))
+    out[on] = pos[on] - plane.side(pos[on])[:, None] * plane.normal
+    left = ~on & (plane.side(pos) > 0)
+    out[left] = mean[left]
+    right = np.flatnonzero(~on & ~left)
+    out[right] = plane.reflect(out[mirror[right]])
+    return out
 
 
 def depth_first_order(skel: Skeleton) -> Skeleton:

@@ -66,6 +66,12 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
     s = settings or SkinSettings()
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
+    # weights do not depend on the frame: compute them in a unit box, so that the winding numbers
+    # and ray casts (float32 inside libigl and Embree) see no huge or tiny coordinates
+    pts = np.concatenate([v, skel.positions])
+    lo, size = pts.min(axis=0), max(float(np.ptp(pts, axis=0).max()), 1e-300)
+    v = (v - lo) / size
+    skel = skel.with_positions((skel.positions - lo) / size)
     area = np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
     f_ok = f[area > 0]
     pts = np.concatenate([v, skel.positions])
@@ -74,6 +80,8 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
     speed = np.where(solid, 1.0, s.outside_speed)
     J = len(skel)
     movers = np.flatnonzero(np.isin(np.arange(J), skel.parents[skel.parents >= 0]))
+    if not len(movers):  # a lone joint: it carries every vertex
+        return sp.csr_matrix((np.ones(len(v)), (np.arange(len(v)), np.full(len(v), skel.root))), shape=(len(v), J))
     dist = np.full((len(v), J), np.inf)
     vox_v = grid.to_voxel(v)
     for j in movers:

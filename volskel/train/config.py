@@ -63,6 +63,10 @@ def load_config(path_or_name: str) -> TrainConfig:
     if "train" not in data or "val" not in data:
         raise InputError(f"{p.name}: [data] needs train and val shard folders")
     # relative paths are relative to the working directory, like every other path volskel takes
-    return TrainConfig(name=raw.get("name", p.stem), out=raw.get("out", f"runs/{p.stem}"),
-                       train=list(data["train"]), val=list(data["val"]), repeat=data.get("repeat"),
+    # (data/… and runs/… to $VOLSKEL_HOME when it is set)
+    from ..paths import resolve
+
+    return TrainConfig(name=raw.get("name", p.stem), out=str(resolve(raw.get("out", f"runs/{p.stem}"))),
+                       train=[str(resolve(d)) for d in data["train"]], val=[str(resolve(d)) for d in data["val"]],
+                       repeat=data.get("repeat"),
                        channels=data.get("channels"), net=net, **train)

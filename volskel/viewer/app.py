@@ -1,12 +1,19 @@
 """The viewer's web app (Starlette), bound to 127.0.0.1 by ``volskel view`` / ``volskel serve``.
 
 Features are computed once per uploaded mesh and cached, so moving the granularity slider re-runs
-only the network and the extraction. Uploads are limited in size and to mesh formats; every error
-reaches the page as a JSON message, never a stack trace.
+only the network and the extraction. Uploads are limited in size (counted while they stream) and
+to mesh formats; every error reaches the page as a JSON message, never a stack trace.
+
+Safe to leave running: only loopback Host headers are served (a DNS-rebinding page cannot read
+it), every API call but ``/api/config`` needs the per-server token the page reads from there (a
+cross-site page cannot send it), requests from another Origin are refused, heavy work runs in a
+worker thread (the page stays responsive during an upload), the caches are bounded, and the model
+the server was started with is never evicted.
 """
 
 from __future__ import annotations
 
+import secrets
 import tempfile
 import threading
 import uuid
@@ -16,6 +23,11 @@ from pathlib import Path
 
 import numpy as np
 from starlette.applications import Starlette
+from starlette.concurrency import run_in_threadpool
+from starlette.exceptions import HTTPException
+from starlette.formparsers import MultiPartException
+from starlette.middleware import Middleware
+from starlette.middleware.trustedhost import TrustedHostMiddleware
 from starlette.requests import Request
 from starlette.responses import FileResponse, JSONResponse, Response
 from starlette.routing import Mount, Route
@@ -27,6 +39,12 @@ from ..io.mesh import MESH_FORMATS, load_mesh
 STATIC = Path(__file__).with_name("static")
 MAX_UPLOAD_BYTES = 64 * 1024 * 1024
 MAX_SESSIONS = 8
+#: Granularity values whose prediction (and skin) each model keeps: the slider's recent positions.
+MAX_CACHED_PREDICTIONS = 16
+MAX_CACHED_SKINS = 4
+LOOPBACK_HOSTS = ["127.0.0.1", "localhost"]
+#: The Viewer behind the latest app (for tests and debugging).
+LAST_VIEWER = None
 
 
 @dataclass
@@ -35,8 +53,16 @@ class Session:
     mesh: object
     features: object
     plane: object
-    predictions: dict = field(default_factory=dict)   # granularity -> Prediction
-    skins: dict = field(default_factory=dict)         # granularity -> skinned Skeleton
+    predictions: OrderedDict = field(default_factory=OrderedDict)   # granularity -> Prediction, LRU
+    skins: OrderedDict = field(default_factory=OrderedDict)         # granularity -> skinned Skeleton, LRU
+
+
+def _remember(cache: OrderedDict, key, value, limit: int):
+    cache[key] = value
+    cache.move_to_end(key)
+    while len(cache) > limit:
+        cache.popitem(last=False)
+    return value
 
 
 class Viewer:
@@ -54,9 +80,11 @@ class Viewer:
         with self.lock:
             feats, plane = analyse(mesh, self.predictor.grid)
         sid = uuid.uuid4().hex[:12]
-        self.sessions[sid] = Session(name, mesh, feats, plane)
-        while len(self.sessions) > MAX_SESSIONS:
-            self.sessions.popitem(last=False)
+        with self.lock:
+            self.sessions[sid] = Session(name, mesh, feats, plane)
+            evictable = [k for k in self.sessions if k != self.initial]
+            while len(self.sessions) > MAX_SESSIONS and evictable:  # the model opened with `view FILE` stays
+                del self.sessions[evictable.pop(0)]
         return sid
 
     def session(self, sid: str) -> Session:
@@ -69,21 +97,23 @@ class Viewer:
 
         s = self.session(sid)
         key = round(g, 5)
-        if key not in s.predictions:
-            with self.lock:
-                s.predictions[key] = run_network_and_extract(s.features, s.plane, self.predictor, key)
-        return s.predictions[key]
+        with self.lock:
+            if key in s.predictions:
+                s.predictions.move_to_end(key)
+                return s.predictions[key]
+            pred = run_network_and_extract(s.features, s.plane, self.predictor, key)
+            return _remember(s.predictions, key, pred, MAX_CACHED_PREDICTIONS)
 
     def skinned(self, sid: str, g: float):
         from ..skin import skin_mesh
 
         s = self.session(sid)
         key = round(g, 5)
-        if key not in s.skins:
-            pred = self.prediction(sid, g)
-            with self.lock:
-                s.skins[key] = skin_mesh(s.mesh, pred.skeleton, s.features)
-        return s.skins[key]
+        if key in s.skins:
+            return s.skins[key]
+        pred = self.prediction(sid, g)
+        with self.lock:
+            return _remember(s.skins, key, skin_mesh(s.mesh, pred.skeleton, s.features), MAX_CACHED_SKINS)
 
 
 def _granularity(request: Request) -> float:
@@ -91,20 +121,49 @@ def _granularity(request: Request) -> float:
         g = float(request.query_params.get("g", "0.02"))
     except ValueError:
         raise VolskelError("granularity must be a number") from None
-    if not 0.0 <= g <= 1.0:
-        raise VolskelError("granularity must be between 0 and 1")
+    if not 0.0 <= g <= 1.0:  # also false for NaN
+        raise VolskelError("granularity must be a number in [0, 1]")
     return g
 
 
+def _loopback_origin(origin: str) -> bool:
+    from urllib.parse import urlsplit
+
+    try:
+        return urlsplit(origin).hostname in ("127.0.0.1", "localhost", "::1")
+    except ValueError:
+        return False
+
+
+def _attachment(filename: str) -> str:
+    """A Content-Disposition value for any file name: an ASCII fallback plus the UTF-8 name (RFC 6266)."""
+    from urllib.parse import quote
+
+    fallback = "".join(c if c.isascii() and c.isprintable() and c not in '"\\' else "_" for c in filename)
+    return f"attachment; filename=\"{fallback}\"; filename*=UTF-8''{quote(filename)}"
+
+
 def create_app(predictor, initial: Path | None = None) -> Starlette:
-    viewer = Viewer(predictor)
+    global LAST_VIEWER
+    viewer = LAST_VIEWER = Viewer(predictor)
     if initial is not None:
         viewer.initial = viewer.open_mesh(initial, initial.name)
+    token = secrets.token_urlsafe(24)
 
-    def guarded(handler):
+    def guarded(handler, needs_token: bool = True):
         async def endpoint(request: Request):
+            origin = request.headers.get("origin")
+            if origin is not None and not _loopback_origin(origin):
+                return JSONResponse({"error": "cross-origin request refused"}, status_code=403)
+            given = request.headers.get("x-volskel-token") or request.query_params.get("token")
+            if needs_token and not secrets.compare_digest(given or "", token):
+                return JSONResponse({"error": "missing or wrong token: reload the page"}, status_code=403)
             try:
                 return await handler(request)
+            except MultiPartException as exc:
+                return JSONResponse({"error": f"bad upload: {exc.message}"}, status_code=400)
+            except HTTPException as exc:  # what Starlette's form parser raises for too many files or fields
+                return JSONResponse({"error": f"bad upload: {exc.detail}"}, status_code=exc.status_code)
             except VolskelError as exc:
                 return JSONResponse({"error": str(exc)}, status_code=400)
             except Exception as exc:  # never a stack trace in the page
@@ -116,7 +175,7 @@ def create_app(predictor, initial: Path | None = None) -> Starlette:
 
     async def config(request):
         return JSONResponse({"initial": viewer.initial, "grid": predictor.grid, "max_upload_mb": MAX_UPLOAD_BYTES // 2**20,
-                             "formats": [f[1:] for f in MESH_FORMATS]})
+                             "formats": [f[1:] for f in MESH_FORMATS], "token": token})
 
     async def model(request):
         sid = request.query_params.get("id", "")
@@ -127,10 +186,24 @@ def create_app(predictor, initial: Path | None = None) -> Starlette:
                              "symmetric": bool(s.plane.symmetric)})
 
     async def upload(request):
-        size = int(request.headers.get("content-length") or 0)
-        if size > MAX_UPLOAD_BYTES + 4096:
-            raise VolskelError(f"file too large (limit {MAX_UPLOAD_BYTES // 2**20} MB)")
+        too_large = VolskelError(f"file too large (limit {MAX_UPLOAD_BYTES // 2**20} MB)")
+        try:
+            declared = int(request.headers.get("content-length") or 0)
+        except ValueError:
+            raise VolskelError("bad Content-Length") from None
+        if declared > MAX_UPLOAD_BYTES + 65536:
+            raise too_large
+        # count while streaming: a chunked upload has no Content-Length to trust
+        chunks, total = [], 0
+        async for chunk in request.stream():
+            total += len(chunk)
+            if total > MAX_UPLOAD_BYTES + 65536:
+                raise too_large
+            chunks.append(chunk)
+        request._body = b"".join(chunks)  # Starlette parses the form from the cached body
         form = await request.form(max_files=1, max_fields=4)
+        if len(form.getlist("mesh")) > 1 or sum(hasattr(v, "read") for _, v in form.multi_items()) > 1:
+            raise VolskelError("one file per upload")
         item = form.get("mesh")
         if item is None or not hasattr(item, "read"):
             raise VolskelError("no file in the upload (field 'mesh')")
@@ -144,12 +217,15 @@ def create_app(predictor, initial: Path | None = None) -> Starlette:
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / f"upload{ext}"
             path.write_bytes(data)
-            sid = viewer.open_mesh(path, name)
+            try:
+                sid = await run_in_threadpool(viewer.open_mesh, path, name)
+            except VolskelError as exc:  # speak of the user's file, never of the server's temp path
+                raise VolskelError(str(exc).replace(str(path), name).replace(path.name, name)) from None
         return JSONResponse({"id": sid, "name": name})
 
     async def predict(request):
         sid = request.query_params.get("id", "")
-        pred = viewer.prediction(sid, _granularity(request))
+        pred = await run_in_threadpool(viewer.prediction, sid, _granularity(request))
         c = pred.canonical
         return JSONResponse({"names": c.names, "positions": np.round(c.positions, 5).ravel().tolist(),
                              "parents": c.parents.tolist(), "count": len(c),
@@ -159,7 +235,7 @@ def create_app(predictor, initial: Path | None = None) -> Starlette:
         from ..io.gltf import top_influences
 
         sid = request.query_params.get("id", "")
-        skel = viewer.skinned(sid, _granularity(request))
+        skel = await run_in_threadpool(viewer.skinned, sid, _granularity(request))
         idx, w = top_influences(skel.weights)
         return JSONResponse({"skin_index": idx.ravel().tolist(), "skin_weight": np.round(w, 4).ravel().tolist()})
 
@@ -168,22 +244,36 @@ def create_app(predictor, initial: Path | None = None) -> Starlette:
 
         sid = request.query_params.get("id", "")
         s = viewer.session(sid)
-        skel = viewer.skinned(sid, _granularity(request))
+        skel = await run_in_threadpool(viewer.skinned, sid, _granularity(request))
         doc = gltf_document(s.mesh.vertices, s.mesh.faces, skel, name=Path(s.name).stem)
         data = b"".join(doc.save_to_bytes())
         return Response(data, media_type="model/gltf-binary",
-                        headers={"Content-Disposition": f'attachment; filename="{Path(s.name).stem}_rig.glb"'})
+                        headers={"Content-Disposition": _attachment(f"{Path(s.name).stem}_rig.glb")})
 
-    routes = [Route("/", index), Route("/api/config", guarded(config)), Route("/api/model", guarded(model)),
+    routes = [Route("/", index), Route("/api/config", guarded(config, needs_token=False)),
+              Route("/api/model", guarded(model)),
               Route("/api/upload", guarded(upload), methods=["POST"]), Route("/api/predict", guarded(predict)),
               Route("/api/skin", guarded(skin)), Route("/api/glb", guarded(glb)),
               Mount("/static", StaticFiles(directory=STATIC), name="static")]
-    return Starlette(routes=routes)
+    return Starlette(routes=routes, middleware=[Middleware(TrustedHostMiddleware, allowed_hosts=LOOPBACK_HOSTS)])
+
+
+def port_is_free(port: int) -> bool:
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        try:
+            sock.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+    return True
 
 
 def serve(predictor, initial: Path | None = None, port: int = 8765, open_browser: bool = True) -> None:
     import uvicorn
 
+    if not port_is_free(port):
+        raise VolskelError(f"port {port} on 127.0.0.1 is in use: pick another with --port")
     app = create_app(predictor, initial)
     url = f"http://127.0.0.1:{port}/"
     print(f"volskel viewer at {url} (Ctrl-C to stop)", flush=True)

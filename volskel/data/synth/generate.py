@@ -21,6 +21,8 @@ from .plans import PLANS, accessories
 from .sdf import smooth_union_grid
 
 PLAN_NAMES = tuple(sorted(PLANS))
+#: Characters from this index on are the validation split (the shipped model trained on 0..3999).
+VAL_START = 9800
 #: Fraction of characters posed asymmetrically (random joint rotations through their skin).
 ASYMMETRIC_FRACTION = 0.2
 
@@ -215,7 +217,8 @@ def _write_one(args):
 
 def generate_dataset(out: Path, count: int, seed: int = 0, workers: int | None = None, start: int = 0) -> dict:
     """Write characters start..start+count-1 in the RigNet layout plus ``meta.json`` (all models,
-    merged with what is already there). Existing characters are kept (resumable)."""
+    merged with what is already there) and ``split.json`` (index >= VAL_START: val, the rest:
+    train). Existing characters are kept (resumable)."""
     for sub in ("obj", "rig_info", "meta"):
         (out / sub).mkdir(parents=True, exist_ok=True)
     jobs = [(out, i, seed) for i in range(start, start + count)]
@@ -231,6 +234,10 @@ def generate_dataset(out: Path, count: int, seed: int = 0, workers: int | None =
     for model_id, m, _ in results:
         meta["models"][model_id] = m
     write_text_atomic(meta_file, json.dumps(meta, indent=0))
+    index = {m: int(m.rsplit("_", 1)[1]) for m in meta["models"]}
+    split = {"train": sorted(m for m, i in index.items() if i < VAL_START),
+             "val": sorted(m for m, i in index.items() if i >= VAL_START), "test": []}
+    write_text_atomic(out / "split.json", json.dumps(split, indent=0))
     per_plan = {}
     for m in meta["models"].values():
         per_plan[m["body_plan"]] = per_plan.get(m["body_plan"], 0) + 1

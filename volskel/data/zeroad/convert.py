@@ -8,8 +8,10 @@ Rules (checked on the 0.0.26 data):
   (generalized winding number > 0.5). Dropped always: helper / IK / prop bones by name.
 - Dropped joints' children are re-parented to the nearest kept ancestor; several roots are joined
   (the biggest tree keeps the root, the others hang from their nearest joint).
-- Frame: the game is left-handed, y-up, facing -z. Mirroring z gives right-handed, facing +z (faces
-  re-wound to stay outward). Rigs authored facing the other way (hawk, crow, sheep, hippo, ...) are
+- Frame: the game is left-handed, y-up, facing -z, and PMD triangles wind clockwise seen from
+  outside (Direct3D's convention: in right-handed coordinates the raw mesh has negative signed
+  volume). Mirroring z gives right-handed, facing +z, and the mirror alone turns that winding
+  counter-clockwise (outward, positive volume): the index order is kept. Rigs authored facing the other way (hawk, crow, sheep, hippo, ...) are
   detected from the head (or, for upright bipeds, the toes) and turned 180° about y. Left/right
   names are checked against the geometry (left = +x) and swapped where a rig names them the
   other way (the bovidae rigs).
@@ -109,10 +111,11 @@ def convert_pmd(pmd: PMD, name: str, skeletons: list[StandardSkeleton]) -> ZeroA
     std, fit = choose_skeleton(pmd, name, skeletons)
     if std is None:
         return None
-    # the game frame -> right-handed, facing +z: mirror z, re-wind faces to keep them outward
+    # the game frame -> right-handed, facing +z: mirroring z also makes the clockwise PMD winding
+    # counter-clockwise, so the faces keep their index order
     mirror = np.array([1.0, 1.0, -1.0])
     verts = pmd.positions * mirror
-    faces = pmd.faces[:, ::-1].copy()
+    faces = pmd.faces.copy()
     joints = pmd.bone_translation * mirror
     B = len(std)
     weights = np.zeros((len(verts), B))

@@ -34,8 +34,9 @@ resize();
 function showError(msg) { $("error").textContent = msg || ""; }
 function status(msg) { $("status").textContent = msg || ""; }
 
-async function api(path, opts) {
-  const r = await fetch(path, opts);
+let token = "";  // the server's token, from /api/config: every other API call must carry it
+async function api(path, opts = {}) {
+  const r = await fetch(path, { ...opts, headers: { ...(opts.headers || {}), "X-Volskel-Token": token } });
   const type = r.headers.get("content-type") || "";
   if (!type.includes("json")) { if (!r.ok) throw new Error(`${r.status} ${r.statusText}`); return r; }
   const body = await r.json();
@@ -199,7 +200,7 @@ $("granularity").addEventListener("input", () => {
 $("download").addEventListener("click", () => {
   if (!state.id) return;
   const a = document.createElement("a");
-  a.href = `/api/glb?id=${state.id}&g=${granularity()}`;
+  a.href = `/api/glb?id=${state.id}&g=${granularity()}&token=${encodeURIComponent(token)}`;
   a.download = "";
   document.body.appendChild(a);
   a.click();
@@ -229,6 +230,7 @@ loop();
 (async () => {
   try {
     const cfg = await api("/api/config");
+    token = cfg.token;
     $("granularity").value = sliderFromG(0.02);
     $("g-value").textContent = granularity().toFixed(3);
     if (cfg.initial) await openModel(cfg.initial);

@@ -1,0 +1,71 @@
+"""Whole-process timings, as a user times them: start to exit, repeated, median and spread.
+
+    python bench/process.py [--mesh M] [--repeat 5] [--backend auto|onnx|torch] [--batch 20]
+
+Times ``volskel --help``, one mesh to .txt, one mesh to .glb (skinned), and a batch of BATCH
+copies of the mesh to .glb (per mesh), each after one warm-up run; prints the median and the
+min–max of the runs, and the heaviest imports of the predict command (``python -X importtime``).
+"""
+
+import argparse
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def timed(cmd: list[str], repeat: int) -> list[float]:
+    subprocess.run(cmd, capture_output=True, check=True)  # warm-up (file cache, bytecode)
+    out = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        subprocess.run(cmd, capture_output=True, check=True)
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def report(label: str, seconds: list[float], per: int = 1) -> None:
+    s = [x / per for x in seconds]
+    print(f"{label:<34s} median {statistics.median(s):6.2f} s   (min {min(s):.2f}, max {max(s):.2f}, n={len(s)})")
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--mesh", default=str(ROOT / "examples" / "soup_humanoid.glb"))
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--backend", default="auto")
+    ap.add_argument("--batch", type=int, default=20)
+    args = ap.parse_args()
+    exe = [sys.executable, "-m", "volskel"]
+    tmp = Path(tempfile.mkdtemp())
+    mesh = Path(args.mesh)
+    report("volskel --help", timed(exe + ["--help"], args.repeat))
+    for ext in ("txt", "glb"):
+        report(f"predict {mesh.name} -o X.{ext}",
+               timed(exe + ["predict", str(mesh), "-o", str(tmp / f"x.{ext}"), "--backend", args.backend], args.repeat))
+    if args.batch:
+        folder = tmp / "batch"
+        folder.mkdir()
+        for i in range(args.batch):
+            shutil.copy(mesh, folder / f"m{i:02d}{mesh.suffix}")
+        t = timed(exe + ["predict", str(folder), "-o", str(tmp / "out"), "--backend", args.backend], 1)
+        report(f"batch of {args.batch} -> .glb, per mesh", t, per=args.batch)
+    r = subprocess.run([sys.executable, "-X", "importtime", "-c", "import volskel.commands.predict as p, "
+                        "volskel.pipeline, volskel.model.runtime, volskel.skin"], capture_output=True, text=True)
+    rows = []
+    for line in r.stderr.splitlines():
+        parts = line.split("|")
+        if len(parts) == 3 and parts[1].strip().isdigit():
+            rows.append((int(parts[1]), parts[2].rstrip()))
+    print("heaviest imports of predict (cumulative ms):")
+    for us, name in sorted(rows, reverse=True)[:8]:
+        print(f"  {us / 1000:7.0f}  {name.strip()}")
+
+
+if __name__ == "__main__":
+    main()

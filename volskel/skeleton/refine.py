@@ -1,0 +1,105 @@
+"""Sub-voxel joint placement with the exact mesh: each joint centred in its part's cross-section.
+
+Artists put a joint in the middle of the limb, on the line of its bone. The soft-NMS peak is only
+good to about a voxel (2.5% of the model at 48³), so each joint is moved to the centre of the
+mesh's cross-section perpendicular to its bone: rays leave the joint in opposite pairs around
+the bone axis, and each pair's first hits say how far the joint is off the middle along that
+direction. A joint where bones branch (hips, shoulders, the root) has no single axis and is
+centred along pairs of directions spread over the sphere. Leaf joints (head top, toes, tail tip)
+are only centred across their bone, never moved along it, so they stay at the end of their part.
+A move that would leave the mesh, or one with too few pairs hitting (an open sheet), is not made.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..features.surface import local_frames
+from .shape import ShapeQuery
+
+#: Opposite ray pairs around a bone axis.
+AXIS_PAIRS = 8
+#: Pair directions for branching joints: the 3 axes, 6 face diagonals and 4 body diagonals.
+_SPHERE_PAIRS = np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 0], [1, -1, 0], [1, 0, 1], [1, 0, -1], [0, 1, 1],
+                          [0, 1, -1], [1, 1, 1], [1, 1, -1], [1, -1, 1], [-1, 1, 1]], float)
+_SPHERE_PAIRS /= np.linalg.norm(_SPHERE_PAIRS, axis=1, keepdims=True)
+
+
+def joint_axes(positions: np.ndarray, parents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(J,3) unit bone axis at each joint and (J,) bool 'branching' (two or more children, or a
+    root with other than one child: no single axis). The axis of a chain joint bisects its two
+    bones; a leaf's is its bone's."""
+    J = len(positions)
+    n_child = np.bincount(parents[parents >= 0], minlength=J)
+    unit = lambda v: v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)  # noqa: E731
+    axes = np.zeros((J, 3))
+    has_parent = parents >= 0
+    axes[has_parent] = unit(positions[has_parent] - positions[parents[has_parent]])
+    # add the direction to the (only) child
+    only = np.flatnonzero(has_parent & (n_child == 1)) if J else np.zeros(0, int)
+    child_of = np.full(J, -1)
+    kids = np.flatnonzero(has_parent)
+    child_of[parents[kids]] = kids
+    axes[only] = unit(axes[only] + unit(positions[child_of[only]] - positions[only]))
+    root_one = np.flatnonzero(~has_parent & (n_child == 1))
+    axes[root_one] = unit(positions[child_of[root_one]] - positions[root_one])
+    branching = (n_child >= 2) | (~has_parent & (n_child != 1))
+    bad = np.linalg.norm(axes, axis=1) < 0.5
+    return np.where(bad[:, None], [[0.0, 1.0, 0.0]], axes), branching | bad
+
+
+def centre_joints(positions: np.ndarray, parents: np.ndarray, shape: ShapeQuery, max_shift: float,
+                  off_centre: float = 0.0, iterations: int = 2) -> np.ndarray:
+    """(J,3) joints moved towards the centre of their part's cross-section (canonical units).
+
+    Along each opposite ray pair that both hit, the joint is off centre by half the difference of
+    the two hit distances, out of a half-width of half their sum; it may stay up to
+    ``off_centre`` × that half-width off centre (0: centred exactly). The move is the least-squares
+    shift that removes each pair's excess, clamped to ``max_shift``. The move is kept only when the joint is
+    inside the mesh before and after it and at least half the pairs hit.
+    """
+    pos = np.array(positions, dtype=np.float64, copy=True)
+    J = len(pos)
+    if J == 0:
+        return pos
+    axes, branching = joint_axes(pos, parents)
+    t1, t2 = local_frames(axes)
+    ang = np.arange(AXIS_PAIRS) * np.pi / AXIS_PAIRS
+    dirs = np.cos(ang)[None, :, None] * t1[:, None] + np.sin(ang)[None, :, None] * t2[:, None]  # (J,K,3)
+    K = max(AXIS_PAIRS, len(_SPHERE_PAIRS))
+    pad = np.zeros((J, K, 3))
+    pad[:, :AXIS_PAIRS] = dirs
+    pad[branching] = 0.0
+    pad[branching, :len(_SPHERE_PAIRS)] = _SPHERE_PAIRS
+    used = np.linalg.norm(pad, axis=2) > 0.5  # (J,K) real directions
+    for _ in range(iterations):
+        o = np.repeat(pos, 2 * K, axis=0)
+        d = np.concatenate([pad, -pad], axis=1).reshape(-1, 3)
+        d = np.where(np.linalg.norm(d, axis=1, keepdims=True) > 0.5, d, [[0.0, 1.0, 0.0]])
+        h = shape.hits(o, d).reshape(J, 2, K)
+        ok = used & np.isfinite(h[:, 0]) & np.isfinite(h[:, 1])
+        hp, hm = np.where(ok, h[:, 0], 0.0), np.where(ok, h[:, 1], 0.0)
+        excess = np.maximum(np.abs(0.5 * (hp - hm)) - off_centre * 0.5 * (hp + hm), 0.0) * np.sign(hp - hm)
+        # least squares over the pairs: the shift whose component along each pair's direction is
+        # that pair's excess (in the bone's cross-section plane, or in 3D at a branch)
+        dk = pad * ok[..., None]
+        A = np.einsum("jki,jkl->jil", dk, dk)
+        shift = np.einsum("jil,jl->ji", np.linalg.pinv(A, hermitian=True), np.einsum("jk,jki->ji", excess, dk))
+        norm = np.linalg.norm(shift, axis=1, keepdims=True)
+        shift *= np.minimum(1.0, max_shift / np.maximum(norm, 1e-300))
+        new = pos + shift
+        accept = (ok.sum(axis=1) >= 0.5 * used.sum(axis=1)) & shape.inside(pos) & shape.inside(new)
+        pos[accept] = new[accept]
+    return pos
+
+
+def in_gaps(points: np.ndarray, shape: ShapeQuery, width: float) -> np.ndarray:
+    """(P,) bool: points with surface on both sides within ``width`` along some direction pair
+    (13 pairs over the sphere): in the air between two parts, like the gap between two legs that
+    the grid cannot resolve — not just off the surface of one part."""
+    P = len(points)
+    if P == 0:
+        return np.zeros(0, bool)
+    d = np.concatenate([_SPHERE_PAIRS, -_SPHERE_PAIRS])
+    h = shape.hits(np.repeat(points, len(d), axis=0), np.tile(d, (P, 1))).reshape(P, 2, len(_SPHERE_PAIRS))
+    return ((h[:, 0] < width) & (h[:, 1] < width)).any(axis=1)

@@ -1,0 +1,42 @@
+"""The exact mesh beside the coarse grid: inside tests and ray casts for extraction.
+
+The network's maps are coarse (at 48³ a voxel is 2.5% of the model: two legs a voxel apart read
+as one solid), but the mesh is at hand. Extraction asks it two things: is a point inside, and
+where does a ray leave the part it starts in.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import igl
+import numpy as np
+
+
+@dataclass
+class ShapeQuery:
+    """vertices (V,3) float64 and faces (F,3) int64 of the mesh in canonical coordinates (the
+    frame of the grid). Face orientation does not matter: inside means |winding number| >= 0.5."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    _scene: object = field(default=None, init=False, repr=False)
+
+    def __post_init__(self):
+        self.vertices = np.ascontiguousarray(self.vertices, dtype=np.float64)
+        self.faces = np.ascontiguousarray(self.faces, dtype=np.int64)
+
+    def inside(self, points: np.ndarray) -> np.ndarray:
+        """(P,) bool for (P,3) canonical points."""
+        points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+        if not len(points):
+            return np.zeros(0, bool)
+        return np.abs(igl.fast_winding_number(self.vertices, self.faces, points)) >= 0.5
+
+    def hits(self, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
+        """(R,) distance along each unit ray to the first surface it meets; inf where it misses."""
+        from ..features.diameter import first_hits, ray_scene
+
+        if self._scene is None:
+            self._scene = ray_scene(self.vertices, self.faces)
+        return first_hits(self._scene, origins, directions)
