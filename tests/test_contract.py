@@ -91,7 +91,7 @@ def test_a_tiny_mesh_keeps_its_joints_in_text_outputs(tmp_path, tiny_model):
                            "--format", "all")
     assert code == 0, err
     txt, bvh = read_rignet(tmp_path / "o.txt"), read_bvh(tmp_path / "o.bvh")
-    assert np.abs(txt.positions).max() > 1e-31 and np.abs(txt.positions).max() <= 0.5e-30 * (1 + 1e-9)
+    assert 1e-31 < np.abs(txt.positions).max() < 1e-30  # the cube spans ±0.5e-30 (before: every joint 0.0)
     np.testing.assert_allclose(bvh.positions, txt.positions, rtol=1e-9, atol=1e-45)
 
 

@@ -81,7 +81,9 @@ def test_overfit_one_sample_lowers_the_loss(tiny_shards):
     from volskel.train.config import load_config
     from volskel.train.loop import Trainer
 
-    cfg = load_config(str(write_config(tiny_shards, steps=30, modules=1, seed=1)))
+    # fp32: bf16 autocast on an AMX CPU is not bit-reproducible and, at this learning rate on one
+    # sample, can overflow; the test is about the loop, not the precision
+    cfg = load_config(str(write_config(tiny_shards, steps=30, modules=1, seed=1, amp="off")))
     cfg.out = str(tiny_shards / "overfit")
     t = Trainer(cfg, quiet=True)
     t.train_set.index = t.train_set.index[:1]  # one sample
@@ -94,7 +96,9 @@ def test_resume_reproduces_the_next_step(tiny_shards):
     from volskel.train.config import load_config
     from volskel.train.loop import Trainer
 
-    cfg = load_config(str(write_config(tiny_shards, steps=5, seed=2)))
+    # fp32: AMX bf16 kernels give run-to-run differences in the 4th digit, so only fp32 runs can
+    # be compared exactly (a bf16 resume is as exact as a bf16 run is reproducible)
+    cfg = load_config(str(write_config(tiny_shards, steps=5, seed=2, amp="off")))
     cfg.out = str(tiny_shards / "full")
     full = Trainer(cfg, quiet=True).train()
     cfg.out = str(tiny_shards / "split")
