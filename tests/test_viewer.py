@@ -194,10 +194,9 @@ def test_the_model_opened_with_view_is_never_evicted_and_caches_are_bounded(clie
     assert client.get(f"/api/model?id={sid}", headers=ok).status_code == 200
     for k in range(3 * MAX_CACHED_PREDICTIONS):
         assert client.get(f"/api/predict?id={sid}&g={0.001 * (k + 1):.3f}", headers=ok).status_code == 200
-    from volskel.viewer import app as viewer_app
-
-    sizes = [len(s.predictions) for s in viewer_app.LAST_VIEWER.sessions.values()]
-    assert max(sizes) <= MAX_CACHED_PREDICTIONS and len(viewer_app.LAST_VIEWER.sessions) <= MAX_SESSIONS
+    sessions = client.app.state.viewer.sessions
+    assert max(len(s.predictions) for s in sessions.values()) <= MAX_CACHED_PREDICTIONS
+    assert len(sessions) <= MAX_SESSIONS
 
 
 def test_upload_limit_is_enforced_while_streaming(client, monkeypatch):

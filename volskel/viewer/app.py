@@ -43,8 +43,6 @@ MAX_SESSIONS = 8
 MAX_CACHED_PREDICTIONS = 16
 MAX_CACHED_SKINS = 4
 LOOPBACK_HOSTS = ["127.0.0.1", "localhost"]
-#: The Viewer behind the latest app (for tests and debugging).
-LAST_VIEWER = None
 
 
 @dataclass
@@ -144,8 +142,7 @@ def _attachment(filename: str) -> str:
 
 
 def create_app(predictor, initial: Path | None = None) -> Starlette:
-    global LAST_VIEWER
-    viewer = LAST_VIEWER = Viewer(predictor)
+    viewer = Viewer(predictor)
     if initial is not None:
         viewer.initial = viewer.open_mesh(initial, initial.name)
     token = secrets.token_urlsafe(24)
@@ -255,7 +252,9 @@ def create_app(predictor, initial: Path | None = None) -> Starlette:
               Route("/api/upload", guarded(upload), methods=["POST"]), Route("/api/predict", guarded(predict)),
               Route("/api/skin", guarded(skin)), Route("/api/glb", guarded(glb)),
               Mount("/static", StaticFiles(directory=STATIC), name="static")]
-    return Starlette(routes=routes, middleware=[Middleware(TrustedHostMiddleware, allowed_hosts=LOOPBACK_HOSTS)])
+    app = Starlette(routes=routes, middleware=[Middleware(TrustedHostMiddleware, allowed_hosts=LOOPBACK_HOSTS)])
+    app.state.viewer = viewer  # for tests and debugging
+    return app
 
 
 def port_is_free(port: int) -> bool:
