@@ -1,5 +1,6 @@
 """The viewer: its API (in process) and the page end to end in headless Chromium."""
 
+import contextlib
 import json
 import shutil
 import socket
@@ -96,18 +97,13 @@ def _free_port():
         return s.getsockname()[1]
 
 
-@pytest.mark.skipif(shutil.which("node") is None or not Path("/usr/bin/chromium").exists(),
-                    reason="needs node and Debian's chromium (.ci/run installs them)")
-def test_page_end_to_end_in_headless_chromium(stub_predictor, example, tmp_path):
+@contextlib.contextmanager
+def serving(app):
+    """The app on a real uvicorn server in a thread; yields its base URL."""
     import uvicorn
 
-    from volskel.viewer.app import create_app
-
-    if not (BROWSER_TOOL / "node_modules" / "playwright-core").is_dir():
-        pytest.fail("playwright-core is not installed: npm ci --prefix tools/browser-test (make test does)")
     port = _free_port()
-    server = uvicorn.Server(uvicorn.Config(create_app(stub_predictor, example), host="127.0.0.1", port=port,
-                                           log_level="warning"))
+    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
     thread = threading.Thread(target=server.run, daemon=True)
     thread.start()
     try:
@@ -115,13 +111,24 @@ def test_page_end_to_end_in_headless_chromium(stub_predictor, example, tmp_path)
             if server.started:
                 break
             time.sleep(0.1)
-        r = subprocess.run(["node", str(BROWSER_TOOL / "viewer.mjs"), f"http://127.0.0.1:{port}/", str(tmp_path)],
-                           capture_output=True, text=True, timeout=600)
-        assert r.returncode == 0, r.stderr[-3000:]
-        out = json.loads(r.stdout.strip().splitlines()[-1])
+        yield f"http://127.0.0.1:{port}"
     finally:
         server.should_exit = True
         thread.join(timeout=10)
+
+
+@pytest.mark.skipif(shutil.which("node") is None or not Path("/usr/bin/chromium").exists(),
+                    reason="needs node and Debian's chromium (.ci/run installs them)")
+def test_page_end_to_end_in_headless_chromium(stub_predictor, example, tmp_path):
+    from volskel.viewer.app import create_app
+
+    if not (BROWSER_TOOL / "node_modules" / "playwright-core").is_dir():
+        pytest.fail("playwright-core is not installed: npm ci --prefix tools/browser-test (make test does)")
+    with serving(create_app(stub_predictor, example)) as base:
+        r = subprocess.run(["node", str(BROWSER_TOOL / "viewer.mjs"), f"{base}/", str(tmp_path)],
+                           capture_output=True, text=True, timeout=600)
+        assert r.returncode == 0, r.stderr[-3000:]
+        out = json.loads(r.stdout.strip().splitlines()[-1])
     # initial g = 0.02, then the slider at 0 (g = 0), 100 (g = 0.63), 70 (g = 0.11): k(g) joints
     assert out["counts"] == [7, 8, 2, 5], out
     assert out["pageError"] == "" and not out["errors"], out
@@ -247,23 +254,12 @@ def test_heavy_work_does_not_block_the_page(stub_predictor, example):
     import urllib.request
 
     import trimesh
-    import uvicorn
 
     from volskel.viewer.app import create_app
 
     big = trimesh.creation.icosphere(subdivisions=7)  # 328k faces: seconds of features
     data = big.export(file_type="ply")
-    port = _free_port()
-    server = uvicorn.Server(uvicorn.Config(create_app(stub_predictor, example), host="127.0.0.1", port=port,
-                                           log_level="warning"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    try:
-        for _ in range(600):
-            if server.started:
-                break
-            time.sleep(0.1)
-        base = f"http://127.0.0.1:{port}"
+    with serving(create_app(stub_predictor, example)) as base:
         with urllib.request.urlopen(f"{base}/api/config", timeout=10) as r:
             token = json.loads(r.read())["token"]
         done = {}
@@ -285,6 +281,3 @@ def test_heavy_work_does_not_block_the_page(stub_predictor, example):
         page = time.perf_counter() - t0
         worker.join(timeout=300)
         assert done["upload"] > 2.0 and page < 0.5 * done["upload"], (page, done)
-    finally:
-        server.should_exit = True
-        thread.join(timeout=10)

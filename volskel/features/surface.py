@@ -70,7 +70,7 @@ def local_frames(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Two (P,3) unit tangents t1, t2 with (t1, t2, n) right-handed, for (P,3) unit normals."""
     helper = np.where(np.abs(normals[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
     t1 = np.cross(normals, helper)
-    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    t1 /= np.maximum(np.linalg.norm(t1, axis=1, keepdims=True), 1e-300)  # a zero normal gives a zero frame, not NaN
     return t1, np.cross(normals, t1)
 
 
