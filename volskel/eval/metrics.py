@@ -13,6 +13,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 
+from ..features.sdf import inside_mesh
 from ..rig import Skeleton
 
 #: Bone sampling step of CD-B2B, as a fraction of ``scale``.
@@ -42,14 +43,18 @@ def segments(skel: Skeleton) -> tuple[np.ndarray, np.ndarray]:
     return skel.positions[b[:, 0]], skel.positions[b[:, 1]]
 
 
-def point_segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(P,) distance from each of (P,3) points to the nearest of the (S,3)-(S,3) segments a→b."""
+def _closest_on_segments(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(P,S) parameter t in [0, 1] of the closest point of each segment a→b to each point, and
+    (P,S) the distance to it."""
     ab = b - a
     denom = np.maximum(np.einsum("sd,sd->s", ab, ab), 1e-300)
-    ap = points[:, None, :] - a[None]
-    t = np.clip(np.einsum("psd,sd->ps", ap, ab) / denom, 0.0, 1.0)
-    closest = a[None] + t[..., None] * ab[None]
-    return np.linalg.norm(points[:, None, :] - closest, axis=-1).min(axis=1)
+    t = np.clip(np.einsum("psd,sd->ps", points[:, None, :] - a[None], ab) / denom, 0.0, 1.0)
+    return t, np.linalg.norm(a[None] + t[..., None] * ab[None] - points[:, None, :], axis=-1)
+
+
+def point_segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(P,) distance from each of (P,3) points to the nearest of the (S,3)-(S,3) segments a→b."""
+    return _closest_on_segments(points, a, b)[1].min(axis=1)
 
 
 def chamfer(x: np.ndarray, y: np.ndarray) -> float:
@@ -130,16 +135,6 @@ def local_shape_diameter(points: np.ndarray, axes: np.ndarray, vertices: np.ndar
     return diam
 
 
-def inside_mesh(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """(P,) bool: |generalized winding number| >= 0.5 at (P,3) points. The absolute value makes
-    the test independent of face orientation (an inside-out mesh has w = -1 inside)."""
-    if len(points) == 0:
-        return np.zeros(0, bool)
-    w = igl.fast_winding_number(np.ascontiguousarray(vertices, np.float64), np.ascontiguousarray(faces, np.int64),
-                                np.ascontiguousarray(points, np.float64))
-    return np.abs(w) >= 0.5
-
-
 def joint_tolerances(ref: Skeleton, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """(J,) matching tolerance of each reference joint: 0.5 × its local shape diameter."""
     return TOLERANCE_FRACTION * local_shape_diameter(ref.positions, bone_directions(ref), vertices, faces)
@@ -190,10 +185,7 @@ def bones_outside(skel: Skeleton, vertices: np.ndarray, faces: np.ndarray,
 def nearest_on_bones(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """For (P,3) points and (S,3)-(S,3) segments: (P,) index of the nearest segment and (P,)
     parameter t in [0, 1] of the closest point on it."""
-    ab = b - a
-    denom = np.maximum(np.einsum("sd,sd->s", ab, ab), 1e-300)
-    t = np.clip(np.einsum("psd,sd->ps", points[:, None, :] - a[None], ab) / denom, 0.0, 1.0)
-    d = np.linalg.norm(a[None] + t[..., None] * ab[None] - points[:, None, :], axis=-1)
+    t, d = _closest_on_segments(points, a, b)
     s = np.argmin(d, axis=1)
     return s, t[np.arange(len(points)), s]
 

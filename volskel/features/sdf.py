@@ -82,6 +82,16 @@ def orient_faces(vertices: np.ndarray, faces: np.ndarray, rays_total: int = 20_0
     return out
 
 
+def inside_mesh(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(P,) bool: |generalized winding number| >= 0.5 at (P,3) points. The absolute value makes
+    the test independent of face orientation (an inside-out mesh has w = -1 inside)."""
+    if len(points) == 0:
+        return np.zeros(0, bool)
+    w = igl.fast_winding_number(np.ascontiguousarray(vertices, np.float64), np.ascontiguousarray(faces, np.int64),
+                                np.ascontiguousarray(points, np.float64))
+    return np.abs(w) >= 0.5
+
+
 def winding_occupancy(vertices: np.ndarray, faces: np.ndarray, grid: Grid, surface_voxels: np.ndarray) -> np.ndarray:
     """(N,N,N) bool: voxel centres with generalized winding number > 0.5 (libigl's fast winding number).
 

@@ -40,7 +40,8 @@ class Features:
     samples: the dense surface samples (canonical) with outward normals, kept for later stages
         (granularity, skinning); diameter_points/diameter_values: where the shape diameter was measured.
     vertices, faces: the cleaned mesh in canonical coordinates, faces oriented outward (for the
-        stages that ask the exact mesh: extraction); None when loaded from an .npz.
+        stages that ask the exact mesh: extraction), and scene, its Embree ray scene; None when
+        loaded from an .npz.
     """
 
     channels: np.ndarray
@@ -53,6 +54,7 @@ class Features:
     seconds: dict = field(default_factory=dict)
     vertices: np.ndarray | None = field(default=None, repr=False)
     faces: np.ndarray | None = field(default=None, repr=False)
+    scene: object = field(default=None, repr=False)
 
     @property
     def surface(self) -> np.ndarray:
@@ -123,4 +125,4 @@ def compute_features(mesh: trimesh.Trimesh, grid: int = 88, up: str = "+y", fron
         density = vertex_density(vertices, faces, g)
     channels = np.stack([sdf, k1.reshape(g.shape), k2.reshape(g.shape), diameter.reshape(g.shape), density]).astype(np.float32)
     return Features(channels, inside | surface, g, norm, samples, samples.points[dpts], diam, timer.seconds,
-                    vertices, faces)
+                    vertices, faces, scene)

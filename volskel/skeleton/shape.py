@@ -9,18 +9,21 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import igl
 import numpy as np
+
+from ..features.sdf import inside_mesh
 
 
 @dataclass
 class ShapeQuery:
     """vertices (V,3) float64 and faces (F,3) int64 of the mesh in canonical coordinates (the
-    frame of the grid). Face orientation does not matter: inside means |winding number| >= 0.5."""
+    frame of the grid). Face orientation does not matter: inside means |winding number| >= 0.5.
+    scene: the Embree scene of those triangles when one is at hand (the features built one for
+    the shape diameter); built on the first ray cast otherwise."""
 
     vertices: np.ndarray
     faces: np.ndarray
-    _scene: object = field(default=None, init=False, repr=False)
+    scene: object = field(default=None, repr=False)
 
     def __post_init__(self):
         self.vertices = np.ascontiguousarray(self.vertices, dtype=np.float64)
@@ -28,15 +31,12 @@ class ShapeQuery:
 
     def inside(self, points: np.ndarray) -> np.ndarray:
         """(P,) bool for (P,3) canonical points."""
-        points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
-        if not len(points):
-            return np.zeros(0, bool)
-        return np.abs(igl.fast_winding_number(self.vertices, self.faces, points)) >= 0.5
+        return inside_mesh(np.asarray(points, dtype=np.float64).reshape(-1, 3), self.vertices, self.faces)
 
     def hits(self, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
         """(R,) distance along each unit ray to the first surface it meets; inf where it misses."""
         from ..features.diameter import first_hits, ray_scene
 
-        if self._scene is None:
-            self._scene = ray_scene(self.vertices, self.faces)
-        return first_hits(self._scene, origins, directions)
+        if self.scene is None:
+            self.scene = ray_scene(self.vertices, self.faces)
+        return first_hits(self.scene, origins, directions)

@@ -23,10 +23,10 @@ import difflib
 import re
 from dataclasses import dataclass, field
 
-import igl
 import numpy as np
 import scipy.sparse as sp
 
+from ...features.sdf import inside_mesh
 from ...rig import Skeleton, reroot_forest, unique_names
 from .pmd import PMD
 from .skeletons import StandardSkeleton
@@ -126,8 +126,7 @@ def convert_pmd(pmd: PMD, name: str, skeletons: list[StandardSkeleton]) -> ZeroA
     helper = np.array([bool(HELPER_BONE.search(n)) for n in std.names])
     leaf_inside = std.is_leaf() & present
     if leaf_inside.any():
-        wn = igl.fast_winding_number(np.ascontiguousarray(verts), np.ascontiguousarray(faces, np.int64), joints[leaf_inside])
-        leaf_inside[np.flatnonzero(leaf_inside)] = np.abs(wn) > 0.5
+        leaf_inside[np.flatnonzero(leaf_inside)] = inside_mesh(joints[leaf_inside], verts, faces)
     keep = present & ~helper & (weighted | leaf_inside)
     if keep.sum() < 2:
         return None
