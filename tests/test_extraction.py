@@ -54,24 +54,44 @@ def test_symmetric_input_gives_a_mirrored_rig(humanoid):
     assert plane.symmetric
     got = extract_skeleton(jm, bm, feats.mask, feats.grid, plane, GT_SETTINGS)
     mirrored = plane.reflect(got.positions)
+    swaps = (("l_", "r_"), ("r_", "l_"), ("Left", "Right"), ("Right", "Left"))
     for j, name in enumerate(got.names):
-        if name.startswith(("l_", "r_")):
-            twin = got.names.index(("r_" if name[0] == "l" else "l_") + name[2:])
+        a, b = next(((a, b) for a, b in swaps if name.startswith(a)), ("", ""))
+        if a:
+            twin = got.names.index(b + name[len(a):])
             np.testing.assert_allclose(mirrored[j], got.positions[twin], atol=1e-9)
         else:
             assert abs(plane.side(got.positions[j:j + 1])[0]) < 1e-9
-    assert sum(n.startswith("l_") for n in got.names) == sum(n.startswith("r_") for n in got.names) == 6
+    assert sum(n.startswith("Left") for n in got.names) == sum(n.startswith("Right") for n in got.names) == 6
 
 
-def test_names_are_readable_unique_and_side_aware(humanoid):
+HUMANOID_TRUTH = {"hips": "Hips", "spine": "Spine", "chest": "Chest", "head": "Head", "l_shoulder": "LeftUpperArm",
+                  "l_elbow": "LeftLowerArm", "l_hand": "LeftHand", "r_shoulder": "RightUpperArm",
+                  "r_elbow": "RightLowerArm", "r_hand": "RightHand", "l_hip": "LeftUpperLeg", "l_knee": "LeftLowerLeg",
+                  "l_foot": "LeftFoot", "r_hip": "RightUpperLeg", "r_knee": "RightLowerLeg", "r_foot": "RightFoot"}
+
+
+def test_a_humanoid_gets_the_humanoid_profile_names_rooted_at_its_hips(humanoid):
     feats, ref = humanoid
     got = extract_skeleton(joint_map(feats.grid, ref), bone_map(feats.grid, ref), feats.mask, feats.grid,
                            detect_symmetry(feats.samples.points), GT_SETTINGS)
+    match = np.linalg.norm(got.positions[:, None] - ref.positions[None], axis=-1).argmin(axis=1)
+    assert [got.names[j] for j in range(len(got))] == [HUMANOID_TRUTH[ref.names[m]] for m in match]
+    assert got.names[got.root] == "Hips"
+    assert got.positions[got.index("LeftHand"), 0] > 0.3  # the character's left is +x
+    parent = {got.names[c]: got.names[p] for p, c in got.bones}
+    assert parent["Spine"] == "Hips" and parent["LeftUpperLeg"] == "Hips" and parent["LeftUpperArm"] == "Chest"
+
+
+def test_generic_names_are_readable_unique_and_side_aware(humanoid):
+    feats, ref = humanoid
+    got = extract_skeleton(joint_map(feats.grid, ref), bone_map(feats.grid, ref), feats.mask, feats.grid,
+                           detect_symmetry(feats.samples.points), ExtractionSettings(**{**GT_SETTINGS.__dict__, "names": "generic"}))
     assert len(set(got.names)) == len(got.names)
-    assert got.names[0] == "root" and got.parents[0] == -1
-    assert {"l_arm_01", "r_arm_01", "l_leg_01", "r_leg_01"} <= set(got.names)
-    hand = got.positions[got.names.index("l_arm_03")]
-    assert hand[0] > 0.3  # left is +x
+    assert got.names[got.root] == "root"
+    assert {"l_arm_1", "l_arm_3", "r_arm_1", "l_leg_1", "r_leg_3", "head"} <= set(got.names), got.names
+    assert got.positions[got.index("l_arm_3"), 0] > 0.3  # left is +x
+    assert not any("_0" in n for n in got.names)  # no zero padding for importers to rewrite
 
 
 def test_segment_through_zero_probability_costs_more_than_any_inside_path():
@@ -318,3 +338,12 @@ def test_the_shipped_model_rigs_the_example_symmetrically_without_cross_bones():
     assert all(side[p] * side[k] >= 0 for p, k in c.bones)
     assert is_mirror_symmetric(c, pred.plane)
     assert (side > 0).sum() >= 6  # two arms and a leg on each side
+    # and names that say the truth: the example is a humanoid, named with the humanoid profile
+    names = set(c.names)
+    assert {"Hips", "Spine", "Head", "LeftUpperArm", "LeftLowerArm", "LeftHand", "RightUpperArm",
+            "LeftUpperLeg", "LeftLowerLeg", "LeftFoot", "RightFoot"} <= names, c.names
+    assert c.names[c.root] == "Hips"
+    at = {n: c.positions[i] for i, n in enumerate(c.names)}
+    assert at["LeftHand"][0] > 0.25 > -0.25 > at["RightHand"][0]  # the character's own left is +x
+    assert at["LeftFoot"][1] < 0.1 < at["LeftLowerLeg"][1] < at["LeftUpperLeg"][1] < at["Spine"][1] < at["Head"][1]
+    assert at["LeftHand"][0] > at["LeftLowerArm"][0] > at["LeftUpperArm"][0]

@@ -100,3 +100,30 @@ def test_bad_inputs_exit_2_with_one_line(tmp_path, run_cli, tiny_model, content,
 def test_missing_model_is_a_clean_error(tmp_path, run_cli, example):
     code, _, err = run_cli("predict", example, "--weights", tmp_path / "none.onnx")
     assert code == 2 and "no such model" in err
+
+
+def test_names_option_and_bones_of_the_shipped_models_rig(tmp_path, run_cli, capsys):
+    """The example through the shipped model: humanoid names by default, generic ones on request,
+    and a GLB whose bones point at their children with the skinned mesh at rest unchanged."""
+    from pathlib import Path
+
+    from test_rig_formats import check_bones_point_and_rest_is_unchanged
+    from volskel.io.gltf import read_gltf_rig
+    from volskel.io.rignet import read_rignet
+    from volskel.skeleton.naming import HUMANOID_BONES
+
+    example = Path(__file__).resolve().parents[1] / "examples" / "soup_humanoid.glb"
+    code, _, err = run_cli("predict", example, "-o", tmp_path / "h.glb")
+    assert code == 0, err
+    skel = read_gltf_rig(tmp_path / "h.glb")[2]
+    assert {"Hips", "LeftUpperArm", "RightUpperLeg", "Head"} <= set(skel.names)
+    check_bones_point_and_rest_is_unchanged(tmp_path / "h.glb", skel)
+    code, _, err = run_cli("predict", example, "-o", tmp_path / "g.txt", "--names", "generic")
+    assert code == 0, err
+    generic = read_rignet(tmp_path / "g.txt")
+    assert not set(generic.names) & set(HUMANOID_BONES) and "root" in generic.names
+    assert len(generic) == len(skel)
+    with pytest.raises(SystemExit) as stop:  # argparse's exit, as a process gets it
+        run_cli("predict", example, "-o", tmp_path / "x.txt", "--names", "latin")
+    err = capsys.readouterr().err
+    assert stop.value.code == 2 and "--names" in err and len(err.strip().splitlines()) == 1

@@ -150,3 +150,110 @@ def test_skinned_dae_through_assimp(tmp_path, body):
                [s.names[p] if p >= 0 else None for p in s.parents]
         assert np.allclose(t.weights.sum(axis=1), 1, atol=1e-5)
         assert np.ptp(v2, axis=0) == pytest.approx(np.ptp(v, axis=0), abs=1e-5)
+
+
+def decoded_glb(path):
+    """(world (J,4,4) of the skin's joints at rest, inverse binds (J,4,4), vertices, joints (V,4), weights (V,4))."""
+    import pygltflib as gl
+
+    from volskel.io.gltf import _accessor, _buffers, _global_matrices
+
+    doc = gl.GLTF2().load(str(path))
+    buffers = _buffers(doc, path)
+    world, _ = _global_matrices(doc)
+    skin = doc.skins[0]
+    ibm = _accessor(doc, buffers, skin.inverseBindMatrices).reshape(-1, 4, 4).transpose(0, 2, 1).astype(np.float64)
+    prim = doc.meshes[0].primitives[0]
+    v = _accessor(doc, buffers, prim.attributes.POSITION).astype(np.float64)
+    ji = _accessor(doc, buffers, prim.attributes.JOINTS_0).astype(np.int64)
+    wi = _accessor(doc, buffers, prim.attributes.WEIGHTS_0).astype(np.float64)
+    return world[skin.joints], ibm, v, ji, wi
+
+
+def check_bones_point_and_rest_is_unchanged(path, skel):
+    """Every bone's +Y aims at a child within 1° (a leaf continues its parent's bone); the skinned
+    mesh at rest equals the mesh within 1e-5 of its size; every frame is a proper rotation."""
+    world, ibm, v, ji, wi = decoded_glb(path)
+    rot = world[:, :3, :3]
+    np.testing.assert_allclose(rot @ rot.transpose(0, 2, 1), np.tile(np.eye(3), (len(rot), 1, 1)), atol=1e-6)
+    assert np.all(np.linalg.det(rot) > 0.999)
+    np.testing.assert_allclose(world[:, :3, 3], skel.positions, atol=1e-6 * np.ptp(skel.positions))
+    for j in range(len(skel)):
+        kids = skel.children(j)
+        p = skel.parents[j]
+        target = skel.positions[kids] - skel.positions[j] if len(kids) else (skel.positions[j] - skel.positions[p])[None]
+        target = target / np.linalg.norm(target, axis=1, keepdims=True)
+        angle = np.degrees(np.arccos(np.clip(target @ rot[j][:, 1], -1, 1))).min()
+        assert angle < 1.0, (skel.names[j], angle)
+    skinning = np.einsum("vk,vkab->vab", wi, world[ji] @ ibm[ji])
+    rest = np.einsum("vab,vb->va", skinning, np.c_[v, np.ones(len(v))])[:, :3]
+    assert np.abs(rest - v).max() <= 1e-5 * np.ptp(v, axis=0).max()
+
+
+def test_glb_bones_point_at_their_children_and_the_rest_pose_is_the_mesh(tmp_path, body):
+    v, f = body
+    s = with_weights(biped(), v)
+    write_glb(tmp_path / "rig.glb", v, f, s)
+    check_bones_point_and_rest_is_unchanged(tmp_path / "rig.glb", s)
+    same_tree(s, read_gltf_rig(tmp_path / "rig.glb")[2])
+    world = decoded_glb(tmp_path / "rig.glb")[0]
+    # the spine (the biggest subtree), not a leg, is what the hips point at; the roll keeps X left
+    hips = s.index("hips")
+    np.testing.assert_allclose(world[hips, :3, 1], [0, 1, 0], atol=1e-9)
+    np.testing.assert_allclose(world[s.index("l_leg"), :3, 0] @ [1, 0, 0], 1.0, atol=0.05)
+    summary = validate_gltf(tmp_path / "rig.glb")
+    assert summary["numErrors"] == 0, summary
+
+
+def test_glb_roll_follows_the_characters_frame(tmp_path, body):
+    v, f = body
+    s = with_weights(biped(), v)
+    # the same character lying along z with its left at -y: X of the vertical-in-character bones must follow
+    turn = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])  # rig frame -> rotated frame
+    rotated = type(s)(s.names, s.positions @ turn.T, s.parents, s.weights)
+    character = np.eye(3) @ turn.T  # rows: the character's left, up, front in the rotated frame
+    write_glb(tmp_path / "r.glb", v @ turn.T, f, rotated, character=character)
+    check_bones_point_and_rest_is_unchanged(tmp_path / "r.glb", rotated)
+    world = decoded_glb(tmp_path / "r.glb")[0]
+    np.testing.assert_allclose(world[s.index("spine"), :3, 0], character[0], atol=1e-9)
+
+
+def test_glb_tolerates_a_zero_length_bone(tmp_path, body):
+    v, f = body
+    s = biped()
+    pos = s.positions.copy()
+    pos[s.index("spine")] = pos[s.index("hips")]  # the generator's hips/spine_01 case
+    s = with_weights(type(s)(s.names, pos, s.parents), v)
+    write_glb(tmp_path / "z.glb", v, f, s)
+    world, ibm, *_ = decoded_glb(tmp_path / "z.glb")
+    assert np.isfinite(world).all() and np.isfinite(ibm).all()
+
+
+def test_bvh_plays_back_as_the_rest_pose_with_the_root_in_place(tmp_path):
+    from volskel.io.bvh import read_bvh_motion
+
+    s = biped()
+    s = type(s)(s.names, s.positions + [3.0, 0.5, -2.0], s.parents)
+    write_bvh(s, tmp_path / "rig.bvh")
+    motion = read_bvh_motion(tmp_path / "rig.bvh")
+    assert motion.motion.shape == (1, 6 + 3 * (len(s) - 1))
+    np.testing.assert_allclose(motion.motion[0, :3], s.positions[s.root])  # the root stays where it is
+    np.testing.assert_allclose(motion.joint_positions()[0], s.positions, atol=1e-9)
+
+
+def test_bvh_motion_applies_rotations_in_channel_order():
+    from volskel.io.bvh import parse_bvh_motion
+
+    text = format_bvh(biped()).split("MOTION")[0] + "MOTION\nFrames: 2\nFrame Time: 0.1\n"
+    n = 6 + 3 * 6
+    still = [0.0, 1.0, 0.0] + [0.0] * (n - 3)
+    turned = list(still)
+    turned[3] = 90.0  # the root's Zrotation: +90° about z takes +y to -x
+    text += " ".join(map(str, still)) + "\n" + " ".join(map(str, turned)) + "\n"
+    m = parse_bvh_motion(text)
+    pos = m.joint_positions()
+    np.testing.assert_allclose(pos[0], biped().positions, atol=1e-9)
+    head = m.skeleton.index("head")
+    np.testing.assert_allclose(pos[1, head], [-1.0, 1.0, 0.0], atol=1e-9)  # 1 above the hips -> 1 to -x
+    with pytest.raises(InputError, match="truncated BVH motion"):
+        parse_bvh_motion(text.rsplit("\n", 2)[0])

@@ -140,3 +140,67 @@ def unique_names(names: list[str]) -> list[str]:
         seen.add(cand)
         out.append(cand)
     return out
+
+
+def main_children(skel: Skeleton) -> np.ndarray:
+    """(J,) the child each joint's bone points at, -1 for leaves.
+
+    The main child of a branching joint is the one that best continues the bone into the joint
+    (the neck, not an arm, at the chest; the middle finger at the hand); at the root, which has
+    no incoming bone, the child with the largest subtree (the spine, not a leg, at the hips).
+    """
+    J = len(skel)
+    size = np.ones(J, np.int64)
+    order = skel.depth_first()
+    for j in reversed(order):
+        if skel.parents[j] >= 0:
+            size[skel.parents[j]] += size[j]
+    main = np.full(J, -1, np.int64)
+    for j in range(J):
+        kids = skel.children(j)
+        if len(kids) == 0:
+            continue
+        p = skel.parents[j]
+        out = skel.positions[kids] - skel.positions[j]
+        incoming = skel.positions[j] - skel.positions[p] if p >= 0 else np.zeros(3)
+        if p >= 0 and np.linalg.norm(incoming) > 0:
+            align = out @ incoming / np.maximum(np.linalg.norm(out, axis=1) * np.linalg.norm(incoming), 1e-300)
+            main[j] = kids[int(np.argmax(align))]
+        else:
+            main[j] = kids[int(np.argmax(size[kids]))]  # first of equals: lowest index
+    return main
+
+
+def bone_frames(skel: Skeleton, character: np.ndarray | None = None) -> np.ndarray:
+    """(J,3,3) rest-pose rotation of every joint, columns = its local X, Y, Z axes in the rig's frame.
+
+    Y points at the main child (:func:`main_children`); a leaf continues its parent's bone; X is
+    the character's left axis made perpendicular to Y (its front axis for a bone that runs
+    within 25° of left-right, e.g. an arm in T-pose), so mirrored limbs get mirrored rolls and a
+    chain's roll does not twist; Z = X × Y. A joint with no direction (a lone joint, a bone of zero
+    length) takes its parent's frame. ``character`` (3,3): rows are the character's left, up and
+    front axes in the rig's frame (identity: +x left, +y up, +z front).
+    """
+    character = np.eye(3) if character is None else np.asarray(character, dtype=np.float64)
+    left, up, front = character
+    J = len(skel)
+    main = main_children(skel)
+    pos, parents = skel.positions, skel.parents
+    scale = max(float(np.ptp(pos, axis=0).max()), 1e-300)
+    y = np.zeros((J, 3))
+    has = main >= 0
+    y[has] = pos[main[has]] - pos[has]
+    leaf = ~has & (parents >= 0)
+    y[leaf] = pos[leaf] - pos[parents[leaf]]
+    length = np.linalg.norm(y, axis=1)
+    ok = length > 1e-9 * scale
+    y[ok] /= length[ok, None]
+    ref = np.where((np.abs(y @ left) > np.cos(np.radians(25)))[:, None], front, left)
+    x = ref - (ref * y).sum(axis=1, keepdims=True) * y
+    x[ok] /= np.linalg.norm(x[ok], axis=1, keepdims=True)
+    frames = np.zeros((J, 3, 3))
+    frames[:, :, 0], frames[:, :, 1], frames[:, :, 2] = x, y, np.cross(x, y)
+    for j in skel.depth_first():  # parents before children
+        if not ok[j]:
+            frames[j] = frames[parents[j]] if parents[j] >= 0 else np.stack([left, up, front], axis=1)
+    return frames

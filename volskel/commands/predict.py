@@ -72,7 +72,7 @@ def predict_one(src: Path, targets: list[Path], predictor, args, timer=None) -> 
     timer = timer or Timer()
     with timer("load"):
         mesh = load_mesh(src, max_faces=args.max_faces)
-    settings = settings_for(predictor, sigma=args.sigma, threshold=args.threshold)
+    settings = settings_for(predictor, sigma=args.sigma, threshold=args.threshold, names=args.names)
     pred = predict_skeleton(mesh, predictor, args.granularity, settings, args.up, args.front, timer)
     skel = pred.skeleton
     if getattr(args, "skin", True) and any(t.suffix == ".glb" for t in targets):
@@ -83,7 +83,8 @@ def predict_one(src: Path, targets: list[Path], predictor, args, timer=None) -> 
                 skel = skin_mesh(mesh, skel, pred.features)
     with timer("write"):
         for t in targets:
-            write_rig(t, skel, mesh.vertices, mesh.faces, name=src.stem)
+            write_rig(t, skel, mesh.vertices, mesh.faces, name=src.stem,
+                      character=pred.features.normalization.rotation)
         if args.preview:
             from ..viz import save_rig_preview
 
@@ -157,5 +158,9 @@ def register(sub, common) -> None:
     p.add_argument("--no-skin", dest="skin", action="store_false", help="write the GLB without skin weights")
     p.add_argument("--sigma", type=number_in(0.0, 1e3), help="override the soft-NMS width (voxels at 88³)")
     p.add_argument("--threshold", type=number_in(0.0, 1.0, hi_open=True), help="override the soft-NMS stop threshold")
+    p.add_argument("--names", choices=["humanoid", "generic"], default="humanoid",
+                   help="joint names: 'humanoid' (default) gives a humanoid rig Godot/Unity humanoid bone names "
+                        "(Hips, Spine, LeftUpperArm, ...) and any other rig generic ones; 'generic' always "
+                        "generic ones (root, spine_2, l_arm_3, r_leg_front_1, tail_4, neutral chain2_1)")
     add_mesh_options(p)
     p.set_defaults(func=cmd_predict)

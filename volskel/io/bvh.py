@@ -1,15 +1,20 @@
 """BVH (Biovision hierarchy): the rest-pose joint hierarchy with offsets and one frame of motion.
 
 Every joint becomes a BVH JOINT (the root the ROOT); a leaf joint ends in a zero-length End Site.
-On reading, zero-length End Sites are dropped and longer ones become joints ``<parent>_end``.
+The one frame is the rest pose: the root's position channels hold its rest position (as
+Blender's exporter writes them and its importer, like three.js's, reads them: the root's channels
+are its absolute position), every rotation is zero. On reading, zero-length End Sites are dropped
+and longer ones become joints ``<parent>_end``; :func:`read_bvh_motion` plays the frames.
 """
 
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from ..errors import InputError
 from ..rig import Skeleton
@@ -43,7 +48,8 @@ def format_bvh(skel: Skeleton, precision: int = 12, frame_time: float = 1 / 30) 
         lines.append(f"{pad}}}")
 
     emit(skel.root, 0)
-    lines += ["MOTION", "Frames: 1", f"Frame Time: {frame_time:.6f}", " ".join(["0.0"] * n_channels)]
+    rest = [f"{x:.{precision}g}" for x in skel.positions[skel.root]] + ["0"] * (n_channels - 3)
+    lines += ["MOTION", "Frames: 1", f"Frame Time: {frame_time:.6f}", " ".join(rest)]
     return "\n".join(lines) + "\n"
 
 
@@ -51,13 +57,59 @@ def write_bvh(skel: Skeleton, path: str | os.PathLike) -> None:
     write_text_atomic(path, format_bvh(skel))
 
 
-def parse_bvh(text: str, source: str = "bvh") -> Skeleton:
-    """The rest-pose skeleton of a BVH file (offsets only; the motion section is ignored)."""
+@dataclass
+class BVHMotion:
+    """A BVH file's hierarchy and frames.
+
+    skeleton: the rest pose (offsets only). offsets: (J,3) each joint's offset from its parent
+    (the root's from the origin). channels: per joint its channel names in file order (empty
+    for joints made from End Sites). motion: (F,C) the frames' channel values, in file order.
+    frame_time: seconds per frame.
+    """
+
+    skeleton: Skeleton
+    offsets: np.ndarray
+    channels: list[list[str]]
+    motion: np.ndarray
+    frame_time: float
+
+    def joint_positions(self) -> np.ndarray:
+        """(F,J,3) every joint's position in every frame: rotations in each joint's channel order
+        (intrinsic, ``Zrotation Xrotation Yrotation`` = Rz·Rx·Ry), the root's position channels
+        its absolute position (the offset where it has none)."""
+        skel, F = self.skeleton, len(self.motion)
+        J = len(skel)
+        start = np.cumsum([0] + [len(c) for c in self.channels])
+        rot = np.tile(np.eye(3), (F, J, 1, 1))
+        trans = np.tile(self.offsets[None], (F, 1, 1))
+        for j, names in enumerate(self.channels):
+            for k, name in enumerate(names):
+                value = self.motion[:, start[j] + k]
+                axis = name[0].lower()
+                if name.endswith("position"):
+                    trans[:, j, "xyz".index(axis)] = value
+                else:
+                    rot[:, j] = rot[:, j] @ Rotation.from_euler(axis, value[:, None], degrees=True).as_matrix()
+        world_rot = np.zeros((F, J, 3, 3))
+        world_pos = np.zeros((F, J, 3))
+        for j in skel.depth_first():
+            p = skel.parents[j]
+            if p < 0:
+                world_rot[:, j], world_pos[:, j] = rot[:, j], trans[:, j]
+            else:
+                world_pos[:, j] = world_pos[:, p] + np.einsum("fab,fb->fa", world_rot[:, p], trans[:, j])
+                world_rot[:, j] = world_rot[:, p] @ rot[:, j]
+        return world_pos
+
+
+def parse_bvh_motion(text: str, source: str = "bvh") -> BVHMotion:
+    """The hierarchy and motion of a BVH file (see :class:`BVHMotion`)."""
     tok = text.replace("{", " { ").replace("}", " } ").split()
-    names, pos, parents = [], [], []
-    stack: list[int] = []  # joint index per open brace; -2 marks an End Site
+    names, offsets, parents, channels = [], [], [], []
+    stack: list[int] = []  # joint index per open brace; -2 - parent marks an End Site
     i = 0
     pending: tuple[str, str] | None = None
+    motion, frame_time = np.zeros((0, 0)), 1 / 30
     try:
         while i < len(tok):
             t = tok[i]
@@ -75,7 +127,8 @@ def parse_bvh(text: str, source: str = "bvh") -> Skeleton:
                 else:
                     names.append(name)
                     parents.append(parent)
-                    pos.append(np.zeros(3))
+                    offsets.append(np.zeros(3))
+                    channels.append([])
                     stack.append(len(names) - 1)
                 i += 1
             elif t == "}":
@@ -85,29 +138,58 @@ def parse_bvh(text: str, source: str = "bvh") -> Skeleton:
                 off = np.array([float(x) for x in tok[i + 1:i + 4]])
                 top = stack[-1]
                 if top >= 0:
-                    p = parents[top]
-                    pos[top] = off + (pos[p] if p >= 0 else 0.0)
+                    offsets[top] = off
                 elif np.linalg.norm(off) > 1e-9:
                     p = -2 - top
                     names.append(f"{names[p]}_end")
                     parents.append(p)
-                    pos.append(pos[p] + off)
+                    offsets.append(off)
+                    channels.append([])
                 i += 4
             elif t == "CHANNELS":
-                i += 2 + int(tok[i + 1])
+                n = int(tok[i + 1])
+                channels[stack[-1]] = tok[i + 2:i + 2 + n]
+                i += 2 + n
             elif t == "MOTION":
                 break
             else:
                 i += 1
+        if stack:
+            raise InputError(f"{source}: truncated BVH ({len(stack)} joint(s) not closed)")
+        if "Frames:" in tok[i:]:
+            k = tok.index("Frames:", i)
+            frames = int(tok[k + 1])
+            k = tok.index("Time:", k) if "Time:" in tok[k:] else k + 1
+            frame_time = float(tok[k + 1])
+            width = sum(len(c) for c in channels)
+            values = np.array([float(x) for x in tok[k + 2:k + 2 + frames * width]])
+            if len(values) != frames * width:
+                raise InputError(f"{source}: truncated BVH motion ({len(values)} of {frames * width} values)")
+            motion = values.reshape(frames, width)
     except (ValueError, IndexError, TypeError) as exc:
-        raise InputError(f"{source}: malformed BVH hierarchy ({exc})") from None
-    if stack:
-        raise InputError(f"{source}: truncated BVH ({len(stack)} joint(s) not closed)")
-    if pos and not np.isfinite(np.array(pos)).all():
-        raise InputError(f"{source}: BVH offsets contain NaN or Inf")
+        raise InputError(f"{source}: malformed BVH ({exc})") from None
+    offsets = np.array(offsets) if offsets else np.zeros((0, 3))
+    if not np.isfinite(offsets).all() or not np.isfinite(motion).all():
+        raise InputError(f"{source}: BVH offsets or motion contain NaN or Inf")
     if not names:
         raise InputError(f"{source}: no joints in the BVH hierarchy")
-    return Skeleton(names, np.array(pos), np.array(parents)).validate()
+    pos = np.zeros_like(offsets)
+    for j, p in enumerate(parents):  # parents come before their children in a BVH file
+        pos[j] = offsets[j] + (pos[p] if p >= 0 else 0.0)
+    skel = Skeleton(names, pos, np.array(parents)).validate()
+    return BVHMotion(skel, offsets, channels, motion, frame_time)
+
+
+def parse_bvh(text: str, source: str = "bvh") -> Skeleton:
+    """The rest-pose skeleton of a BVH file (offsets only; the motion is not played)."""
+    return parse_bvh_motion(text, source).skeleton
+
+
+def read_bvh_motion(path: str | os.PathLike) -> BVHMotion:
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"no such file: {path}")
+    return parse_bvh_motion(path.read_text(errors="replace"), path.name)
 
 
 def read_bvh(path: str | os.PathLike) -> Skeleton:

@@ -1,8 +1,10 @@
 """Skinned glTF 2.0 / GLB rigs: write (pygltflib) and read.
 
-Written files hold the mesh, the joint node hierarchy (rest pose: translations only), and, when
-the skeleton has skin weights, a skin with inverse bind matrices and JOINTS_0 / WEIGHTS_0
-(at most 4 influences per vertex, normalized). They pass the Khronos glTF validator with no errors
+Written files hold the mesh, the joint node hierarchy and, when the skeleton has skin weights, a
+skin with inverse bind matrices and JOINTS_0 / WEIGHTS_0 (at most 4 influences per vertex,
+normalized). Each joint node is rotated so that its local +Y axis points at its child
+(:func:`volskel.rig.bone_frames`): Blender draws every bone from its joint to its child, and an
+animator's rotation about a bone's X bends the limb in the character's sagittal plane. They pass the Khronos glTF validator with no errors
 and open in Blender, three.js, Unity (glTFast) and Godot.
 """
 
@@ -15,9 +17,10 @@ from pathlib import Path
 import numpy as np
 import pygltflib as gl
 import scipy.sparse as sp
+from scipy.spatial.transform import Rotation
 
 from ..errors import InputError
-from ..rig import Skeleton, reroot_forest, unique_names
+from ..rig import Skeleton, bone_frames, reroot_forest, unique_names
 from ..util import write_bytes_atomic
 
 MAX_INFLUENCES = 4
@@ -84,9 +87,12 @@ class _Builder:
         return len(self.doc.accessors) - 1
 
 
-def gltf_document(vertices: np.ndarray, faces: np.ndarray, skeleton: Skeleton | None, name: str = "character") -> gl.GLTF2:
+def gltf_document(vertices: np.ndarray, faces: np.ndarray, skeleton: Skeleton | None, name: str = "character",
+                  character: np.ndarray | None = None) -> gl.GLTF2:
     """A glTF document (with its binary blob set) of a mesh (V,3)/(F,3) and its skeleton, both in
-    the same frame. The skin is written only when the skeleton has weights."""
+    the same frame. The skin is written only when the skeleton has weights. ``character`` (3,3):
+    rows are the character's left, up and front axes in that frame (default +x, +y, +z), for
+    the bones' roll."""
     vertices = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
     doc = gl.GLTF2(asset=gl.Asset(version="2.0", generator="volskel"))
@@ -114,15 +120,22 @@ def gltf_document(vertices: np.ndarray, faces: np.ndarray, skeleton: Skeleton | 
     if skeleton is not None:
         skeleton.validate()
         base = len(doc.nodes)
+        frames = bone_frames(skeleton, character)
         for j in range(len(skeleton)):
             p = skeleton.parents[j]
-            t = skeleton.positions[j] - (skeleton.positions[p] if p >= 0 else 0.0)
+            # local = parent's world frame⁻¹ · own world frame
+            rot = frames[p].T @ frames[j] if p >= 0 else frames[j]
+            t = frames[p].T @ (skeleton.positions[j] - skeleton.positions[p]) if p >= 0 else skeleton.positions[j]
+            quat = Rotation.from_matrix(rot).as_quat()  # x, y, z, w as glTF stores it
             kids = [base + int(c) for c in skeleton.children(j)]
-            doc.nodes.append(gl.Node(name=skeleton.names[j], translation=t.tolist(), children=kids or None))
+            doc.nodes.append(gl.Node(name=skeleton.names[j], translation=t.tolist(), rotation=quat.tolist(),
+                                     children=kids or None))
         roots.append(base + skeleton.root)
         if skinned:
-            ibm = np.tile(np.eye(4, dtype=np.float32), (len(skeleton), 1, 1))
-            ibm[:, 3, :3] = -skeleton.positions  # column-major storage: translation in the last column
+            inverse_bind = np.tile(np.eye(4), (len(skeleton), 1, 1))  # [R | p]⁻¹ = [Rᵀ | -Rᵀp]
+            inverse_bind[:, :3, :3] = frames.transpose(0, 2, 1)
+            inverse_bind[:, :3, 3] = -np.einsum("jba,jb->ja", frames, skeleton.positions)
+            ibm = inverse_bind.transpose(0, 2, 1).astype(np.float32)  # glTF stores column-major
             acc = b.add(ibm.reshape(len(skeleton), 16), gl.FLOAT, gl.MAT4)
             doc.skins.append(gl.Skin(name=f"{name}_skin", joints=list(range(base, base + len(skeleton))),
                                      skeleton=base + skeleton.root, inverseBindMatrices=acc))
@@ -134,9 +147,9 @@ def gltf_document(vertices: np.ndarray, faces: np.ndarray, skeleton: Skeleton | 
 
 
 def write_glb(path: str | os.PathLike, vertices: np.ndarray, faces: np.ndarray, skeleton: Skeleton | None,
-              name: str = "character") -> None:
+              name: str = "character", character: np.ndarray | None = None) -> None:
     """Write a GLB (binary glTF) atomically; see :func:`gltf_document`."""
-    doc = gltf_document(vertices, faces, skeleton, name)
+    doc = gltf_document(vertices, faces, skeleton, name, character)
     write_bytes_atomic(path, b"".join(doc.save_to_bytes()))
 
 

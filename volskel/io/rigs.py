@@ -48,8 +48,10 @@ def read_skinned(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, Skele
 
 
 def write_rig(path: str | os.PathLike, skeleton: Skeleton, vertices: np.ndarray | None = None,
-              faces: np.ndarray | None = None, name: str = "character") -> None:
-    """Write a rig by the extension of ``path``: .txt, .bvh, or .glb (needs the mesh)."""
+              faces: np.ndarray | None = None, name: str = "character", character: np.ndarray | None = None) -> None:
+    """Write a rig by the extension of ``path``: .txt, .bvh, or .glb (needs the mesh; ``character``
+    (3,3), rows the character's left, up and front axes, orients its bones, see
+    :func:`volskel.io.gltf.gltf_document`)."""
     path = Path(path)
     ext = path.suffix.lower()
     if ext == ".txt":
@@ -65,6 +67,6 @@ def write_rig(path: str | os.PathLike, skeleton: Skeleton, vertices: np.ndarray 
             raise InputError("writing a .glb rig needs the mesh")
         from .gltf import write_glb
 
-        write_glb(path, vertices, faces, skeleton, name=name)
+        write_glb(path, vertices, faces, skeleton, name=name, character=character)
     else:
         raise InputError(f"unknown rig format '{ext}' (write: {' '.join(RIG_WRITE_FORMATS)})")

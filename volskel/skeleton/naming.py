@@ -1,91 +1,436 @@
-"""Readable, stable, side-aware joint names for an extracted tree.
+"""Joint names that say the truth: body-part labels from the tree and its geometry, humanoid
+bone names when the rig is a humanoid, neutral names where the shape does not tell.
 
-The tree is cut into chains (runs of joints between branch points). Each chain is named from
-its side of the symmetry plane (``l_``, ``r_`` or none) and its main direction from where it
-starts: side chains going down are legs, other side chains arms; centre chains going up are the
-spine (the highest one ending in a leaf: the head), forward the neck, back the tail, down the
-pelvis (a leaf chain: a centre leg). Joints are numbered along their chain
-(``spine_01``, ``l_arm_02``); several chains of one kind on a side get letters in front-to-back
-order (``l_leg_a_01``, ``l_leg_b_01``). Mirrored joints get mirrored names.
+The tree is split into a *core* (the joints on the symmetry plane that the root reaches through
+joints on the plane) and *limbs* (each subtree that leaves the plane from a core joint; one that comes back to the
+plane, a body hung from a leg, is left unnamed). With
+canonical positions (+y up, +z front, +x the character's left):
+
+- a **leg** is a limb that ends on the ground (its lowest joint within ``GROUND`` of the rig's
+  lowest joint) and carries the body (it drops at least ``LEG_DROP`` from where it hangs);
+- an **arm** hangs from the upper torso of a body standing on legs: it attaches higher than every
+  leg by ``ARM_RISE`` or more, reaches ``ARM_REACH`` or further (a shorter stub is not an arm),
+  does not end on the ground and does not point up; of several pairs at one joint, one
+  reaching more than ``WING_REACH`` times as far as another (a wing) is not an arm;
+- the **head** is the core's leaf that lies furthest up and forward from the joints' centroid (by
+  ``HEAD_REACH`` at least); the core path to it past the last limb is the neck and head;
+- a **tail** is a core leaf chain of ``TAIL_JOINTS`` or more that leaves the torso where the
+  hind legs hang and ends behind the whole torso (a shorter one may be an insect's abdomen),
+  unless it ends on the ground like a leg (an octopus's arm on the plane);
+- the **torso** is the core path from the root to every limb, the head and the tails.
+
+Everything else (a jaw, wings, fins, antennae, a trunk, a second head) gets a neutral name
+(``chain_3_2``, ``l_chain_1_4``). Lengths are fractions of the rig's largest extent.
+
+Generic names are lowercase words and unpadded numbers joined by single underscores: Godot 3's
+glTF importer rewrites every bone name into that form (``l_arm_02`` → ``l_arm_2``, ``chain1``
+→ ``chain_1``, ``LeftHand`` → ``left_hand``), so these come through unchanged. The humanoid
+profile's names are CamelCase by definition; Godot 4, Unity, Blender and three.js keep them.
 """
 
 from __future__ import annotations
 
+import itertools
+from dataclasses import dataclass
+
 import numpy as np
 
+GROUND = 0.06
+LEG_DROP = 0.08
+ARM_RISE = 0.1
+ARM_UP = 0.7
+ARM_REACH = 0.1
+WING_REACH = 1.25
+HEAD_REACH = 0.1
+TAIL_BEHIND = 0.03
+TAIL_JOINTS = 3
 
-def _chains(parents: np.ndarray, root: int) -> list[list[int]]:
-    children = [[] for _ in range(len(parents))]
+LABELS = ("torso", "head", "arm", "leg", "tail")
+
+#: The humanoid profile: Godot 4's SkeletonProfileHumanoid, whose names are Unity's
+#: HumanBodyBones (Mixamo's retargeters map them too). The ones volskel can place:
+HUMANOID_BONES = ("Hips", "Spine", "Chest", "UpperChest", "Neck", "Head",
+                  "LeftShoulder", "LeftUpperArm", "LeftLowerArm", "LeftHand",
+                  "RightShoulder", "RightUpperArm", "RightLowerArm", "RightHand",
+                  "LeftUpperLeg", "LeftLowerLeg", "LeftFoot", "LeftToes",
+                  "RightUpperLeg", "RightLowerLeg", "RightFoot", "RightToes")
+
+
+@dataclass
+class BodyParts:
+    """What :func:`label_joints` found.
+
+    label: (J,) per joint one of :data:`LABELS`, or "" where unsure.
+    side: (J,) "l", "r" or "" (on the plane).
+    limb: (J,) index into ``limbs`` of the limb holding each joint, -1 for the core.
+    limbs: per limb (its first joint, the core joint it hangs from, its joints).
+    head: the head's leaf joint, -1 when there is none.
+    tails: the tails' first joints.
+    """
+
+    label: list[str]
+    side: list[str]
+    limb: np.ndarray
+    limbs: list[tuple[int, int, list[int]]]
+    head: int
+    tails: list[int]
+
+
+def _children(parents: np.ndarray) -> list[list[int]]:
+    kids: list[list[int]] = [[] for _ in range(len(parents))]
     for j, p in enumerate(parents):
         if p >= 0:
-            children[p].append(j)
-    chains, stack = [], [(c, [c]) for c in children[root]]
+            kids[p].append(j)
+    return kids
+
+
+def _subtree(kids: list[list[int]], j: int) -> list[int]:
+    out, stack = [], [j]
     while stack:
-        j, chain = stack.pop()
-        while len(children[j]) == 1:
-            j = children[j][0]
-            chain.append(j)
-        chains.append(chain)
-        for c in children[j]:
-            stack.append((c, [c]))
-    return chains
+        k = stack.pop()
+        out.append(k)
+        stack.extend(kids[k])
+    return out
+
+
+def _path(parents: np.ndarray, a: int, b: int) -> list[int]:
+    """Joints from a to b along the tree (both included)."""
+    up_a, k = [a], a
+    while parents[k] >= 0:
+        k = parents[k]
+        up_a.append(k)
+    up_b, k = [b], b
+    where = {j: i for i, j in enumerate(up_a)}
+    while k not in where:
+        k = parents[k]
+        up_b.append(k)
+    return up_a[: where[k]] + up_b[::-1]
+
+
+def label_joints(positions: np.ndarray, parents: np.ndarray, side: np.ndarray, mirror: np.ndarray | None = None,
+                 side_tolerance: float = 0.0) -> BodyParts:
+    """Body-part labels of a rig: (J,3) canonical positions, (J,) parents, (J,) signed distance
+    to the symmetry plane (+ = the character's left), (J,) mirror index (a joint is on the
+    plane where it is its own mirror) or None (on the plane within ``side_tolerance``)."""
+    pos = np.asarray(positions, dtype=np.float64)
+    parents = np.asarray(parents, dtype=np.int64)
+    side = np.asarray(side, dtype=np.float64)
+    J = len(pos)
+    root = int(np.flatnonzero(parents < 0)[0])
+    kids = _children(parents)
+    central = (np.asarray(mirror) == np.arange(J)) if mirror is not None else np.abs(side) <= side_tolerance
+    central[root] = True
+    extent = max(float(np.ptp(pos, axis=0).max()), 1e-12)
+    ground = pos[:, 1].min()
+    limb = np.full(J, -1, np.int64)
+    limbs: list[tuple[int, int, list[int]]] = []
+    core, stack = [], [root]
+    while stack:
+        j = stack.pop()
+        core.append(j)
+        for c in kids[j]:
+            if central[c]:
+                stack.append(c)
+            else:
+                members = _subtree(kids, c)
+                limb[members] = len(limbs)
+                limbs.append((c, j, members))
+    sides = [""] * J
+    label = [""] * J
+    kind = []
+    for first, attach, members in limbs:
+        s = "l" if side[members].mean() > 0 else "r"
+        for j in members:
+            sides[j] = s
+        low = pos[members, 1].min()
+        on_ground = low - ground <= GROUND * extent
+        drop = pos[attach, 1] - low
+        # a side joint carrying joints on the plane (a body hung from a leg) is no limb we can name
+        whole = not central[members].any()
+        kind.append("leg" if whole and on_ground and drop >= LEG_DROP * extent else "")
+    legs = [k for k, t in enumerate(kind) if t == "leg"]
+    if len(legs) >= 2:
+        hip_top = max(pos[limbs[k][1], 1] for k in legs)
+        candidates = []
+        for k, (first, attach, members) in enumerate(limbs):
+            if kind[k] or central[members].any() or pos[attach, 1] < hip_top + ARM_RISE * extent:
+                continue
+            tip = members[int(np.argmax(np.linalg.norm(pos[members] - pos[attach], axis=1)))]
+            reach = pos[tip] - pos[attach]
+            if reach[1] > ARM_UP * np.linalg.norm(reach) or np.linalg.norm(reach) < ARM_REACH * extent:
+                continue
+            candidates.append((k, float(np.linalg.norm(reach))))
+        by_attach: dict[int, list[tuple[int, float]]] = {}
+        for k, r in candidates:
+            by_attach.setdefault(limbs[k][1], []).append((k, r))
+        for group in by_attach.values():
+            shortest = min(r for _, r in group)
+            for k, r in group:
+                if r <= WING_REACH * shortest:
+                    kind[k] = "arm"
+    for k, (_, _, members) in enumerate(limbs):
+        for j in members:
+            label[j] = kind[k]
+
+    core_set = set(core)
+    attached = {a for _, a, _ in limbs}
+    core_leaves = [j for j in core if j != root and not any(c in core_set for c in kids[j])]
+    rel = pos - pos.mean(axis=0)
+    head = -1
+    carrying = {limbs[k][1] for k, t in enumerate(kind) if t}
+    scored = [(rel[j, 1] + rel[j, 2], j) for j in core_leaves if j not in carrying]
+    if scored and max(scored)[0] >= HEAD_REACH * extent:
+        head = max(scored)[1]
+
+    def leaf_chain(leaf: int) -> list[int]:
+        """The leaf's unbranched run of core joints up to (not including) the joint it leaves."""
+        chain = [leaf]
+        while True:
+            p = parents[chain[-1]]
+            if p == root or p < 0 or p in attached or len(kids[p]) != 1:
+                return chain[::-1]
+            chain.append(p)
+
+    tails: list[int] = []
+    if legs:
+        rear = min(pos[limbs[k][1], 2] for k in legs)
+        torso_back = min(pos[a, 2] for a in attached | {root})
+        for leaf in core_leaves:
+            chain = leaf_chain(leaf)
+            base = parents[chain[0]]
+            leg_like = pos[chain, 1].min() - ground <= GROUND * extent and pos[base, 1] - pos[chain, 1].min() >= LEG_DROP * extent
+            if (leaf != head and len(chain) >= TAIL_JOINTS and not leg_like
+                    and pos[leaf, 2] < torso_back - TAIL_BEHIND * extent and pos[base, 2] <= rear + TAIL_BEHIND * extent):
+                tails.append(chain[0])
+                for j in chain:
+                    label[j] = "tail"
+    torso_ends = sorted(attached) + [parents[t] for t in tails] + ([head] if head >= 0 else [])
+    if not legs and head >= 0:  # a body without legs (fish, snake): its far end is torso too
+        far = max(core_leaves, key=lambda j: np.linalg.norm(pos[j] - pos[head]))
+        torso_ends.append(far)
+    for a in torso_ends:
+        for j in _path(parents, root, a):
+            if label[j] == "":
+                label[j] = "torso"
+    label[root] = "torso"
+    if head >= 0:
+        path = _path(parents, root, head)
+        last = max(i for i, j in enumerate(path) if j in attached or j == root)
+        for j in path[last + 1:] or [head]:
+            label[j] = "head"
+    return BodyParts(label, sides, limb, limbs, head, tails)
+
+
+def reroot(parents: np.ndarray, root: int) -> np.ndarray:
+    """(J,) parents of the same tree hanging from ``root``: the bones on the path from the old
+    root to it are reversed."""
+    parents = np.asarray(parents, dtype=np.int64).copy()
+    old = int(np.flatnonzero(parents < 0)[0])
+    path = _path(parents, old, root)
+    for a, b in zip(path[:-1], path[1:]):
+        parents[a] = b
+    parents[root] = -1
+    return parents
+
+
+def _main_chain(pos: np.ndarray, kids: list[list[int]], first: int, attach: int) -> list[int]:
+    """From ``first`` down to a leaf, each step to the child that best continues the bone."""
+    chain = [first]
+    while kids[chain[-1]]:
+        j = chain[-1]
+        prev = pos[j] - pos[chain[-2] if len(chain) > 1 else attach]
+        out = pos[kids[j]] - pos[j]
+        align = out @ prev / np.maximum(np.linalg.norm(out, axis=1) * np.linalg.norm(prev), 1e-300)
+        chain.append(kids[j][int(np.argmax(align))])
+    return chain
+
+
+#: Where along an arm's main chain (arc length from its first joint, 0..1) the shoulder joint,
+#: the elbow and the wrist lie on a human (clavicle ~0.2, upper arm ~0.35, forearm ~0.3, hand).
+ARM_JOINTS_AT = (0.2, 0.55, 0.85)
+
+
+def _arm_joints(pos: np.ndarray, chain: list[int], kids: list[list[int]]) -> tuple[int, int, int] | None:
+    """Indices in ``chain`` of the upper arm, forearm and hand joints: the increasing triple
+    nearest :data:`ARM_JOINTS_AT` by arc length, the hand being the first joint past the elbow
+    where the chain branches (fingers) if there is one. None for a chain of fewer than 3 joints."""
+    if len(chain) < 3:
+        return None
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pos[chain], axis=0), axis=1))])
+    triples = np.array(list(itertools.combinations(range(len(chain)), 3)))
+    branching = [i for i in range(2, len(chain)) if len(kids[chain[i]]) > 1]
+    if branching:
+        triples = triples[triples[:, 2] == branching[0]]
+        t = arc / max(arc[branching[0]] / ARM_JOINTS_AT[2], 1e-300)
+    else:
+        t = arc / max(arc[-1], 1e-300)
+    cost = np.abs(t[triples] - np.asarray(ARM_JOINTS_AT)).sum(axis=1)
+    return tuple(int(x) for x in triples[int(np.argmin(cost))])
+
+
+def humanoid_bones(parts: BodyParts, positions: np.ndarray, parents: np.ndarray) -> dict[int, str] | None:
+    """{joint: humanoid bone name} when the rig is a humanoid (two legs hanging from one hips
+    joint, two arms from one chest joint above it on the way to the head), else None. The
+    mapping assumes the tree re-rooted at the hips (:func:`reroot`)."""
+    pos = np.asarray(positions, dtype=np.float64)
+    kinds = [parts.label[first] for first, _, _ in parts.limbs]
+    legs = [k for k, t in enumerate(kinds) if t == "leg"]
+    arms = [k for k, t in enumerate(kinds) if t == "arm"]
+    if parts.head < 0 or len(legs) != 2 or len(arms) != 2:
+        return None
+    if {parts.side[parts.limbs[k][0]] for k in legs} != {"l", "r"} or {parts.side[parts.limbs[k][0]] for k in arms} != {"l", "r"}:
+        return None
+    hips = {parts.limbs[k][1] for k in legs}
+    chest = {parts.limbs[k][1] for k in arms}
+    if len(hips) != 1 or len(chest) != 1:
+        return None
+    hips, chest = hips.pop(), chest.pop()
+    axis = _path(parents, hips, parts.head)
+    if chest == hips or chest not in axis:
+        return None
+    bones = {hips: "Hips"}
+    spine = axis[1: axis.index(chest) + 1]
+    if len(spine) >= 1:
+        bones[spine[0]] = "Spine"
+    if len(spine) >= 2:
+        bones[spine[-1]] = "Chest" if len(spine) == 2 else "UpperChest"
+    if len(spine) >= 3:
+        bones[spine[-2]] = "Chest"
+    neck = axis[axis.index(chest) + 1:]
+    if len(neck) >= 3:
+        bones[neck[0]] = "Neck"
+    bones[neck[-2] if len(neck) >= 2 else neck[-1]] = "Head"
+    kids = _children(parents)
+    for k in arms + legs:
+        first, attach, _ = parts.limbs[k]
+        chain = _main_chain(pos, kids, first, attach)
+        side = "Left" if parts.side[first] == "l" else "Right"
+        if k in arms:
+            at = _arm_joints(pos, chain, kids)
+            if at is None:
+                return None
+            named = dict(zip(at, ("UpperArm", "LowerArm", "Hand")))
+            if at[0] >= 1:
+                named[at[0] - 1] = "Shoulder"
+        else:  # the foot is the first joint where the leg reaches the ground
+            y = pos[chain, 1]
+            low = np.flatnonzero(y - y.min() <= 0.15 * (y[0] - y.min()))
+            if not len(low) or low[0] < 2:
+                return None
+            named = dict(zip(range(low[0] - 2, low[0] + 2), ("UpperLeg", "LowerLeg", "Foot", "Toes")))
+        for i, name in named.items():
+            if i < len(chain):
+                bones[chain[i]] = side + name
+    return bones
+
+
+def _letters(n: int, i: int) -> str:
+    return "" if n == 1 else f"_{chr(ord('a') + i)}" if n <= 26 else f"_{i + 1}"
 
 
 def name_joints(positions: np.ndarray, parents: np.ndarray, side: np.ndarray, mirror: np.ndarray | None = None,
-                side_tolerance: float = 0.0) -> list[str]:
-    """(J,) names for joints at (J,3) canonical positions (+y up, +z front) with (J,) parents;
-    ``side`` (J,) is each joint's signed distance to the symmetry plane (+ = left), ``mirror``
-    (J,) each joint's mirror index."""
-    J = len(positions)
+                side_tolerance: float = 0.0, scheme: str = "humanoid") -> tuple[list[str], np.ndarray]:
+    """Names for a rig (arguments as :func:`label_joints`) and its (J,) parents, re-rooted at
+    the hips when humanoid names are given. ``scheme``: "humanoid" (humanoid names when the rig
+    is a humanoid, the generic ones otherwise) or "generic" (``root``, ``spine_2``, ``neck_1``,
+    ``head``, ``head_end``, ``l_arm_3``, ``r_leg_front_2``, ``tail_4``, ``l_arm_branch_1_2``,
+    neutral ``chain_2_1``)."""
+    if scheme not in ("humanoid", "generic"):
+        raise ValueError(f"unknown naming scheme {scheme!r}")
+    pos = np.asarray(positions, dtype=np.float64)
+    parents = np.asarray(parents, dtype=np.int64)
+    J = len(pos)
+    parts = label_joints(pos, parents, side, mirror, side_tolerance)
+    human = None
+    if scheme == "humanoid":
+        hips = next((a for f, a, _ in parts.limbs if parts.label[f] == "leg"), -1)
+        candidate = reroot(parents, hips) if hips >= 0 else parents
+        human = humanoid_bones(parts, pos, candidate)
+        if human is not None:
+            parents = candidate
+    kids = _children(parents)
     root = int(np.flatnonzero(parents < 0)[0])
+    order = _depth_first(kids, root)
     names = [""] * J
     names[root] = "root"
-    groups: dict[tuple[str, str], list[list[int]]] = {}
-    has_child = np.zeros(J, bool)
-    has_child[parents[parents >= 0]] = True
-    chains = _chains(parents, root)
-    center_up_leaves = [ch for ch in chains if not has_child[ch[-1]]]
-    for chain in chains:
-        start = positions[parents[chain[0]]]
-        vec = positions[chain[-1]] - start
-        s = float(np.mean(side[chain]))
-        prefix = "l" if s > side_tolerance else ("r" if s < -side_tolerance else "")
-        if prefix:
-            kind = "leg" if vec[1] < -0.5 * np.linalg.norm(vec[[0, 2]]) else "arm"
-        else:
-            ax = int(np.argmax(np.abs(vec[1:]))) + 1
-            leaf = not has_child[chain[-1]]
-            if ax == 1:
-                kind = ("spine" if vec[1] > 0 else ("center_leg" if leaf else "pelvis"))
+    counters: dict[str, int] = {}
+
+    def number(base: str) -> str:
+        counters[base] = counters.get(base, 0) + 1
+        return f"{base}_{counters[base]}"
+
+    label = parts.label
+    head_path = [j for j in (_path(parents, root, parts.head) if parts.head >= 0 else []) if label[j] == "head"]
+    for i, j in enumerate(head_path):
+        last = i == len(head_path) - 1
+        names[j] = ("head_end" if len(head_path) > 1 else "head") if last else (
+            "head" if i == len(head_path) - 2 else number("neck"))
+    tail_of = {}
+    for t, first in enumerate(parts.tails):
+        for j in _subtree(kids, first):
+            tail_of[j] = "tail" if len(parts.tails) == 1 else f"tail_{t + 1}"
+    chain_id: dict[int, int] = {}
+    for j in order:
+        if names[j]:
+            continue
+        if parts.limb[j] < 0:
+            if j in tail_of:
+                names[j] = number(tail_of[j])
+            elif label[j] in ("torso", "head"):
+                names[j] = number("spine" if label[j] == "torso" else "neck")
+            else:  # a neutral run of core joints: one number per run
+                p = parents[j]
+                run = chain_id.get(p) if p >= 0 and parts.limb[p] < 0 and label[p] == "" else None
+                chain_id[j] = run if run is not None else len(set(chain_id.values())) + 1
+                names[j] = number(f"chain_{chain_id[j]}")
+    # limbs: grouped by side and kind, front to back
+    groups: dict[tuple[str, str], list[int]] = {}
+    for k, (first, attach, _) in enumerate(parts.limbs):
+        groups.setdefault((parts.side[first], label[first] or "chain"), []).append(k)
+    for (s, kind), members in groups.items():
+        members.sort(key=lambda k: (-pos[parts.limbs[k][1], 2], -pos[parts.limbs[k][1], 1], parts.limbs[k][0]))
+        front_back = (kind == "leg" and len(members) == 2
+                      and pos[parts.limbs[members[0]][1], 2] - pos[parts.limbs[members[1]][1], 2] > 0.1 * np.ptp(pos, axis=0).max())
+        for i, k in enumerate(members):
+            first, attach, limb_joints = parts.limbs[k]
+            if kind == "chain":
+                base = f"{s}_chain_{i + 1}"
             else:
-                kind = "neck" if vec[2] > 0 else "tail"
-        groups.setdefault((prefix, kind), []).append(chain)
-    # the highest upward centre chain that ends in a leaf is the head
-    spines = [ch for ch in groups.get(("", "spine"), []) if ch in center_up_leaves]
-    if spines:
-        top = max(spines, key=lambda ch: positions[ch[-1], 1])
-        groups[("", "spine")].remove(top)
-        if not groups[("", "spine")]:
-            del groups[("", "spine")]
-        groups[("", "head")] = [top]
-    for (prefix, kind), chains in groups.items():
-        chains.sort(key=lambda ch: (-positions[ch[0], 2], -positions[ch[0], 1]))
-        for i, chain in enumerate(chains):
-            tag = f"_{chr(ord('a') + i)}" if len(chains) > 1 and i < 26 else (f"_{i + 1}" if len(chains) > 1 else "")
-            base = f"{prefix}_{kind}{tag}" if prefix else f"{kind}{tag}"
-            for k, j in enumerate(chain):
-                names[j] = f"{base}_{k + 1:02d}"
+                base = f"{s}_{kind}" + (("_front", "_back")[i] if front_back else _letters(len(members), i))
+            main = _main_chain(pos, kids, first, attach)
+            for n, j in enumerate(main):
+                names[j] = f"{base}_{n + 1}"
+            branch: dict[int, str] = {}
+            for j in _depth_first(kids, first):
+                if not names[j]:  # off the main chain: a branch (a finger, a toe) of its own
+                    p = parents[j]
+                    branch[j] = branch[p] if p in branch else f"{base}_branch_{len(set(branch.values())) + 1}"
+                    names[j] = number(branch[j])
+    if human is not None:
+        for j, bone in human.items():
+            names[j] = bone
     if mirror is not None:  # a right joint takes its left twin's name, so pairs always match
         for j in range(J):
-            k = mirror[j]
-            if k != j and names[k].startswith("l_") and side[j] < 0:
-                names[j] = "r_" + names[k][2:]
-    # guarantee uniqueness whatever happened above
-    seen: dict[str, int] = {}
-    for j, n in enumerate(names):
-        if n in seen:
-            seen[n] += 1
-            names[j] = f"{n}_{seen[n]}"
-        else:
-            seen[n] = 1
-    return names
+            k = int(mirror[j])
+            if k != j and parts.side[j] == "r" and parts.side[k] == "l":
+                if names[k].startswith("l_"):
+                    names[j] = "r_" + names[k][2:]
+                elif names[k].startswith("Left"):
+                    names[j] = "Right" + names[k][4:]
+    seen: set[str] = set()
+    for j in order:  # unique whatever happened above
+        base, n = names[j], 1
+        while names[j] in seen:
+            n += 1
+            names[j] = f"{base}_dup_{n}"
+        seen.add(names[j])
+    return names, parents
+
+
+def _depth_first(kids: list[list[int]], root: int) -> list[int]:
+    order, stack = [], [root]
+    while stack:
+        j = stack.pop()
+        order.append(j)
+        stack.extend(reversed(kids[j]))
+    return order

@@ -242,7 +242,8 @@ def create_app(predictor, initial: Path | None = None) -> Starlette:
         sid = request.query_params.get("id", "")
         s = viewer.session(sid)
         skel = await run_in_threadpool(viewer.skinned, sid, _granularity(request))
-        doc = gltf_document(s.mesh.vertices, s.mesh.faces, skel, name=Path(s.name).stem)
+        doc = gltf_document(s.mesh.vertices, s.mesh.faces, skel, name=Path(s.name).stem,
+                            character=s.features.normalization.rotation)
         data = b"".join(doc.save_to_bytes())
         return Response(data, media_type="model/gltf-binary",
                         headers={"Content-Disposition": _attachment(f"{Path(s.name).stem}_rig.glb")})

@@ -1,0 +1,123 @@
+"""Joint names from the tree and its geometry, on synthetic characters whose true parts are known."""
+
+import re
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from volskel.skeleton.naming import HUMANOID_BONES, label_joints, name_joints, reroot
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+from naming import HUMANOID_PLANS, creature, humanoid_truth, mirror_of, true_part  # noqa: E402
+
+PLANS_TO_CHECK = ["humanoid", "humanoid_fingers", "ape", "biped_tail", "robot_humanoid", "multi_armed",
+                  "quadruped_long", "horned", "centaur", "dragon", "bird", "snake", "spider", "octopus", "frog"]
+
+
+def labelled(plan, i):
+    names, pos, parents = creature(plan, i)
+    mirror = mirror_of(pos)
+    return names, pos, parents, mirror, label_joints(pos, parents, pos[:, 0], mirror)
+
+
+@pytest.mark.parametrize("plan", PLANS_TO_CHECK)
+def test_labels_are_right_or_unsure_on_every_body_plan(plan):
+    right = wrong = total = 0
+    for i in range(4):
+        names, *_, parts = labelled(plan, i)
+        for n, got in zip(names, parts.label):
+            total += 1
+            right += got == true_part(n)
+            wrong += got not in ("", true_part(n))
+    assert wrong / total <= 0.03, f"{plan}: {wrong}/{total} joints labelled as the wrong part"
+    assert right / total >= 0.75  # the rest unsure: neutral names, never a wrong part
+
+
+@pytest.mark.parametrize("plan", HUMANOID_PLANS)
+def test_humanoids_get_the_humanoid_profile_and_its_true_bones(plan):
+    for i in range(4):
+        names, pos, parents, mirror, _ = labelled(plan, i)
+        got, new_parents = name_joints(pos, parents, pos[:, 0], mirror)
+        right, checked = humanoid_truth(names, got)
+        assert checked >= 17 and right == checked, (plan, i, [(a, b) for a, b in zip(names, got)])
+        assert got[int(np.flatnonzero(new_parents < 0)[0])] == "Hips"
+        assert pos[got.index("LeftHand"), 0] > 0 > pos[got.index("RightHand"), 0]  # the character's left is +x
+        assert set(got) & set(HUMANOID_BONES) >= {"Hips", "Spine", "Head", "LeftUpperArm", "LeftLowerArm",
+                                                  "LeftHand", "LeftUpperLeg", "LeftLowerLeg", "LeftFoot"}
+
+
+def test_a_quadruped_is_not_named_as_a_humanoid_and_its_legs_are_front_and_back():
+    names, pos, parents, mirror, _ = labelled("quadruped_long", 0)
+    got, new_parents = name_joints(pos, parents, pos[:, 0], mirror)
+    assert not set(got) & set(HUMANOID_BONES)
+    assert np.array_equal(new_parents, parents)
+    for side, x in (("l", 1), ("r", -1)):
+        for end in ("front", "back"):
+            leg = [j for j, n in enumerate(got) if n.startswith(f"{side}_leg_{end}_")]
+            assert len(leg) >= 3 and np.all(np.sign(pos[leg, 0]) == x)
+        front = np.mean([pos[j, 2] for j, n in enumerate(got) if n.startswith(f"{side}_leg_front_")])
+        back = np.mean([pos[j, 2] for j, n in enumerate(got) if n.startswith(f"{side}_leg_back_")])
+        assert front > back
+    assert any(n.startswith("tail_") for n in got) and "head" in got
+
+
+GODOT3_FIXED_POINT = re.compile(r"^[a-z]+(_([a-z]+|[1-9][0-9]*))*$")
+
+
+def exactly_symmetric(names, pos):
+    """The generator draws some left and right lengths apart: make every r_ joint the mirror
+    image of its l_ twin, as symmetric extraction gives them."""
+    pos = pos.copy()
+    index = {n: i for i, n in enumerate(names)}
+    for i, n in enumerate(names):
+        if n.startswith("r") and "_" in n and "l" + n[1:] in index:
+            pos[i] = pos[index["l" + n[1:]]] * [-1, 1, 1]
+    return pos
+
+
+def test_names_mirror_exactly_and_survive_godot3s_renaming():
+    for plan in ("humanoid_fingers", "spider", "dragon"):
+        names, pos, parents, _, _ = labelled(plan, 1)
+        pos = exactly_symmetric(names, pos)
+        mirror = mirror_of(pos)
+        for scheme in ("humanoid", "generic"):
+            got, _ = name_joints(pos, parents, pos[:, 0], mirror, scheme=scheme)
+            assert len(set(got)) == len(got)
+            generic = [n for n in got if n not in HUMANOID_BONES]
+            # Godot 3 snake-cases bone names, splits letters from digits and drops zero padding:
+            # lowercase words and unpadded numbers between single underscores come through as they are
+            assert all(GODOT3_FIXED_POINT.match(n) for n in generic), [n for n in generic if not GODOT3_FIXED_POINT.match(n)]
+            for j, k in enumerate(mirror):
+                if k != j and pos[j, 0] < 0:
+                    twin = got[k]
+                    assert got[j] == ("r_" + twin[2:] if twin.startswith("l_") else "Right" + twin[4:]), (got[j], twin)
+
+
+def test_an_unknown_shape_gets_neutral_names():
+    # a flat star: five arms radiating on the ground from a raised centre, no head, no legs' body
+    angles = np.radians(np.arange(5) * 72.0 + 18.0)
+    pos = [[0.0, 0.3, 0.0]]
+    parents = [-1]
+    for a in angles:
+        for r in (0.2, 0.4, 0.6):
+            pos.append([np.sin(a) * r, 0.3, np.cos(a) * r])
+            parents.append(0 if r == 0.2 else len(pos) - 2)
+    pos = np.array(pos)
+    got, _ = name_joints(pos, np.array(parents), pos[:, 0], side_tolerance=1e-9)
+    assert got[0] == "root"
+    assert all("chain_" in n for n in got[1:]), got
+
+
+def test_generic_scheme_never_uses_humanoid_names_and_keeps_the_root():
+    names, pos, parents, mirror, _ = labelled("humanoid", 0)
+    got, new_parents = name_joints(pos, parents, pos[:, 0], mirror, scheme="generic")
+    assert not set(got) & set(HUMANOID_BONES) and np.array_equal(new_parents, parents)
+    assert {"l_arm_1", "r_arm_1", "l_leg_1", "r_leg_1", "head"} <= set(got)
+
+
+def test_reroot_reverses_the_path_only():
+    parents = np.array([-1, 0, 1, 2, 1, 0])
+    new = reroot(parents, 3)
+    assert new.tolist() == [1, 2, 3, -1, 1, 0]
