@@ -8,6 +8,7 @@ AUG=${AUG:-5}             # augmented variants per 0 A.D. character (paper: 5)
 v=volskel; [ -x .venv/bin/volskel ] && v=.venv/bin/volskel
 H=${VOLSKEL_HOME:-.}      # where data/ lives (volskel resolves data/... there too)
 [ -d "$H/data/zeroad" ] || $v data zeroad --out data/zeroad
+[ -d "$H/data/stk" ] || $v data stk --out data/stk
 [ -d "$H/data/synth" ] || $v data synth --count 10000 --seed 0 --out data/synth
 # a view of the synthetic set for train (first SYNTH) and validation (last 200), as RigNet layouts
 python3 - "$SYNTH" "$H" <<'PY'
@@ -19,5 +20,7 @@ json.dump({"train": ids[:n], "val": ids[-200:], "test": []}, open(f"{home}/data/
 PY
 $v data build data/zeroad --split train --grid $GRID --augment $AUG --out data/shards/zeroad-$GRID-train
 $v data build data/zeroad --split val --grid $GRID --out data/shards/zeroad-$GRID-val
+$v data build data/stk --split train --grid $GRID --augment $AUG --out data/shards/stk-$GRID-train
+$v data build data/stk --split val --grid $GRID --out data/shards/stk-$GRID-val
 $v data build data/synth --split val --grid $GRID --out data/shards/synth-$GRID-val
 $v data build data/synth --split train --grid $GRID --augment 1 --out data/shards/synth-$GRID

@@ -90,6 +90,39 @@ def test_overfit_one_sample_lowers_the_loss(tiny_shards):
     losses = t.train()
     assert losses[-1] < 0.7 * losses[0] and losses[-1] < min(losses[:5])
     assert (Path(cfg.out) / "best.pt").is_file() and (Path(cfg.out) / "log.csv").is_file()
+    # every validation scores the skeletons extracted from the maps, per val folder
+    import csv
+
+    rows = [r for r in csv.DictReader(open(Path(cfg.out) / "log.csv")) if r["val_loss"]]
+    assert len(rows) == 10
+    for r in rows:
+        cd, iou, joints = float(r["shards_cd_j2j"]), float(r["shards_iou"]), float(r["shards_joints"])
+        assert 0 <= cd < 100 and 0 <= iou <= 100 and joints >= 1 and 0 <= float(r["shards_bad_bones"]) <= 100
+
+
+def test_skeleton_scores_of_perfect_maps_are_perfect(tiny_shards):
+    """The validation scorer on a stand-in model that returns the targets: the reference comes back."""
+    import torch
+
+    from volskel.data.shards import ShardReader
+    from volskel.train.validate import skeleton_scores
+
+    reader = ShardReader(tiny_shards / "shards")
+
+    class Oracle:  # the targets of the sample being scored, in the order skeleton_scores reads them
+        i = 0
+
+        def predict(self, x, g):
+            s = reader.read(self.i)
+            self.i += 1
+            return torch.from_numpy(s["joints"])[None, None], torch.from_numpy(s["bones"])[None, None]
+
+    from volskel.skeleton import ExtractionSettings
+
+    sc = skeleton_scores(Oracle(), tiny_shards / "shards", 3, "cpu",
+                         settings=ExtractionSettings(sigma=8.0, threshold=0.2, symmetrize=False))
+    voxel = 100 * float(reader.read(0)["voxel_size"])  # % of the size: 16³ voxels are coarse
+    assert sc["n"] == 3 and sc["cd_j2j"] < 0.8 * voxel and sc["mr_ref"] > 60, (sc, voxel)
 
 
 def test_resume_reproduces_the_next_step(tiny_shards):

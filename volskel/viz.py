@@ -67,14 +67,21 @@ def _draw_skeleton(ax, pts2d, parents, color, size=14, label=None):
     ax.scatter(pts2d[:, 0], pts2d[:, 1], s=size, c=color, zorder=4, edgecolors="white", linewidths=0.5, label=label)
 
 
+VIEW_AXES = {"front": (0, 1), "side": (2, 1), "top": (0, 2)}
+
+
 def save_rig_preview(path, vertices: np.ndarray, faces: np.ndarray, skeleton, reference=None,
-                     title: str | None = None, canonical: bool = True) -> None:
+                     title: str | None = None, canonical: bool = True, views=("front", "side")) -> None:
     """PNG of the mesh (grey) with the skeleton (blue) and optionally a reference skeleton
-    (green), front (x-y) and side (z-y) views. Points must be in a +y-up, +z-front frame."""
+    (green), in ``views`` of "front" (x-y, as seen from the front: the character's left on the right),
+    "side" (z-y, facing left) and "top" (x-z, front up). Points
+    must be in a +y-up, +z-front frame."""
     plt = _pyplot()
     v = np.asarray(vertices, dtype=np.float64)
-    fig, axes = plt.subplots(1, 2, figsize=(8, 4.4), constrained_layout=True)
-    for ax, (a, b), name in zip(axes, ((0, 1), (2, 1)), ("front", "side")):
+    fig, axes = plt.subplots(1, len(views), figsize=(4 * len(views), 4.4), constrained_layout=True)
+    axes = np.atleast_1d(axes)
+    for ax, name in zip(axes, views):
+        a, b = VIEW_AXES[name]
         _draw_mesh(ax, v[:, [a, b]], np.asarray(faces))
         if reference is not None:
             _draw_skeleton(ax, reference.positions[:, [a, b]], reference.parents, "tab:green", 18, "reference")

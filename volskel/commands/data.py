@@ -1,4 +1,4 @@
-"""``volskel data {zeroad,synth,build}``: training and evaluation datasets."""
+"""``volskel data {zeroad,stk,synth,build}``: training and evaluation datasets."""
 
 from __future__ import annotations
 
@@ -21,6 +21,18 @@ def cmd_zeroad(args) -> int:
     summary = build_zeroad(resolve(args.out), Path(args.cache), Path(args.deb) if args.deb else None, args.resplit)
     print(json.dumps(summary, indent=1))
     print(f"wrote {summary['models']} rigs to {args.out} in {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+def cmd_stk(args) -> int:
+    from ..data.stk.build import build_stk
+
+    t0 = time.perf_counter()
+    summary = build_stk(resolve(args.out), Path(args.cache), Path(args.deb) if args.deb else None,
+                        previews=not args.no_previews)
+    print(json.dumps(summary, indent=1))
+    print(f"wrote {summary['models']} rigs of {summary['characters']} characters to {args.out} "
+          f"in {time.perf_counter() - t0:.1f} s (check pictures in {args.out}/check)")
     return 0
 
 
@@ -51,7 +63,7 @@ def cmd_build(args) -> int:
 
 
 def register(sub, common) -> None:
-    p = sub.add_parser("data", help="build datasets: 0 A.D. rigs, procedural creatures, training shards",
+    p = sub.add_parser("data", help="build datasets: 0 A.D. and SuperTuxKart rigs, procedural creatures, training shards",
                        description="Build datasets in the RigNet layout and training shards from them.")
     dsub = p.add_subparsers(dest="data_command", metavar="SOURCE", required=True)
 
@@ -64,6 +76,18 @@ def register(sub, common) -> None:
     z.add_argument("--deb", help="an already downloaded 0ad-data_*.deb")
     z.add_argument("--resplit", action="store_true", help="recompute the split instead of using the committed one")
     z.set_defaults(func=cmd_zeroad)
+
+    t = dsub.add_parser("stk", parents=[common], help="real artist rigs from SuperTuxKart (Debian supertuxkart-data)",
+                        description="Build a RigNet-layout dataset (obj/, rig_info/, meta.json with each model's "
+                                    "licence, split.json by character, check/ pictures) from SuperTuxKart's rigged "
+                                    "characters: kart drivers without their karts, and the figures of its library "
+                                    "and cut-scenes. Fetches Debian's supertuxkart-data (630 MB) with apt-get "
+                                    "when it is not in the cache.")
+    t.add_argument("--out", required=True, help="output dataset folder")
+    t.add_argument("--cache", default=str(_default_cache() / "stk"), help="where the .deb and its unpacked .spm files live")
+    t.add_argument("--deb", help="an already downloaded supertuxkart-data_*.deb")
+    t.add_argument("--no-previews", action="store_true", help="skip the check pictures")
+    t.set_defaults(func=cmd_stk)
 
     s = dsub.add_parser("synth", parents=[common], help="procedurally generated rigged creatures",
                         description="Write COUNT rigged characters (mesh, skeleton, skin weights) in the RigNet "

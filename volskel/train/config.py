@@ -33,6 +33,7 @@ class TrainConfig:
     checkpoint_minutes: float = 5.0
     val_every: int = 500
     val_limit: int = 64
+    val_metrics_limit: int = 8  # per val folder: characters whose extracted skeleton is scored (0: none)
     seed: int = 0
     workers: int = 1
     amp: str = "auto"       # auto: bf16 on CPU, fp16/bf16 AMP on CUDA; "off" for fp32

@@ -13,6 +13,7 @@ import csv
 import json
 import math
 import os
+import sys
 import time
 from pathlib import Path
 
@@ -167,12 +168,41 @@ class Trainer:
         new = not path.exists()
         M = self.net_cfg.modules
         fields = ["step", "epoch", "time", "lr", "loss"] + [f"loss_m{i + 1}" for i in range(M)] + \
-            ["val_loss"] + [f"val_m{i + 1}" for i in range(M)]
+            ["val_loss"] + [f"val_m{i + 1}" for i in range(M)] + self._metric_fields()
         with open(path, "a", newline="") as fh:
             w = csv.DictWriter(fh, fieldnames=fields, restval="")
             if new:
                 w.writeheader()
             w.writerow(row)
+
+    def _metric_fields(self) -> list[str]:
+        if self.cfg.val_metrics_limit <= 0:
+            return []
+        return [f"{Path(f).name}_{m}" for f in self.cfg.val for m in ("cd_j2j", "mr_ref", "iou", "bad_bones", "joints")]
+
+    def validate_skeletons(self) -> dict:
+        """Per val folder: the extracted skeletons' CD-J2J, MR-ref, IoU, bad bones and joints
+        (see :mod:`volskel.train.validate`), as log columns; also printed."""
+        from .validate import skeleton_scores
+
+        if self.cfg.val_metrics_limit <= 0:
+            return {}
+        self.model.eval()
+        row, lines = {}, []
+        for folder in self.cfg.val:
+            tag = Path(folder).name
+            sc = skeleton_scores(self.model, folder, self.cfg.val_metrics_limit, self.device, self.cfg.channels,
+                                 lambda: _autocast(self.device, self.cfg.amp))
+            row |= {f"{tag}_{k}": round(v, 3) for k, v in sc.items() if k != "n"}
+            if sc:
+                lines.append(f"{tag}: CD-J2J {sc['cd_j2j']:.2f}%, MR-ref {sc['mr_ref']:.1f}%, IoU {sc['iou']:.1f}%, "
+                             f"bad bones {sc['bad_bones']:.1f}%, {sc['joints']:.1f} joints ({sc['n']} characters)")
+        self.model.train()
+        if lines and not self.quiet:
+            from tqdm.auto import tqdm  # writes above the progress bar
+
+            tqdm.write(f"step {self.step}: " + "; ".join(lines), file=sys.stderr)
+        return row
 
     # ------------------------------------------------------------------ loop
     def train(self, max_steps: int | None = None, checkpoint_at: set | None = None) -> list[float]:
@@ -228,6 +258,8 @@ class Trainer:
                 if self.step % cfg.val_every == 0 or self.step == cfg.steps:
                     val, vper = self.validate() if self.rank == 0 else (float("nan"), [])
                     row |= {"val_loss": val} | {f"val_m{i + 1}": v for i, v in enumerate(vper)}
+                    if self.rank == 0:
+                        row |= self.validate_skeletons()
                     if val < self.best_val:
                         self.best_val = val
                         self.save_best(val)

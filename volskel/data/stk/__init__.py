@@ -1,0 +1,1 @@
+"""SuperTuxKart's characters (Debian supertuxkart-data) as a RigNet-layout dataset."""

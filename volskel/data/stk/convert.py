@@ -1,0 +1,175 @@
+"""One SuperTuxKart ``.spm`` -> a clean character rig: the driver without its kart, the game's
+left-handed frame made right-handed, joints that deform the character."""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+
+from ...rig import Skeleton, reroot_forest, unique_names
+from .spm import SPMesh
+
+#: Bones that move the kart, its parts or a prop, not the character (checked on STK 1.4).
+KART_BONE = re.compile(r"^(car|kart|steer|steerwheel|wheel.*|.*light.*|exhaust.*|spoiler.*|tablet|pen|remote|flute|"
+                       r"carpet.*|antenna.*|engine.*|chassis.*|body_kart.*)$", re.IGNORECASE)
+#: A joint deforms the character when it carries at least this share of the character's skin weight.
+MIN_WEIGHT_SHARE = 1e-3
+#: A leaf bone's end is added only when it lies this far (× the character's size) from its head.
+LEAF_END_MIN = 0.02
+#: A joint further than this (× the character's size) outside its mesh is dropped.
+FAR_OUTSIDE = 0.03
+
+
+@dataclass
+class STKRig:
+    """vertices (V,3), faces (F,3) of the character alone, right-handed (+y up, facing +z, its
+    left at +x), game units; skeleton with (V,J) weights; what was dropped and why."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    skeleton: Skeleton
+    dropped_bones: list[str] = field(default_factory=list)
+    dropped_faces: int = 0
+    flipped: bool = False
+
+
+def joint_arrays(mesh: SPMesh) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:
+    """All armatures as one forest at the bind frame: names, (J,) parents, (J,3) positions (the
+    joints' heads in the mesh's frame), and (D,) the joint index of each deforming joint, in the
+    order the vertices' joint indices count them."""
+    names, parents, positions, deform = [], [], [], []
+    for a in mesh.armatures:
+        base = len(names)
+        names += a.names
+        parents.append(np.where(a.parents >= 0, a.parents + base, -1))
+        positions.append(a.world(mesh.bind_frame)[:, :3, 3])
+        deform += list(range(base, base + a.used))
+    return names, np.concatenate(parents), np.concatenate(positions), np.array(deform, np.int64)
+
+
+def vertex_weights(mesh: SPMesh, deform: np.ndarray, n_joints: int) -> sp.csr_matrix:
+    """(V,J) skin weights from the vertices' 4 (joint, weight) slots."""
+    ok = (mesh.joints >= 0) & (mesh.joints < len(deform)) & (mesh.weights > 0)
+    rows = np.nonzero(ok)[0]
+    cols = deform[mesh.joints[ok]]
+    return sp.csr_matrix((mesh.weights[ok], (rows, cols)), shape=(len(mesh.vertices), n_joints))
+
+
+def convert_spm(mesh: SPMesh) -> STKRig | str:
+    """The character rig of an animated .spm, or the reason it cannot be one."""
+    if not mesh.armatures:
+        return "no armature"
+    names, parents, positions, deform = joint_arrays(mesh)
+    W = vertex_weights(mesh, deform, len(names))
+    kart = np.array([bool(KART_BONE.match(n)) for n in names])
+    character = ~kart
+    # a vertex belongs to the character when most of its weight is on character bones
+    total = np.asarray(W.sum(axis=1)).ravel()
+    on_character = np.asarray(W[:, character].sum(axis=1)).ravel()
+    keep_vertex = (total > 0) & (on_character > 0.5 * total)
+    keep_face = keep_vertex[mesh.faces].all(axis=1)
+    if keep_face.sum() < 20:
+        return f"only {int(keep_face.sum())} faces are weighted to character bones"
+    used = np.unique(mesh.faces[keep_face])
+    remap = -np.ones(len(mesh.vertices), np.int64)
+    remap[used] = np.arange(len(used))
+    faces = remap[mesh.faces[keep_face]]
+    weights = W[used].toarray()
+    weights[:, kart] = 0.0  # what the kart's bones moved of a character vertex is not the character's
+    share = weights.sum(axis=0) / max(weights.sum(), 1e-300)
+    keep = share >= MIN_WEIGHT_SHARE
+    if keep.sum() < 2:
+        return f"{int(keep.sum())} character bone(s) deform the mesh"
+    # left-handed (x right) -> right-handed with the character's left at +x: mirror x, which
+    # also turns the faces' winding, so each face's order is reversed
+    mirror = np.array([-1.0, 1.0, 1.0])
+    verts = mesh.vertices[used] * mirror
+    faces = faces[:, ::-1]
+    joints, new_parents, weights = _drop(keep, positions * mirror, parents, weights)
+    kept_names = [n for n, k in zip(names, keep) if k]
+    # a joint well outside the mesh moves a part that was cut away with the kart (a hand's IK
+    # target on the steering wheel): its children and skin go to its nearest kept ancestor
+    size = float(np.ptp(verts, axis=0).max())
+    outside = _far_outside(joints, verts, faces, FAR_OUTSIDE * size)
+    if outside.all():
+        return "every character joint lies outside the character's mesh"
+    joints, new_parents, weights = _drop(~outside, joints, new_parents, weights)
+    dropped_outside = [n for n, o in zip(kept_names, outside) if o]
+    kept_names = [n for n, o in zip(kept_names, outside) if not o]
+    weights /= np.maximum(weights.sum(axis=1, keepdims=True), 1e-300)
+    joints, new_parents, weights, end_names = _leaf_ends(verts, faces, joints, new_parents, weights, kept_names)
+    flipped = _signed_volume(verts, faces) < 0
+    if flipped:
+        faces = faces[:, ::-1]
+    dropped = [n for n, k in zip(names, keep) if not k] + dropped_outside
+    skel = Skeleton(unique_names([n.replace(" ", "_") for n in kept_names + end_names]), joints,
+                    new_parents, sp.csr_matrix(weights)).validate()
+    return STKRig(verts, np.ascontiguousarray(faces), skel, dropped, int((~keep_face).sum()), bool(flipped))
+
+
+def _far_outside(points: np.ndarray, verts: np.ndarray, faces: np.ndarray, distance: float) -> np.ndarray:
+    """(P,) bool: outside the mesh and further than ``distance`` from its surface."""
+    import igl
+
+    from ...features.sdf import inside_mesh
+
+    d2 = igl.point_mesh_squared_distance(points, verts, faces)[0]
+    return ~inside_mesh(points, verts, faces) & (np.sqrt(d2) > distance)
+
+
+def _drop(keep: np.ndarray, joints: np.ndarray, parents: np.ndarray, weights: np.ndarray):
+    """The joints where ``keep``: children re-linked to the nearest kept ancestor, a dropped
+    joint's skin weight moved to it (to the nearest kept joint when it has none), the forest
+    joined into one tree at nearest joints."""
+    ancestor = np.arange(len(joints))  # each joint's nearest kept ancestor-or-self, -1 if none
+    for j in np.flatnonzero(~keep):
+        a = parents[j]
+        while a >= 0 and not keep[a]:
+            a = parents[a]
+        ancestor[j] = a
+    kept = np.flatnonzero(keep)
+    target = np.where(ancestor >= 0, ancestor,
+                      kept[np.argmin(np.linalg.norm(joints[kept][None] - joints[:, None], axis=-1), axis=1)])
+    new = np.cumsum(keep) - 1
+    par = np.array([ancestor[p] if p >= 0 else -1 for p in parents])
+    par = np.where(par >= 0, new[np.maximum(par, 0)], -1)[keep]
+    W = np.zeros((len(weights), len(kept)))
+    np.add.at(W.T, new[target], weights.T)
+    par = reroot_forest(par, joints[keep])
+    return joints[keep], par, W
+
+
+def _leaf_ends(verts, faces, joints, parents, weights, names):
+    """Add the end of every leaf bone (a head, a hand, a foot, a tail tip) that lies inside the
+    mesh. The format stores only each bone's head; a rigid part weighted to a leaf spans from the
+    head to about twice its centroid (a rod's centroid is its midpoint), so the end is put there.
+    Returns joints, parents, weights (zero columns for the ends) and the ends' names."""
+    from ...features.sdf import inside_mesh
+
+    leaves = np.flatnonzero(np.bincount(parents[parents >= 0], minlength=len(joints)) == 0)
+    ends, owners = [], []
+    for j in leaves:
+        w = weights[:, j]
+        if w.sum() <= 0:
+            continue
+        centroid = (verts * w[:, None]).sum(axis=0) / w.sum()
+        ends.append(joints[j] + 2.0 * (centroid - joints[j]))
+        owners.append(j)
+    size = float(np.ptp(verts, axis=0).max())
+    if not ends:
+        return joints, parents, weights, []
+    ends, owners = np.array(ends), np.array(owners)
+    ok = inside_mesh(ends, verts, faces) & (np.linalg.norm(ends - joints[owners], axis=1) > LEAF_END_MIN * size)
+    ends, owners = ends[ok], owners[ok]
+    joints = np.vstack([joints, ends])
+    parents = np.concatenate([parents, owners])
+    weights = np.hstack([weights, np.zeros((len(weights), len(ends)))])
+    return joints, parents, weights, [f"{names[j]}_end" for j in owners]
+
+
+def _signed_volume(vertices: np.ndarray, faces: np.ndarray) -> float:
+    tri = vertices[faces]
+    return float(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() / 6.0)
