@@ -3,8 +3,9 @@
     python bench/process.py [--mesh M] [--repeat 5] [--backend auto|onnx|torch] [--batch 20]
 
 Times ``volskel --help``, one mesh to .txt, one mesh to .glb (skinned), and a batch of BATCH
-copies of the mesh to .glb (per mesh), each after one warm-up run; prints the median and the
-min–max of the runs, and the heaviest imports of the predict command (``python -X importtime``).
+copies of the mesh to .glb (per mesh, with ``--jobs`` processes), each after one warm-up run;
+prints the median and the min–max of the runs, the stages of one prediction (``-v``), and the
+heaviest imports of the predict command (``python -X importtime``).
 """
 
 import argparse
@@ -40,6 +41,7 @@ def main():
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--backend", default="auto")
     ap.add_argument("--batch", type=int, default=20)
+    ap.add_argument("--jobs", type=int, default=1)
     args = ap.parse_args()
     exe = [sys.executable, "-m", "volskel"]
     tmp = Path(tempfile.mkdtemp())
@@ -53,8 +55,14 @@ def main():
         folder.mkdir()
         for i in range(args.batch):
             shutil.copy(mesh, folder / f"m{i:02d}{mesh.suffix}")
-        t = timed(exe + ["predict", str(folder), "-o", str(tmp / "out"), "--backend", args.backend], 1)
-        report(f"batch of {args.batch} -> .glb, per mesh", t, per=args.batch)
+        jobs = ["--jobs", str(args.jobs)] if args.jobs > 1 else []
+        t = timed(exe + ["predict", str(folder), "-o", str(tmp / "out"), "--backend", args.backend] + jobs, 1)
+        report(f"batch of {args.batch} -> .glb, per mesh" + (f" (--jobs {args.jobs})" if jobs else ""), t, per=args.batch)
+    r = subprocess.run(exe + ["predict", str(mesh), "-o", str(tmp / "v.glb"), "--backend", args.backend, "-v"],
+                       capture_output=True, text=True)
+    print("stages of one predict -o X.glb (-v):")
+    for line in (r.stdout + r.stderr).splitlines()[1:]:
+        print("  " + line.strip())
     r = subprocess.run([sys.executable, "-X", "importtime", "-c", "import volskel.commands.predict as p, "
                         "volskel.pipeline, volskel.model.runtime, volskel.skin"], capture_output=True, text=True)
     rows = []

@@ -158,11 +158,18 @@ def test_onnx_matches_torch(tiny_shards, tmp_path):
     with torch.no_grad():
         j2, b2 = net.predict(torch.from_numpy(network_input(feats))[None], torch.tensor([0.03]))
     assert np.abs(j1 - j2[0, 0].numpy()).max() < 1e-3 and np.abs(b1 - b2[0, 0].numpy()).max() < 1e-3
-    # the bf16 torch runtime stays within bf16 rounding of fp32; 'auto' takes the .pt twin when torch is there
-    auto = Predictor(tmp_path / "m.onnx")
-    assert auto.backend == "torch" and auto.path == ckpt
-    j3, _ = auto.predict(feats, 0.03)
+    # the bf16 torch runtime stays within bf16 rounding of fp32; 'auto' takes the .pt twin for a
+    # batch on an AMX-BF16 CPU (here: whenever this machine has one), onnxruntime for one mesh
+    from volskel.model.runtime import auto_backend, cpu_has_amx_bf16
+
+    assert Predictor(tmp_path / "m.onnx").backend == "onnx"
+    auto = Predictor(tmp_path / "m.onnx", meshes=20)
+    assert (auto.backend, auto.path) == (("torch", ckpt) if cpu_has_amx_bf16() else ("onnx", tmp_path / "m.onnx"))
+    j3, _ = Predictor(tmp_path / "m.onnx", backend="torch").predict(feats, 0.03)
     assert np.abs(j3 - j1).max() < 2e-2
+    # the rule: torch only with AMX and enough meshes to pay for importing it
+    assert [auto_backend(n, True, True) for n in (1, 5, 6, 50)] == ["onnx", "onnx", "torch", "torch"]
+    assert auto_backend(50, True, False) == auto_backend(50, False, True) == "onnx"
 
 
 def test_two_process_gloo_training(tiny_shards):

@@ -127,3 +127,18 @@ def test_names_option_and_bones_of_the_shipped_models_rig(tmp_path, run_cli, cap
         run_cli("predict", example, "-o", tmp_path / "x.txt", "--names", "latin")
     err = capsys.readouterr().err
     assert stop.value.code == 2 and "--names" in err and len(err.strip().splitlines()) == 1
+
+
+def test_batch_in_processes_writes_the_same_files(tmp_path, run_cli, tiny_model, example):
+    folder = tmp_path / "in"
+    folder.mkdir()
+    for name in ("a.obj", "b.obj", "c.obj"):
+        (folder / name).write_bytes(example.read_bytes())
+    (folder / "broken.stl").write_bytes(b"\x00" * 123)
+    outs = {}
+    for jobs in (1, 2):
+        code, out, err = run_cli("predict", folder, "-o", tmp_path / f"out{jobs}", "--weights", tiny_model,
+                                 "--format", "all", "--jobs", jobs)
+        assert code == 1 and "rigged 3/4" in out and "broken.stl" in err
+        outs[jobs] = {p.name: p.read_bytes() for p in sorted((tmp_path / f"out{jobs}").iterdir())}
+    assert len(outs[1]) == 9 and outs[1] == outs[2]  # byte for byte, whatever the process count

@@ -103,3 +103,19 @@ def number_in(lo: float, hi: float, lo_open: bool = True, hi_open: bool = False)
         return x
 
     return parse
+
+
+def int_at_least(lo: int):
+    """An argparse type: an integer ≥ ``lo``."""
+    import argparse
+
+    def parse(text: str) -> int:
+        try:
+            x = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+        if x < lo:
+            raise argparse.ArgumentTypeError(f"must be an integer ≥ {lo}, got {text}")
+        return x
+
+    return parse

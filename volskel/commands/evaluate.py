@@ -22,9 +22,9 @@ def cmd_eval(args) -> int:
     methods = ["volskel", *BASELINES, REFERENCE] if args.method == "all" else args.method.split(",")
     predictor = None
     if any(m.startswith("volskel") for m in methods):
-        from ..model.runtime import Predictor
+        from ..model.runtime import MANY_PASSES, Predictor
 
-        predictor = Predictor(args.weights)
+        predictor = Predictor(args.weights, meshes=MANY_PASSES)
     names = {"volskel": args.name} if args.name else {}
     out = Path(args.out)
     results = evaluate(data, args.split, methods, out, predictor, args.granularity, args.timeout,

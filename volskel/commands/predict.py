@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from pathlib import Path
@@ -94,8 +95,58 @@ def predict_one(src: Path, targets: list[Path], predictor, args, timer=None) -> 
     return {"joints": len(skel), "seconds": dict(timer.seconds)}
 
 
+_PREDICTOR = None  # one per process: the batch's worker state
+_ARGS = None
+
+
+def _start_worker(args, meshes: int, threads: int | None) -> None:
+    """Load the model once in this process (the batch, or one of its --jobs workers)."""
+    from ..model.runtime import Predictor
+
+    global _PREDICTOR, _ARGS
+    _ARGS = args
+    _PREDICTOR = Predictor(args.weights, backend=args.backend, device=args.device, threads=threads, meshes=meshes)
+
+
+def _rig_one(item) -> tuple[str, str | None]:
+    """(mesh name, None or the one-line reason it failed): one broken file never stops a batch."""
+    from ..errors import VolskelError
+
+    src, targets = item
+    try:
+        predict_one(src, targets, _PREDICTOR, _ARGS)
+        return src.name, None
+    except VolskelError as exc:
+        return src.name, str(exc)
+    except Exception as exc:
+        return src.name, f"internal error: {type(exc).__name__}: {exc}"
+
+
+def _in_processes(work: list, args, jobs: int):
+    """Rig ``work`` in ``jobs`` processes, each with cores/jobs threads (numpy, onnxruntime,
+    torch), so a folder uses every core without oversubscribing them; results in input order."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    threads = max(1, (os.cpu_count() or 1) // jobs)
+    names = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+    saved = {k: os.environ.get(k) for k in names}
+    os.environ.update({k: str(threads) for k in names})  # spawned workers read these at start
+    try:
+        pool = ProcessPoolExecutor(jobs, mp_context=mp.get_context("spawn"), initializer=_start_worker,
+                                   initargs=(args, -(-len(work) // jobs), threads))
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+    with pool:
+        yield from pool.map(_rig_one, work)
+
+
 def cmd_predict(args) -> int:
-    from ..errors import InputError, VolskelError
+    from ..errors import InputError
     from ..io.mesh import MESH_FORMATS
     from ..model.runtime import Predictor
     from ..util import Timer, progress
@@ -105,8 +156,8 @@ def cmd_predict(args) -> int:
     src = resolve(args.input)
     if not src.exists():
         raise InputError(f"no such file or folder: {src}")
-    predictor = Predictor(args.weights, backend=args.backend, device=args.device)
     if src.is_file():
+        predictor = Predictor(args.weights, backend=args.backend, device=args.device)
         timer = Timer()
         targets = _targets(src, args.output, args.format, batch=False)
         info = predict_one(src, targets, predictor, args, timer)
@@ -123,14 +174,18 @@ def cmd_predict(args) -> int:
     if out.exists() and not out.is_dir():
         raise InputError(f"{out} exists and is not a folder")
     stems = batch_stems(meshes)
+    jobs = max(1, min(args.jobs, len(meshes)))
+    work = [(m, _targets(m, str(out), args.format, batch=True, stem=stems[m])) for m in meshes]
     failed, t0 = [], time.perf_counter()
-    for m in progress(meshes, desc="rigging", unit="mesh"):
-        try:
-            predict_one(m, _targets(m, str(out), args.format, batch=True, stem=stems[m]), predictor, args)
-        except VolskelError as exc:
-            failed.append((m.name, str(exc)))
-        except Exception as exc:  # one broken file never stops a batch
-            failed.append((m.name, f"internal error: {type(exc).__name__}: {exc}"))
+    if jobs == 1:
+        _start_worker(args, len(meshes), None)
+        results = map(_rig_one, work)
+    else:
+        Predictor(args.weights, backend=args.backend, device=args.device)  # a bad model: one line, here
+        results = _in_processes(work, args, jobs)
+    for name, error in progress(results, total=len(work), desc="rigging", unit="mesh"):
+        if error:
+            failed.append((name, error))
     done = len(meshes) - len(failed)
     print(f"rigged {done}/{len(meshes)} meshes into {out} in {time.perf_counter() - t0:.1f} s")
     for name, why in failed:
@@ -140,7 +195,7 @@ def cmd_predict(args) -> int:
 
 def register(sub, common) -> None:
     from ..defaults import DEFAULT_GRANULARITY
-    from ..util import number_in
+    from ..util import int_at_least, number_in
     from .features import add_mesh_options
 
     p = sub.add_parser("predict", parents=[common], help="predict the skeleton of a mesh (or a folder of meshes)",
@@ -156,6 +211,8 @@ def register(sub, common) -> None:
     p.add_argument("--backend", choices=["auto", "onnx", "torch"], default="auto")
     p.add_argument("--device", choices=["cpu", "cuda"], default="cpu")
     p.add_argument("--no-skin", dest="skin", action="store_false", help="write the GLB without skin weights")
+    p.add_argument("--jobs", type=int_at_least(1), default=1,
+                   help="for a folder: meshes rigged at once in separate processes, the cores shared among them (default 1)")
     p.add_argument("--sigma", type=number_in(0.0, 1e3), help="override the soft-NMS width (voxels at 88³)")
     p.add_argument("--threshold", type=number_in(0.0, 1.0, hi_open=True), help="override the soft-NMS stop threshold")
     p.add_argument("--names", choices=["humanoid", "generic"], default="humanoid",

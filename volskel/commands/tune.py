@@ -8,9 +8,9 @@ from pathlib import Path
 def cmd_tune(args) -> int:
     from ..eval.tune import save_tuned, tune_extraction
     from ..io.dataset import RigDataset
-    from ..model.runtime import Predictor
+    from ..model.runtime import MANY_PASSES, Predictor
 
-    predictor = Predictor(args.weights)
+    predictor = Predictor(args.weights, meshes=MANY_PASSES)
     result = tune_extraction([RigDataset(d) for d in args.data], args.split, predictor, args.granularity, args.limit)
     table, best = result["table"], result["best"]
     print(f"{'sigma':>6s} {'t':>7s} {'CD-J2J':>8s} {'MR-ref':>7s} {'IoU':>6s} {'bad bones':>9s} {'joints':>7s}")

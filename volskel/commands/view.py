@@ -7,12 +7,12 @@ from pathlib import Path
 
 def _run(args, initial: Path | None) -> int:
     from ..errors import InputError
-    from ..model.runtime import Predictor
+    from ..model.runtime import MANY_PASSES, Predictor
     from ..viewer.app import serve
 
     if initial is not None and not initial.is_file():
         raise InputError(f"no such file: {initial}")
-    predictor = Predictor(args.weights)
+    predictor = Predictor(args.weights, meshes=MANY_PASSES)
     serve(predictor, initial, port=args.port, open_browser=not args.no_browser)
     return 0
 

@@ -21,11 +21,43 @@ def shipped_model_path() -> Path:
 
 
 def torch_available() -> bool:
+    """Whether torch is installed, without importing it (importing costs ~1.6 s)."""
+    import importlib.util
+
+    return importlib.util.find_spec("torch") is not None
+
+
+def cpu_has_amx_bf16() -> bool:
+    """Whether this CPU multiplies bf16 in hardware (Linux /proc/cpuinfo flag ``amx_bf16``)."""
     try:
-        import torch  # noqa: F401
-    except ImportError:
-        return False
-    return True
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("flags"):
+                    return "amx_bf16" in line.split()
+    except OSError:
+        pass
+    return False
+
+
+#: Measured on 2-core CPUs at 48³ (bench/backends.py, bench/process.py): importing torch costs
+#: ~1.6 s more than onnxruntime; with AMX-BF16, torch's bf16 forward pass saves ~0.29 s a mesh
+#: over onnxruntime's fp32 (0.077 s against 0.365 s); without AMX, bf16 torch is slower than
+#: onnxruntime, so onnxruntime is never worse.
+TORCH_IMPORT_EXTRA_S = 1.6
+TORCH_BF16_SAVING_S = 0.29
+#: What a dataset evaluation or the viewer's slider asks of one process: many forward passes.
+MANY_PASSES = 1000
+
+
+def auto_backend(meshes: int = 1, torch_installed: bool | None = None, amx: bool | None = None) -> str:
+    """The backend with the lower total cost for ``meshes`` meshes in one process: torch only
+    when it is installed, the CPU has AMX-BF16, and the forward passes it saves pay for its
+    import (meshes × 0.29 s > 1.6 s: from 6 meshes on); onnxruntime otherwise."""
+    torch_installed = torch_available() if torch_installed is None else torch_installed
+    amx = cpu_has_amx_bf16() if amx is None else amx
+    if torch_installed and amx and meshes * TORCH_BF16_SAVING_S > TORCH_IMPORT_EXTRA_S:
+        return "torch"
+    return "onnx"
 
 
 class Predictor:
@@ -33,13 +65,14 @@ class Predictor:
 
     ``weights``: an .onnx file (onnxruntime) or a .pt checkpoint (torch); None = the shipped model.
     ``backend``: 'onnx' | 'torch' | 'auto'. With 'auto', a .pt runs on torch, and an .onnx with a
-    .pt twin beside it runs on torch when torch is installed — bf16 torch was measured 4.7x faster
-    than onnxruntime at 48³ on this CPU (0.077 s vs 0.365 s) — and on onnxruntime otherwise, so
-    the base install (no torch) predicts with onnxruntime alone. ``device``: 'cpu' | 'cuda'.
+    .pt twin beside it runs on the backend of lower total cost for ``meshes`` meshes
+    (:func:`auto_backend`): onnxruntime for a single mesh, torch for a batch on a CPU with
+    AMX-BF16. The base install (no torch) predicts with onnxruntime alone. ``device``: 'cpu' |
+    'cuda' (torch when installed: onnxruntime builds rarely have CUDA).
     """
 
     def __init__(self, weights: str | os.PathLike | None = None, backend: str = "auto", device: str = "cpu",
-                 threads: int | None = None):
+                 threads: int | None = None, meshes: int = 1):
         from ..paths import resolve
 
         path = resolve(weights) if weights else shipped_model_path()
@@ -49,7 +82,7 @@ class Predictor:
             twin = path.with_suffix(".pt")
             if path.suffix in (".pt", ".pth"):
                 backend = "torch"
-            elif twin.is_file() and torch_available():
+            elif twin.is_file() and (auto_backend(meshes) == "torch" or (device == "cuda" and torch_available())):
                 backend, path = "torch", twin
             else:
                 backend = "onnx"
