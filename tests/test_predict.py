@@ -1,7 +1,5 @@
 """``volskel predict`` end to end: formats, batch, bad inputs."""
 
-import json
-
 import numpy as np
 import pytest
 import trimesh
@@ -39,7 +37,6 @@ def example(tmp_path_factory):
 
 def test_predict_writes_every_format_in_the_input_frame(tmp_path, run_cli, tiny_model, example):
     from volskel.io.bvh import read_bvh
-    from volskel.io.gltf import read_gltf_rig
     from volskel.io.rignet import read_rignet
 
     code, out, err = run_cli("predict", example, "-o", tmp_path, "--format", "all", "--weights", tiny_model, "--preview")

@@ -392,7 +392,7 @@ def name_joints(positions: np.ndarray, parents: np.ndarray, side: np.ndarray, mi
         front_back = (kind == "leg" and len(members) == 2
                       and pos[parts.limbs[members[0]][1], 2] - pos[parts.limbs[members[1]][1], 2] > 0.1 * np.ptp(pos, axis=0).max())
         for i, k in enumerate(members):
-            first, attach, limb_joints = parts.limbs[k]
+            first, attach, _ = parts.limbs[k]
             if kind == "chain":
                 base = f"{s}_chain_{i + 1}"
             else:
