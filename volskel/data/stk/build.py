@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import fnmatch
 import json
-import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +11,7 @@ import numpy as np
 from ...errors import InputError
 from ...io.rignet import format_rignet
 from ...util import progress, write_text_atomic
+from ..debian import package_deb, untar_deb
 from .convert import convert_spm
 from .spm import parse_spm
 
@@ -84,28 +83,11 @@ def locate_data(cache: Path, deb: Path | None = None) -> Path:
     done = root / ".complete"
     if done.is_file():
         return root
-    if deb is None:
-        debs = sorted(cache.glob(f"{PACKAGE}_*.deb"))
-        if not debs:
-            if shutil.which("apt-get") is None:
-                raise InputError(f"{PACKAGE} is not in the cache and apt-get is not available: pass --deb {PACKAGE}_*.deb")
-            print(f"fetching Debian package {PACKAGE} (630 MB) ...")
-            r = subprocess.run(["apt-get", "download", PACKAGE], cwd=cache, capture_output=True, text=True)
-            debs = sorted(cache.glob(f"{PACKAGE}_*.deb"))
-            if r.returncode or not debs:
-                raise InputError(f"apt-get download {PACKAGE} failed: {(r.stderr or r.stdout).strip().splitlines()[-1:]}")
-        deb = debs[-1]
-    if not deb.is_file():
-        raise InputError(f"no such file: {deb}")
-    if shutil.which("dpkg-deb") is None:
-        raise InputError("dpkg-deb is needed to open the .deb")
+    deb = package_deb(cache, PACKAGE, "630 MB", deb)
     print(f"unpacking the .spm files of {deb.name} ...")
     root.mkdir(parents=True, exist_ok=True)
-    tar = subprocess.Popen(["tar", "-x", "-C", str(root), "--wildcards", "*.spm", COPYRIGHT_IN_DEB],
-                           stdin=subprocess.PIPE)
-    subprocess.run(["dpkg-deb", "--fsys-tarfile", str(deb)], stdout=tar.stdin, check=True)
-    tar.stdin.close()
-    if tar.wait() or not (root / COPYRIGHT_IN_DEB).is_file():
+    if untar_deb(deb, ["-C", str(root), "--wildcards", "*.spm", COPYRIGHT_IN_DEB]) or \
+            not (root / COPYRIGHT_IN_DEB).is_file():
         raise InputError(f"{deb.name} is not the {PACKAGE} package")
     done.write_text(deb.name)
     return root

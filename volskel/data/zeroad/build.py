@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import shutil
-import subprocess
 import zipfile
 from pathlib import Path
 
@@ -13,6 +11,7 @@ import numpy as np
 from ...errors import InputError
 from ...io.rignet import format_rignet
 from ...util import progress, write_text_atomic
+from ..debian import package_deb, untar_deb
 from .convert import convert_pmd
 from .pmd import parse_pmd
 from .skeletons import parse_skeleton_xml
@@ -48,26 +47,11 @@ def locate_public_zip(cache: Path, deb: Path | None = None) -> Path:
     target = cache / "public.zip"
     if target.is_file():
         return target
-    if deb is None:
-        debs = sorted(cache.glob("0ad-data_*.deb"))
-        if not debs:
-            if shutil.which("apt-get") is None:
-                raise InputError("0ad-data is not in the cache and apt-get is not available: pass --deb 0ad-data_*.deb")
-            print("fetching Debian package 0ad-data (1.4 GB) ...")
-            r = subprocess.run(["apt-get", "download", "0ad-data"], cwd=cache, capture_output=True, text=True)
-            debs = sorted(cache.glob("0ad-data_*.deb"))
-            if r.returncode or not debs:
-                raise InputError(f"apt-get download 0ad-data failed: {(r.stderr or r.stdout).strip().splitlines()[-1:]}")
-        deb = debs[-1]
-    if shutil.which("dpkg-deb") is None:
-        raise InputError("dpkg-deb is needed to open the .deb")
+    deb = package_deb(cache, "0ad-data", "1.4 GB", deb)
     print(f"taking public.zip out of {deb.name} ...")
     tmp = target.with_suffix(".zip.tmp")
     with open(tmp, "wb") as out:
-        tar = subprocess.Popen(["tar", "-x", PUBLIC_ZIP_IN_DEB, "-O"], stdin=subprocess.PIPE, stdout=out)
-        subprocess.run(["dpkg-deb", "--fsys-tarfile", str(deb)], stdout=tar.stdin, check=True)
-        tar.stdin.close()
-        if tar.wait():
+        if untar_deb(deb, [PUBLIC_ZIP_IN_DEB, "-O"], stdout=out):
             raise InputError(f"{deb.name} does not contain {PUBLIC_ZIP_IN_DEB}")
     tmp.rename(target)
     return target

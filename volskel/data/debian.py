@@ -1,0 +1,40 @@
+"""Debian packages as dataset sources: find or fetch a .deb, and take files out of it."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+from pathlib import Path
+
+from ..errors import InputError
+
+
+def package_deb(cache: Path, package: str, size: str, deb: Path | None = None) -> Path:
+    """``deb`` if given, else the newest ``<package>_*.deb`` in ``cache``, else one fetched there
+    with ``apt-get download`` (``size`` is said while it downloads)."""
+    if deb is not None:
+        if not deb.is_file():
+            raise InputError(f"no such file: {deb}")
+        return deb
+    cache.mkdir(parents=True, exist_ok=True)
+    debs = sorted(cache.glob(f"{package}_*.deb"))
+    if not debs:
+        if shutil.which("apt-get") is None:
+            raise InputError(f"{package} is not in the cache and apt-get is not available: pass --deb {package}_*.deb")
+        print(f"fetching Debian package {package} ({size}) ...")
+        r = subprocess.run(["apt-get", "download", package], cwd=cache, capture_output=True, text=True)
+        debs = sorted(cache.glob(f"{package}_*.deb"))
+        if r.returncode or not debs:
+            raise InputError(f"apt-get download {package} failed: {(r.stderr or r.stdout).strip().splitlines()[-1:]}")
+    return debs[-1]
+
+
+def untar_deb(deb: Path, tar_args: list[str], stdout=None) -> int:
+    """Run ``tar -x TAR_ARGS`` on the files of ``deb`` (piped from ``dpkg-deb --fsys-tarfile``,
+    tar's output to ``stdout``); returns tar's exit status."""
+    if shutil.which("dpkg-deb") is None:
+        raise InputError("dpkg-deb is needed to open the .deb")
+    tar = subprocess.Popen(["tar", "-x", *tar_args], stdin=subprocess.PIPE, stdout=stdout)
+    subprocess.run(["dpkg-deb", "--fsys-tarfile", str(deb)], stdout=tar.stdin, check=True)
+    tar.stdin.close()
+    return tar.wait()
