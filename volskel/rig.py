@@ -142,13 +142,15 @@ def unique_names(names: list[str]) -> list[str]:
     return out
 
 
-def main_children(skel: Skeleton) -> np.ndarray:
-    """(J,) the child each joint's bone points at, -1 for leaves.
+def main_children(positions: np.ndarray, parents: np.ndarray) -> np.ndarray:
+    """(J,) the child each joint's bone points at, -1 for leaves, for (J,3) ``positions`` and
+    (J,) ``parents`` of a tree.
 
     The main child of a branching joint is the one that best continues the bone into the joint
     (the neck, not an arm, at the chest; the middle finger at the hand); at the root, which has
     no incoming bone, the child with the largest subtree (the spine, not a leg, at the hips).
     """
+    skel = Skeleton([f"j{j}" for j in range(len(parents))], positions, parents)
     J = len(skel)
     size = np.ones(J, np.int64)
     order = skel.depth_first()
@@ -184,7 +186,7 @@ def bone_frames(skel: Skeleton, character: np.ndarray | None = None) -> np.ndarr
     character = np.eye(3) if character is None else np.asarray(character, dtype=np.float64)
     left, up, front = character
     J = len(skel)
-    main = main_children(skel)
+    main = main_children(skel.positions, skel.parents)
     pos, parents = skel.positions, skel.parents
     scale = max(float(np.ptp(pos, axis=0).max()), 1e-300)
     y = np.zeros((J, 3))

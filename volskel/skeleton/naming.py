@@ -35,6 +35,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..rig import main_children
+
 GROUND = 0.06
 LEG_DROP = 0.08
 ARM_RISE = 0.1
@@ -233,15 +235,12 @@ def reroot(parents: np.ndarray, root: int) -> np.ndarray:
     return parents
 
 
-def _main_chain(pos: np.ndarray, kids: list[list[int]], first: int, attach: int) -> list[int]:
-    """From ``first`` down to a leaf, each step to the child that best continues the bone."""
+def _main_chain(main: np.ndarray, first: int) -> list[int]:
+    """From ``first`` down to a leaf along each joint's main child (:func:`volskel.rig.main_children`:
+    the child that best continues the bone), the path the limb's bones point along."""
     chain = [first]
-    while kids[chain[-1]]:
-        j = chain[-1]
-        prev = pos[j] - pos[chain[-2] if len(chain) > 1 else attach]
-        out = pos[kids[j]] - pos[j]
-        align = out @ prev / np.maximum(np.linalg.norm(out, axis=1) * np.linalg.norm(prev), 1e-300)
-        chain.append(kids[j][int(np.argmax(align))])
+    while main[chain[-1]] >= 0:
+        chain.append(int(main[chain[-1]]))
     return chain
 
 
@@ -301,9 +300,10 @@ def humanoid_bones(parts: BodyParts, positions: np.ndarray, parents: np.ndarray)
         bones[neck[0]] = "Neck"
     bones[neck[-2] if len(neck) >= 2 else neck[-1]] = "Head"
     kids = _children(parents)
+    main = main_children(pos, parents)
     for k in arms + legs:
         first, attach, _ = parts.limbs[k]
-        chain = _main_chain(pos, kids, first, attach)
+        chain = _main_chain(main, first)
         side = "Left" if parts.side[first] == "l" else "Right"
         if k in arms:
             at = _arm_joints(pos, chain, kids)
@@ -349,6 +349,7 @@ def name_joints(positions: np.ndarray, parents: np.ndarray, side: np.ndarray, mi
         if human is not None:
             parents = candidate
     kids = _children(parents)
+    main = main_children(pos, parents)
     root = int(np.flatnonzero(parents < 0)[0])
     order = _depth_first(kids, root)
     names = [""] * J
@@ -397,8 +398,7 @@ def name_joints(positions: np.ndarray, parents: np.ndarray, side: np.ndarray, mi
                 base = f"{s}_chain_{i + 1}"
             else:
                 base = f"{s}_{kind}" + (("_front", "_back")[i] if front_back else _letters(len(members), i))
-            main = _main_chain(pos, kids, first, attach)
-            for n, j in enumerate(main):
+            for n, j in enumerate(_main_chain(main, first)):
                 names[j] = f"{base}_{n + 1}"
             branch: dict[int, str] = {}
             for j in _depth_first(kids, first):
