@@ -13,39 +13,24 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pygltflib as gl
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from volskel.io.gltf import _accessor, _buffers, _global_matrices  # noqa: E402
+from volskel.io.gltf import skinned_rest_pose  # noqa: E402
 
 
 def check(path: Path) -> tuple[int, int, int, float]:
-    doc = gl.GLTF2().load(str(path))
-    buffers = _buffers(doc, path)
-    world, node_parent = _global_matrices(doc)
-    skin = doc.skins[0]
-    joints = list(skin.joints)
-    w = world[joints]
-    where = {n: j for j, n in enumerate(joints)}
-    parents = np.array([where.get(int(node_parent[n]), -1) for n in joints])
+    world, _, parents, v, rest = skinned_rest_pose(path)
     inner = aimed = 0
-    for j in range(len(joints)):
+    for j in range(len(world)):
         kids = np.flatnonzero(parents == j)
         if not len(kids):
             continue
         inner += 1
-        d = w[kids, :3, 3] - w[j, :3, 3]
+        d = world[kids, :3, 3] - world[j, :3, 3]
         d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
-        aimed += bool((d @ w[j, :3, 1] >= np.cos(np.radians(1.0))).any())
-    ibm = _accessor(doc, buffers, skin.inverseBindMatrices).reshape(-1, 4, 4).transpose(0, 2, 1).astype(np.float64)
-    prim = doc.meshes[0].primitives[0]
-    v = _accessor(doc, buffers, prim.attributes.POSITION).astype(np.float64)
-    ji = _accessor(doc, buffers, prim.attributes.JOINTS_0).astype(np.int64)
-    wi = _accessor(doc, buffers, prim.attributes.WEIGHTS_0).astype(np.float64)
-    m = np.einsum("vk,vkab->vab", wi, (w @ ibm)[ji])
-    rest = np.einsum("vab,vb->va", m, np.c_[v, np.ones(len(v))])[:, :3]
-    return len(joints), inner, aimed, float(np.abs(rest - v).max() / np.ptp(v, axis=0).max())
+        aimed += bool((d @ world[j, :3, 1] >= np.cos(np.radians(1.0))).any())
+    return len(world), inner, aimed, float(np.abs(rest - v).max() / np.ptp(v, axis=0).max())
 
 
 def main() -> None:

@@ -7,7 +7,7 @@ import trimesh
 from rigs_util import biped, validate_gltf, with_weights
 from volskel.errors import InputError
 from volskel.io.bvh import format_bvh, parse_bvh, read_bvh, write_bvh
-from volskel.io.gltf import read_gltf_rig, top_influences, write_glb
+from volskel.io.gltf import read_gltf_rig, skinned_rest_pose, top_influences, write_glb
 from volskel.io.rignet import parse_rignet, read_rignet, write_rignet
 from volskel.io.rigs import read_skeleton, write_rig
 
@@ -152,28 +152,10 @@ def test_skinned_dae_through_assimp(tmp_path, body):
         assert np.ptp(v2, axis=0) == pytest.approx(np.ptp(v, axis=0), abs=1e-5)
 
 
-def decoded_glb(path):
-    """(world (J,4,4) of the skin's joints at rest, inverse binds (J,4,4), vertices, joints (V,4), weights (V,4))."""
-    import pygltflib as gl
-
-    from volskel.io.gltf import _accessor, _buffers, _global_matrices
-
-    doc = gl.GLTF2().load(str(path))
-    buffers = _buffers(doc, path)
-    world, _ = _global_matrices(doc)
-    skin = doc.skins[0]
-    ibm = _accessor(doc, buffers, skin.inverseBindMatrices).reshape(-1, 4, 4).transpose(0, 2, 1).astype(np.float64)
-    prim = doc.meshes[0].primitives[0]
-    v = _accessor(doc, buffers, prim.attributes.POSITION).astype(np.float64)
-    ji = _accessor(doc, buffers, prim.attributes.JOINTS_0).astype(np.int64)
-    wi = _accessor(doc, buffers, prim.attributes.WEIGHTS_0).astype(np.float64)
-    return world[skin.joints], ibm, v, ji, wi
-
-
 def check_bones_point_and_rest_is_unchanged(path, skel):
     """Every bone's +Y aims at a child within 1° (a leaf continues its parent's bone); the skinned
     mesh at rest equals the mesh within 1e-5 of its size; every frame is a proper rotation."""
-    world, ibm, v, ji, wi = decoded_glb(path)
+    world, _, _, v, rest = skinned_rest_pose(path)
     rot = world[:, :3, :3]
     np.testing.assert_allclose(rot @ rot.transpose(0, 2, 1), np.tile(np.eye(3), (len(rot), 1, 1)), atol=1e-6)
     assert np.all(np.linalg.det(rot) > 0.999)
@@ -185,8 +167,6 @@ def check_bones_point_and_rest_is_unchanged(path, skel):
         target = target / np.linalg.norm(target, axis=1, keepdims=True)
         angle = np.degrees(np.arccos(np.clip(target @ rot[j][:, 1], -1, 1))).min()
         assert angle < 1.0, (skel.names[j], angle)
-    skinning = np.einsum("vk,vkab->vab", wi, world[ji] @ ibm[ji])
-    rest = np.einsum("vab,vb->va", skinning, np.c_[v, np.ones(len(v))])[:, :3]
     assert np.abs(rest - v).max() <= 1e-5 * np.ptp(v, axis=0).max()
 
 
@@ -196,7 +176,7 @@ def test_glb_bones_point_at_their_children_and_the_rest_pose_is_the_mesh(tmp_pat
     write_glb(tmp_path / "rig.glb", v, f, s)
     check_bones_point_and_rest_is_unchanged(tmp_path / "rig.glb", s)
     same_tree(s, read_gltf_rig(tmp_path / "rig.glb")[2])
-    world = decoded_glb(tmp_path / "rig.glb")[0]
+    world = skinned_rest_pose(tmp_path / "rig.glb")[0]
     # the spine (the biggest subtree), not a leg, is what the hips point at; the roll keeps X left
     hips = s.index("hips")
     np.testing.assert_allclose(world[hips, :3, 1], [0, 1, 0], atol=1e-9)
@@ -214,7 +194,7 @@ def test_glb_roll_follows_the_characters_frame(tmp_path, body):
     character = np.eye(3) @ turn.T  # rows: the character's left, up, front in the rotated frame
     write_glb(tmp_path / "r.glb", v @ turn.T, f, rotated, character=character)
     check_bones_point_and_rest_is_unchanged(tmp_path / "r.glb", rotated)
-    world = decoded_glb(tmp_path / "r.glb")[0]
+    world = skinned_rest_pose(tmp_path / "r.glb")[0]
     np.testing.assert_allclose(world[s.index("spine"), :3, 0], character[0], atol=1e-9)
 
 
@@ -225,7 +205,7 @@ def test_glb_tolerates_a_zero_length_bone(tmp_path, body):
     pos[s.index("spine")] = pos[s.index("hips")]  # the generator's hips/spine_01 case
     s = with_weights(type(s)(s.names, pos, s.parents), v)
     write_glb(tmp_path / "z.glb", v, f, s)
-    world, ibm, *_ = decoded_glb(tmp_path / "z.glb")
+    world, ibm, *_ = skinned_rest_pose(tmp_path / "z.glb")
     assert np.isfinite(world).all() and np.isfinite(ibm).all()
 
 

@@ -226,6 +226,28 @@ def _global_matrices(doc: gl.GLTF2) -> tuple[np.ndarray, np.ndarray]:
     return world, parent
 
 
+def skinned_rest_pose(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """What an engine computes at rest from a skinned glTF/GLB's first skin and primitive: the
+    joints' (J,4,4) world matrices from the node tree, their (J,4,4) inverse binds, (J,) parents
+    (the nearest ancestor that is a joint, -1 at roots), the (V,3) vertices and the (V,3)
+    vertices skinned with their JOINTS_0/WEIGHTS_0 (the mesh itself when the rig is consistent)."""
+    path = Path(path)
+    doc = gl.GLTF2().load(str(path))
+    buffers = _buffers(doc, path)
+    world, node_parent = _global_matrices(doc)
+    joints = list(doc.skins[0].joints)
+    where = {n: j for j, n in enumerate(joints)}
+    parents = np.array([where.get(int(node_parent[n]), -1) for n in joints], dtype=np.int64)
+    ibm = _accessor(doc, buffers, doc.skins[0].inverseBindMatrices).reshape(-1, 4, 4).transpose(0, 2, 1).astype(np.float64)
+    prim = doc.meshes[0].primitives[0]
+    v = _accessor(doc, buffers, prim.attributes.POSITION).astype(np.float64)
+    ji = _accessor(doc, buffers, prim.attributes.JOINTS_0).astype(np.int64)
+    wi = _accessor(doc, buffers, prim.attributes.WEIGHTS_0).astype(np.float64)
+    skinning = np.einsum("vk,vkab->vab", wi, (world[joints] @ ibm)[ji])
+    rest = np.einsum("vab,vb->va", skinning, np.c_[v, np.ones(len(v))])[:, :3]
+    return world[joints], ibm, parents, v, rest
+
+
 def read_gltf_rig(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, Skeleton]:
     """Read a skinned glTF/GLB: the first skinned mesh (all its primitives) and its skin.
 
