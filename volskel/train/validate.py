@@ -21,9 +21,18 @@ from ..model.inputs import network_input
 from ..rig import Skeleton
 from ..skeleton import ExtractionSettings, extract_skeleton
 
-#: Extraction for validation: the shipped model's tuned settings, no symmetry (no plane in shards).
-VAL_SETTINGS = ExtractionSettings(sigma=2.5, threshold=0.35, symmetrize=False)
 BAD_BONE_OUTSIDE = 0.25
+
+
+def val_settings() -> ExtractionSettings:
+    """Extraction for validation: the shipped model's tuned settings (its model.json), without
+    symmetry (shards keep no symmetry plane)."""
+    import json
+
+    from ..model.runtime import shipped_model_path
+
+    tuned = json.loads(shipped_model_path().with_suffix(".json").read_text()).get("extraction") or {}
+    return ExtractionSettings(**tuned, symmetrize=False)
 
 
 def local_radius(sdf: np.ndarray, mask: np.ndarray, grid: Grid, points: np.ndarray, reach: int = 2) -> np.ndarray:
@@ -53,9 +62,10 @@ def bad_bone_share(skel: Skeleton, mask: np.ndarray, grid: Grid, samples: int = 
 
 @torch.no_grad()
 def skeleton_scores(model, folder: str | Path, limit: int, device, channels=None, autocast=None,
-                    settings: ExtractionSettings = VAL_SETTINGS) -> dict:
+                    settings: ExtractionSettings | None = None) -> dict:
     """Mean CD-J2J (% of the model's size), MR-ref, IoU, bad bones (%) and joint count of the
     first ``limit`` samples of a shard folder (originals only: augmented variants are skipped)."""
+    settings = settings or val_settings()
     reader = ShardReader(Path(folder))
     rows = []
     for i in range(len(reader)):

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
+import trimesh
 
 from ...rig import Skeleton, reroot_forest, unique_names
 from .spm import SPMesh
@@ -101,7 +102,7 @@ def convert_spm(mesh: SPMesh) -> STKRig | str:
     kept_names = [n for n, o in zip(kept_names, outside) if not o]
     weights /= np.maximum(weights.sum(axis=1, keepdims=True), 1e-300)
     joints, new_parents, weights, end_names = _leaf_ends(verts, faces, joints, new_parents, weights, kept_names)
-    flipped = _signed_volume(verts, faces) < 0
+    flipped = trimesh.Trimesh(verts, faces, process=False).volume < 0
     if flipped:
         faces = faces[:, ::-1]
     dropped = [n for n, k in zip(names, keep) if not k] + dropped_outside
@@ -168,8 +169,3 @@ def _leaf_ends(verts, faces, joints, parents, weights, names):
     parents = np.concatenate([parents, owners])
     weights = np.hstack([weights, np.zeros((len(weights), len(ends)))])
     return joints, parents, weights, [f"{names[j]}_end" for j in owners]
-
-
-def _signed_volume(vertices: np.ndarray, faces: np.ndarray) -> float:
-    tri = vertices[faces]
-    return float(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() / 6.0)
