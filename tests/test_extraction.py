@@ -347,3 +347,43 @@ def test_the_shipped_model_rigs_the_example_symmetrically_without_cross_bones():
     assert at["LeftHand"][0] > 0.25 > -0.25 > at["RightHand"][0]  # the character's own left is +x
     assert at["LeftFoot"][1] < 0.1 < at["LeftLowerLeg"][1] < at["LeftUpperLeg"][1] < at["Spine"][1] < at["Head"][1]
     assert at["LeftHand"][0] > at["LeftLowerArm"][0] > at["LeftUpperArm"][0]
+
+
+def test_bone_tree_asks_the_mesh_less_and_gives_the_fully_costed_tree(humanoid):
+    """The lazy costing (mask-only lower bounds, the mesh asked only about competitive bones)
+    grows the same tree as costing every pair against the mesh, symmetric or not."""
+    from volskel.pipeline import shape_query
+    from volskel.skeleton.bones import bone_tree, symmetric_tree
+    from volskel.skeleton.symmetry import mirror_joints
+
+    feats, canon = humanoid
+    plane = detect_symmetry(feats.samples.points)
+    rng = np.random.default_rng(0)
+    # the reference joints jittered by a voxel, so that some candidate bones graze the surface
+    pos = canon.positions + rng.normal(0, feats.grid.voxel_size, canon.positions.shape)
+    pos, mirror = mirror_joints(pos, plane, tolerance=2 * feats.grid.voxel_size)
+    vox = feats.grid.to_voxel(pos)
+    bm = bone_map(feats.grid, canon)
+    query = shape_query(feats)
+    asked = []
+
+    def inside(points):
+        asked.append(len(points))
+        return query.inside(points)
+
+    side = plane.side(pos)
+    root = int(np.argmin(np.where(mirror == np.arange(len(pos)), np.linalg.norm(pos - pos.mean(0), axis=1), np.inf)))
+    for grow in (lambda w: prim_tree(w, root), lambda w: symmetric_tree(w, root, mirror, side)):
+        w, _ = edge_cost_matrix(vox, bm, feats.mask, feats.surface, query.inside, feats.grid.to_canonical)
+        full = grow(w + 1e-6 * np.linalg.norm(vox[:, None] - vox[None], axis=-1))
+        asked.clear()
+        lazy = bone_tree(vox, bm, feats.mask, grow, feats.surface, inside, feats.grid.to_canonical, mirror)
+        np.testing.assert_array_equal(lazy, full)
+        everything = []
+        edge_cost_matrix(vox, bm, feats.mask, feats.surface, lambda p: everything.append(len(p)) or query.inside(p),
+                         feats.grid.to_canonical)
+        assert 0 < sum(asked) < 0.5 * sum(everything)
+    # without the mesh: the mask-only tree
+    w_mask, _ = edge_cost_matrix(vox, bm, feats.mask)
+    np.testing.assert_array_equal(bone_tree(vox, bm, feats.mask, lambda w: prim_tree(w, root)),
+                                  prim_tree(w_mask + 1e-6 * np.linalg.norm(vox[:, None] - vox[None], axis=-1), root))

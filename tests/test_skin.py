@@ -78,3 +78,26 @@ def test_skin_command(tmp_path, run_cli, humanoid):
     assert code == 0, err
     _, _, T = read_gltf_rig(tmp_path / "out.glb")
     assert T.names == S.names and np.allclose(T.weights.sum(axis=1), 1, atol=1e-6)
+
+
+def test_features_lend_their_orientation_to_skinning(humanoid):
+    """skin_mesh re-uses the features' outward winding instead of orienting the faces again: the
+    same weights, on a copy whose faces are randomly flipped too (a wrong winding would make the
+    winding-number solid hollow and the weights follow the surface, not the body)."""
+    from conftest import as_mesh
+    from volskel.features import compute_features
+
+    V, F, S = humanoid
+    bare = Skeleton(S.names, S.positions, S.parents)
+    flip = np.random.default_rng(0).random(len(F)) < 0.5
+    F_soup = np.where(flip[:, None], F[:, ::-1], F)
+    mesh = as_mesh(trimesh.Trimesh(V, F_soup, process=False))
+    feats = compute_features(mesh, grid=32)
+    assert feats.source_vertex is not None and len(feats.faces) == len(F)
+    outward = feats.source_vertex[feats.faces]
+    np.testing.assert_array_equal(np.sort(outward, axis=1), np.sort(F, axis=1))  # the same triangles
+    W_lent = skin_mesh(mesh, bare, feats).weights.toarray()
+    np.testing.assert_allclose(W_lent, skin_mesh(mesh, bare).weights.toarray(), atol=1e-12)
+    # and with the winding wrong on purpose the weights do change: the orientation is used
+    W_wrong = geodesic_weights(V, F_soup, bare, outward_faces=F_soup).toarray()
+    assert np.abs(W_wrong - W_lent).max() > 0.05

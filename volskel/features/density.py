@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
+from ..arrays import unique_rows
 from .grid import Grid
 
 BANDWIDTH_EDGE_MULTIPLE = 10.0
@@ -13,19 +14,21 @@ BANDWIDTH_EDGE_MULTIPLE = 10.0
 def mean_edge_length(vertices: np.ndarray, faces: np.ndarray) -> float:
     """Mean length of the unique edges of (V,3)/(F,3), canonical units."""
     edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-    edges = np.unique(edges, axis=0)
+    edges = unique_rows(edges)
     return float(np.linalg.norm(vertices[edges[:, 0]] - vertices[edges[:, 1]], axis=1).mean())
 
 
-def vertex_density(vertices: np.ndarray, faces: np.ndarray, grid: Grid) -> np.ndarray:
+def vertex_density(vertices: np.ndarray, faces: np.ndarray, grid: Grid, edge_length: float | None = None) -> np.ndarray:
     """(N,N,N) float32 KDE of the vertices (duplicates by position merged), Gaussian bandwidth
-    10 × mean edge length, in vertices-fraction per canonical unit³ (integrates to ~1).
+    10 × mean edge length (``edge_length`` when the caller has it), in vertices-fraction per
+    canonical unit³ (integrates to ~1).
 
     Computed as a trilinear splat of the vertices onto the grid followed by a separable Gaussian
     blur: the same sum as the direct KDE up to the splat's sub-voxel smoothing, in O(N³) time.
     """
-    unique_v = np.unique(np.round(vertices, 9), axis=0)
-    bandwidth = BANDWIDTH_EDGE_MULTIPLE * mean_edge_length(vertices, faces)
+    unique_v = unique_rows(np.round(vertices, 9))
+    edge_length = mean_edge_length(vertices, faces) if edge_length is None else edge_length
+    bandwidth = BANDWIDTH_EDGE_MULTIPLE * edge_length
     coords = grid.to_voxel(unique_v)
     base = np.floor(coords).astype(np.int64)
     frac = coords - base

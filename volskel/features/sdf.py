@@ -8,6 +8,7 @@ import skfmm
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
+from ..arrays import unique_rows
 from .grid import Grid
 
 #: Voxels sampled per connected region before trusting that the whole region has one sign.
@@ -36,7 +37,7 @@ def orient_faces(vertices: np.ndarray, faces: np.ndarray, rays_total: int = 20_0
 
     extent = max(float(np.ptp(vertices, axis=0).max()), 1e-300)
     key = np.round(vertices / extent, 7)
-    _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    _, first, inverse = unique_rows(key, return_index=True, return_inverse=True)
     merged = np.ascontiguousarray(inverse.reshape(-1)[faces], np.int64)
     consistent, patch = igl.bfs_orient(merged)
     v = vertices.astype(np.float64)
@@ -153,12 +154,15 @@ def signed_distance(grid: Grid, inside: np.ndarray, surface_tree: cKDTree, surfa
     return np.where(inside, -unsigned, unsigned).astype(np.float32)
 
 
-def solid_voxels(vertices: np.ndarray, faces: np.ndarray, grid: Grid, samples_per_voxel_area: float = 8.0) -> np.ndarray:
-    """(N,N,N) bool interior + surface voxels of a soup (faces re-oriented, winding number),
-    with a lighter surface sampling than the features use."""
+def solid_voxels(vertices: np.ndarray, faces: np.ndarray, grid: Grid, samples_per_voxel_area: float = 8.0,
+                 outward: np.ndarray | None = None) -> np.ndarray:
+    """(N,N,N) bool interior + surface voxels of a soup (winding number of the faces re-oriented,
+    or of ``outward``, the same surface already wound outward), with a lighter surface sampling
+    than the features use."""
     from .surface import sample_surface
 
     samples = sample_surface(vertices, faces, grid, per_voxel_area=samples_per_voxel_area)
     surface = np.zeros(grid.shape, bool)
     surface.flat[samples.voxel] = True
-    return winding_occupancy(vertices, orient_faces(vertices, faces), grid, surface) | surface
+    outward = orient_faces(vertices, faces) if outward is None else outward
+    return winding_occupancy(vertices, outward, grid, surface) | surface

@@ -40,8 +40,10 @@ class Features:
     samples: the dense surface samples (canonical) with outward normals, kept for later stages
         (granularity, skinning); diameter_points/diameter_values: where the shape diameter was measured.
     vertices, faces: the cleaned mesh in canonical coordinates, faces oriented outward (for the
-        stages that ask the exact mesh: extraction), and scene, its Embree ray scene; None when
-        loaded from an .npz.
+        stages that ask the exact mesh: extraction, skinning), and scene, its Embree ray scene;
+        source_vertex: (V,) int64 index of each of those vertices in the input mesh, so that
+        ``source_vertex[faces]`` are the oriented faces in the input's indexing. None when loaded
+        from an .npz.
     """
 
     channels: np.ndarray
@@ -55,6 +57,7 @@ class Features:
     vertices: np.ndarray | None = field(default=None, repr=False)
     faces: np.ndarray | None = field(default=None, repr=False)
     scene: object = field(default=None, repr=False)
+    source_vertex: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def surface(self) -> np.ndarray:
@@ -89,7 +92,7 @@ def compute_features(mesh: trimesh.Trimesh, grid: int = 88, up: str = "+y", fron
     """
     timer = Timer()
     with timer("normalize"):
-        v_in, faces = clean_soup(mesh)
+        v_in, faces, source_vertex = clean_soup(mesh, return_source=True)
         norm = normalization or fit_normalization(v_in, faces, up, front)
         vertices = norm.to_canonical(v_in)
         g = grid_for_bounds(np.stack([vertices.min(0), vertices.max(0)]), grid)
@@ -108,7 +111,8 @@ def compute_features(mesh: trimesh.Trimesh, grid: int = 88, up: str = "+y", fron
         orient_normals(samples, sdf, g)
     with timer("curvature"):
         centers = first_per_voxel(samples.voxel, CURVATURE_CENTERS_PER_VOXEL, seed)
-        radius = patch_radius(g.voxel_size, mean_edge_length(vertices, faces))
+        edge_length = mean_edge_length(vertices, faces)
+        radius = patch_radius(g.voxel_size, edge_length)
         curv = principal_curvatures(samples.points[centers], samples.normals[centers], samples.points, samples.normals, tree, radius, seed=seed)
         sub = SurfaceSamples(samples.points[centers], samples.normals[centers], samples.voxel[centers])
         k1, _ = sub.per_voxel_mean(curv[:, 0], n_vox)
@@ -122,7 +126,7 @@ def compute_features(mesh: trimesh.Trimesh, grid: int = 88, up: str = "+y", fron
         # a surface voxel whose rays all missed (an open sheet) still marks the surface: use one voxel
         diameter[surface.ravel() & (diameter <= 0)] = g.voxel_size
     with timer("density"):
-        density = vertex_density(vertices, faces, g)
+        density = vertex_density(vertices, faces, g, edge_length)
     channels = np.stack([sdf, k1.reshape(g.shape), k2.reshape(g.shape), diameter.reshape(g.shape), density]).astype(np.float32)
     return Features(channels, inside | surface, g, norm, samples, samples.points[dpts], diam, timer.seconds,
-                    vertices, faces, scene)
+                    vertices, faces, scene, source_vertex)

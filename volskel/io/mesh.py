@@ -104,12 +104,13 @@ def relative_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return triangle_areas((v - lo) / extent, faces)
 
 
-def clean_soup(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray]:
+def clean_soup(mesh: trimesh.Trimesh, return_source: bool = False):
     """Arrays for geometry processing: non-degenerate faces only, unreferenced vertices dropped.
 
     Duplicate vertices, inconsistent winding, holes and overlapping shells are left as they are:
     every feature stage is written to be robust to them.
-    Returns vertices (V,3) float64 and faces (F,3) int64.
+    Returns vertices (V,3) float64 and faces (F,3) int64; with ``return_source`` also (V,) int64,
+    the index of each vertex in ``mesh.vertices``.
     """
     v = np.asarray(mesh.vertices, dtype=np.float64)
     f = np.asarray(mesh.faces, dtype=np.int64)
@@ -118,7 +119,8 @@ def clean_soup(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray]:
     if not len(f):
         raise InputError("every face is degenerate at the scale of the whole mesh (is a vertex far from the rest?)")
     used, inverse = np.unique(f, return_inverse=True)
-    return v[used], inverse.reshape(-1, 3).astype(np.int64)
+    out = v[used], inverse.reshape(-1, 3).astype(np.int64)
+    return out + (used.astype(np.int64),) if return_source else out
 
 
 def _check_stl(path: Path) -> None:

@@ -18,6 +18,8 @@ import numpy as np
 OUTSIDE_COST_PER_VOXEL = 1e7
 #: Sub-voxel samples per voxel of length for the outside test.
 SAMPLES_PER_VOXEL = 4
+#: Bones per joint costed against the mesh before the first tree (:func:`bone_tree`).
+SEEDS_PER_JOINT = 3
 _EPS = 1e-6
 
 
@@ -103,6 +105,54 @@ def edge_cost_matrix(joints: np.ndarray, bone_prob: np.ndarray, mask: np.ndarray
         w[i, j] = w[j, i] = segment_costs(joints[i], joints[j], voxel_costs(bone_prob, mask)) \
             + OUTSIDE_COST_PER_VOXEL * out[i, j]
     return w, out
+
+
+def bone_tree(joints: np.ndarray, bone_prob: np.ndarray, mask: np.ndarray, grow, surface: np.ndarray | None = None,
+              inside_fn=None, to_canonical=None, mirror: np.ndarray | None = None,
+              seeds_per_joint: int = SEEDS_PER_JOINT) -> np.ndarray:
+    """(J,) parents of the tree ``grow`` ((J,J) costs -> (J,) parents: :func:`prim_tree` or
+    :func:`symmetric_tree`) picks on the costs of :func:`edge_cost_matrix`, asking the mesh only
+    about the bones that can matter.
+
+    The exact test only ever adds outside length, so the mask-only cost is a lower bound on every
+    bone's cost. Each joint's ``seeds_per_joint`` cheapest bones (by that bound) and the tree's
+    bones are costed exactly, and the tree is grown again until all its bones are exact: then no
+    other tree is cheaper, since each costs at least its bound. Each stage of ``grow`` is a
+    minimum spanning tree (Prim from the plane's tree is one over the contracted graph), so the
+    argument holds per stage and the tree is the one full costing gives (up to exact ties). A
+    bone's ``mirror`` image (``mirror`` (J,) joint twins) is costed with it, because
+    :func:`symmetric_tree` averages the two. With ``inside_fn`` None, the mask-only costs.
+    """
+    J = len(joints)
+    # ties (e.g. two bones through the same outside voxels) go to the shorter bone
+    tie = 1e-6 * np.linalg.norm(joints[:, None] - joints[None], axis=-1)
+    in_shape, out = np.zeros((J, J)), np.zeros((J, J))
+    i, j = np.triu_indices(J, k=1)
+    if len(i):
+        in_shape[i, j] = in_shape[j, i] = segment_costs(joints[i], joints[j], voxel_costs(bone_prob, mask))
+        out[i, j] = out[j, i] = outside_lengths(joints[i], joints[j], mask)
+    if inside_fn is None or J < 2:
+        return grow(in_shape + OUTSIDE_COST_PER_VOXEL * out + tie)
+    exact = np.eye(J, dtype=bool)
+    w = in_shape + OUTSIDE_COST_PER_VOXEL * out + tie
+    mirror = np.arange(J) if mirror is None else mirror
+    order = np.argsort(w + np.where(exact, np.inf, 0.0), axis=1)[:, :min(seeds_per_joint, J - 1)]
+    ask = np.zeros((J, J), bool)
+    ask[np.repeat(np.arange(J), order.shape[1]), order.ravel()] = True
+    while True:
+        ask |= ask.T
+        ask |= ask[np.ix_(mirror, mirror)]
+        a, b = np.nonzero(np.triu(ask & ~exact, k=1))
+        if len(a):
+            out[a, b] = out[b, a] = outside_lengths(joints[a], joints[b], mask, surface, inside_fn, to_canonical)
+            exact[a, b] = exact[b, a] = True
+            w = in_shape + OUTSIDE_COST_PER_VOXEL * out + tie
+        parents = grow(w)
+        child = np.flatnonzero(parents >= 0)
+        ask = np.zeros((J, J), bool)
+        ask[child, parents[child]] = True
+        if (exact | ~ask).all():
+            return parents
 
 
 def prim_tree(weights: np.ndarray, root: int, allowed: np.ndarray | None = None,

@@ -10,7 +10,7 @@ import numpy as np
 from ..features.grid import Grid
 from ..features.symmetry import SymmetryPlane
 from ..rig import Skeleton
-from .bones import edge_cost_matrix, prim_tree, symmetric_tree
+from .bones import bone_tree, prim_tree, symmetric_tree
 from .naming import name_joints
 from .nms import soft_nms
 from .refine import centre_joints, in_gaps
@@ -97,14 +97,14 @@ def extract_skeleton(joint_prob: np.ndarray, bone_prob: np.ndarray, mask: np.nda
     centroid = grid.to_canonical(np.argwhere(mask).mean(axis=0)[None])[0] if mask.any() else pos.mean(0)
     dist = np.linalg.norm(pos - centroid, axis=1)
     root = int(np.argmin(np.where(on_plane, dist, np.inf) if symmetric and on_plane.any() else dist))
+    def grow(w):
+        return symmetric_tree(w, root, mirror, side) if symmetric else prim_tree(w, root)
+
     if s.mst == "euclidean":
-        w = np.linalg.norm(pos[:, None] - pos[None], axis=-1)
+        parents = grow(np.linalg.norm(pos[:, None] - pos[None], axis=-1))
     else:
-        inside_fn = shape.inside if shape is not None else None
-        w, _ = edge_cost_matrix(vox, bp, mask, surface, inside_fn, grid.to_canonical)
-        # ties (e.g. two bones through the same outside voxels) go to the shorter bone
-        w = w + 1e-6 * np.linalg.norm(vox[:, None] - vox[None], axis=-1)
-    parents = symmetric_tree(w, root, mirror, side) if symmetric else prim_tree(w, root)
+        parents = bone_tree(vox, bp, mask, grow, surface, shape.inside if shape is not None else None,
+                            grid.to_canonical, mirror)
     prob = _sample(jp, grid.to_voxel(pos))
     keep = ~short_leaves(pos, parents, prob, s.short_leaf * grid.voxel_size, s.short_leaf_prob * prob.max())
     keep &= keep[mirror]  # twins go together

@@ -16,6 +16,7 @@ import scipy.sparse as sp
 import skfmm
 import trimesh
 
+from ..arrays import unique_rows
 from ..eval.metrics import sample_bones
 from ..features.grid import grid_for_bounds, trilinear
 from ..features.sdf import solid_voxels
@@ -47,7 +48,7 @@ def skin_available() -> bool:
 def _vertex_adjacency(vertices: np.ndarray, faces: np.ndarray) -> sp.csr_matrix:
     """Row-normalized adjacency over vertices, with coincident vertices (UV seams, soups) joined."""
     key = np.round(vertices / max(np.ptp(vertices, axis=0).max(), 1e-300), 6)
-    _, inverse = np.unique(key, axis=0, return_inverse=True)
+    _, inverse = unique_rows(key, return_inverse=True)
     inverse = inverse.reshape(-1)
     V, U = len(vertices), int(inverse.max()) + 1
     f = inverse[faces]
@@ -60,9 +61,12 @@ def _vertex_adjacency(vertices: np.ndarray, faces: np.ndarray) -> sp.csr_matrix:
     return A, P
 
 
-def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, settings: SkinSettings | None = None
-                     ) -> sp.csr_matrix:
-    """(V,J) skin weights for (V,3)/(F,3) and a skeleton in the same (any) frame."""
+def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, settings: SkinSettings | None = None,
+                     outward_faces: np.ndarray | None = None) -> sp.csr_matrix:
+    """(V,J) skin weights for (V,3)/(F,3) and a skeleton in the same (any) frame.
+
+    ``outward_faces`` (F',3): the non-degenerate faces wound outward (the features' orientation,
+    in the same vertex indexing) for the winding number, which saves orienting them again."""
     s = settings or SkinSettings()
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
@@ -76,7 +80,7 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
     f_ok = f[area > 0]
     pts = np.concatenate([v, skel.positions])
     grid = grid_for_bounds(np.stack([pts.min(0), pts.max(0)]), s.grid, margin=3)
-    solid = solid_voxels(v, f_ok, grid)
+    solid = solid_voxels(v, f_ok, grid, outward=outward_faces)
     speed = np.where(solid, 1.0, s.outside_speed)
     J = len(skel)
     movers = np.flatnonzero(np.isin(np.arange(J), skel.parents[skel.parents >= 0]))
@@ -88,7 +92,7 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
         kids = skel.children(j)
         seg = Skeleton(["a"] + [f"c{k}" for k in range(len(kids))], np.vstack([skel.positions[j], skel.positions[kids]]),
                        [-1] + [0] * len(kids))
-        seeds = np.unique(grid.voxel_index(sample_bones(seg, 0.5 * grid.voxel_size)), axis=0)
+        seeds = unique_rows(grid.voxel_index(sample_bones(seg, 0.5 * grid.voxel_size)))
         phi = np.ones(grid.shape)
         phi[tuple(seeds.T)] = -1.0
         try:
@@ -136,8 +140,12 @@ def limit_influences(w: np.ndarray, k: int = 4, min_weight: float = 0.01) -> np.
 
 
 def skin_mesh(mesh: trimesh.Trimesh, skeleton: Skeleton, features=None, settings: SkinSettings | None = None) -> Skeleton:
-    """The skeleton with geodesic weights for ``mesh`` (both in the mesh's frame)."""
-    W = geodesic_weights(np.asarray(mesh.vertices), np.asarray(mesh.faces), skeleton, settings)
+    """The skeleton with geodesic weights for ``mesh`` (both in the mesh's frame). ``features``
+    of that mesh lend their face orientation."""
+    outward = None
+    if features is not None and features.faces is not None and features.source_vertex is not None:
+        outward = features.source_vertex[features.faces]
+    W = geodesic_weights(np.asarray(mesh.vertices), np.asarray(mesh.faces), skeleton, settings, outward)
     empty = np.asarray(W.sum(axis=1)).ravel() <= 0
     if empty.any():
         W = W.tolil()

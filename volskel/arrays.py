@@ -1,0 +1,30 @@
+"""Small array helpers shared by the stages."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def unique_rows(a: np.ndarray, return_index: bool = False, return_inverse: bool = False):
+    """``np.unique(a, axis=0, ...)`` for a (N,K) array: the same rows in the same (lexicographic)
+    order, first-occurrence ``index`` and (N,) ``inverse`` when asked.
+
+    Written here because numpy's axis=0 path views each row as one structured element and sorts
+    those (~25× slower than a lexsort of the columns: 0.25 s for a 42k-face mesh's edges).
+    """
+    a = np.asarray(a)
+    if a.ndim != 2:
+        raise ValueError(f"unique_rows wants a 2-D array, got shape {a.shape}")
+    order = np.lexsort(a.T[::-1]) if len(a) else np.zeros(0, np.int64)  # stable: ties keep input order
+    s = a[order]
+    new = np.ones(len(a), bool)
+    if len(a) > 1:
+        new[1:] = np.any(s[1:] != s[:-1], axis=1)
+    out = (s[new],)
+    if return_index:
+        out += (order[new],)
+    if return_inverse:
+        inverse = np.empty(len(a), np.int64)
+        inverse[order] = np.cumsum(new) - 1
+        out += (inverse,)
+    return out[0] if len(out) == 1 else out
