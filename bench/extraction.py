@@ -23,8 +23,9 @@ from volskel.skeleton import extract_skeleton
 #: name -> (settings overrides, use the mesh)
 VARIANTS = {
     "mask only (no mesh)": ({}, False),
-    "mesh bones": ({"drop_outside": "none"}, True),
-    "+ drop joints in gaps (default)": ({}, True),
+    "mesh bones": ({"drop_outside": "none", "bend": False}, True),
+    "+ drop joints in gaps": ({"bend": False}, True),
+    "+ bend bones outside (default)": ({}, True),
     "+ drop every joint outside": ({"drop_outside": "all"}, True),
     "+ refine": ({"refine": True}, True),
     "refine shift 0.5 voxel": ({"refine": True, "refine_shift": 0.5}, True),

@@ -387,3 +387,44 @@ def test_bone_tree_asks_the_mesh_less_and_gives_the_fully_costed_tree(humanoid):
     w_mask, _ = edge_cost_matrix(vox, bm, feats.mask)
     np.testing.assert_array_equal(bone_tree(vox, bm, feats.mask, lambda w: prim_tree(w, root)),
                                   prim_tree(w_mask + 1e-6 * np.linalg.norm(vox[:, None] - vox[None], axis=-1), root))
+
+
+def test_a_bone_through_the_air_is_bent_back_into_the_body():
+    """An L of two boxes (a body and a leg sticking out in front at its foot) with joints only at
+    its two ends: the straight bone cuts the corner through the air; bending inserts a joint at
+    the corner of the bone map's path, on the symmetry plane, and every bone lies inside."""
+    import trimesh
+
+    from volskel.eval.metrics import bones_outside
+    from volskel.features.symmetry import SymmetryPlane
+    from volskel.pipeline import shape_query
+    from volskel.skeleton.reroute import OUTSIDE_SHARE, bend_outside_bones
+
+    body = trimesh.creation.box(extents=[0.2, 1.0, 0.2]).apply_translation([0, 0.5, 0])
+    leg = trimesh.creation.box(extents=[0.2, 0.2, 0.9]).apply_translation([0, 0.1, 0.55])
+    mesh = trimesh.util.concatenate([body, leg])
+    feats = compute_features(as_mesh(mesh), grid=48)
+    to_c = feats.normalization.to_canonical
+    pos = to_c(np.array([[0, 0.9, 0], [0, 0.1, 0.95]]))
+    parents = np.array([-1, 0])
+    query = shape_query(feats)
+    before = Skeleton(["a", "b"], pos, parents)
+    assert bones_outside(before, feats.vertices, feats.faces)[1] == 1.0  # the one bone is bad
+    plane = SymmetryPlane(np.array([1.0, 0, 0]), float(to_c(np.zeros((1, 3)))[0, 0]), 1.0, True)
+    # the bone map of the L's axis (what a good network predicts), without the corner's joint
+    corner = to_c(np.array([[0, 0.1, 0]]))[0]
+    bp = bone_map(feats.grid, Skeleton(["a", "corner", "b"], np.vstack([pos[0], corner, pos[1]]), [-1, 0, 1]))
+    new_pos, new_parents, mirror = bend_outside_bones(pos, parents, np.arange(2), bp, feats.mask, feats.grid,
+                                                     feats.surface, query.inside, plane)
+    assert len(new_pos) > 2 and new_parents[1] >= 2 and (new_parents[2:] >= 0).all()
+    np.testing.assert_array_equal(mirror, np.arange(len(new_pos)))  # all on the plane
+    np.testing.assert_allclose(plane.side(new_pos), 0, atol=1e-9)
+    assert np.linalg.norm(new_pos[2:] - corner, axis=1).min() < 3 * feats.grid.voxel_size
+    after = Skeleton([f"j{k}" for k in range(len(new_pos))], new_pos, new_parents)
+    bone_out, bad = bones_outside(after, feats.vertices, feats.faces)
+    assert bad == 0.0 and bone_out < OUTSIDE_SHARE / 2
+    # a bone inside is left alone
+    inside_pos = to_c(np.array([[0, 0.9, 0], [0, 0.3, 0]]))
+    same = bend_outside_bones(inside_pos, parents, np.arange(2), bp, feats.mask, feats.grid, feats.surface,
+                              query.inside, plane)
+    np.testing.assert_array_equal(same[0], inside_pos)

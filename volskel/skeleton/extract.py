@@ -14,6 +14,7 @@ from .bones import bone_tree, prim_tree, symmetric_tree
 from .naming import name_joints
 from .nms import soft_nms
 from .refine import centre_joints, in_gaps
+from .reroute import bend_outside_bones
 from .shape import ShapeQuery
 from .symmetry import mirror_joints, symmetrize_volume
 
@@ -29,7 +30,8 @@ class ExtractionSettings:
     short_leaf_prob (× the most probable joint's) is dropped. drop_outside: 'gaps' drops the
     joints outside the mesh that have surface on both sides within gap_width voxels (in the air
     between two parts the grid cannot tell apart, e.g. between the legs), 'all' every joint
-    outside the mesh, 'none' none."""
+    outside the mesh, 'none' none. bend: a bone more than a quarter outside the mesh gets a joint
+    where the body's path between its ends turns (:mod:`.reroute`)."""
 
     sigma: float = 4.5
     threshold: float = 0.013
@@ -43,6 +45,7 @@ class ExtractionSettings:
     short_leaf: float = 2.0
     short_leaf_prob: float = 0.5
     gap_width: float = 2.0
+    bend: bool = True
     names: str = "humanoid"
 
 
@@ -110,6 +113,9 @@ def extract_skeleton(joint_prob: np.ndarray, bone_prob: np.ndarray, mask: np.nda
     keep &= keep[mirror]  # twins go together
     if not keep.all():
         pos, parents, mirror, side = _subset(keep, pos, parents, mirror, side)
+    if shape is not None and s.bend and s.mst == "bone":
+        pos, parents, mirror = bend_outside_bones(pos, parents, mirror, bp, mask, grid, surface, shape.inside,
+                                                  plane if symmetric else None)
     if shape is not None and s.refine:
         pos = centre_joints(pos, parents, shape, s.refine_shift * grid.voxel_size)
         if symmetric:

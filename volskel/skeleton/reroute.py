@@ -1,0 +1,134 @@
+"""Bones that must leave the body are bent back into it: a joint is inserted where the body's path
+between their two joints turns.
+
+The spanning tree can only join the joints it is given. When the network misses a joint where a
+part turns (the pelvis of a sitting character, whose legs stick out in front), the cheapest bone
+between the two groups runs straight through the air. The body still joins them: the shortest
+path between the two joints through the shape's voxels, weighted by −log P_bone so that it follows
+the bone map, goes round through the missing joint. The new joint goes at the path's voxel
+furthest from the straight bone.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import dijkstra
+
+from ..features.grid import Grid
+from .bones import outside_lengths, voxel_costs
+
+#: A bone is bent when more than this share of its length is outside the mesh (the bad-bones
+#: threshold of the evaluation).
+OUTSIDE_SHARE = 0.25
+#: ... and only when the body's path leaves the straight bone by at least this many voxels.
+MIN_BEND = 1.5
+#: Levels of splitting per bone (at most 2^levels - 1 new joints).
+MAX_DEPTH = 2
+
+#: The 13 neighbour offsets whose first non-zero coordinate is positive: one of each ± pair.
+_STEPS = np.array([d for d in np.array(list(np.ndindex(3, 3, 3))) - 1 if d.any() and d[np.flatnonzero(d)[0]] > 0])
+
+
+def _voxel_graph(mask: np.ndarray, cost: np.ndarray) -> tuple[sp.csr_matrix, np.ndarray]:
+    """26-connected graph over the (N,N,N) ``mask`` voxels: a step costs its length × (0.1 + the
+    mean ``cost`` of its two voxels). Returns the graph and the (N,N,N) node index (-1 off the mask)."""
+    idx = np.full(mask.shape, -1, np.int64)
+    vox = np.argwhere(mask)
+    idx[tuple(vox.T)] = np.arange(len(vox))
+    rows, cols, w = [], [], []
+    for d in _STEPS:
+        nb = vox + d
+        ok = np.all((nb >= 0) & (nb < np.array(mask.shape)), axis=1)
+        a, b = vox[ok], nb[ok]
+        j = idx[tuple(b.T)]
+        keep = j >= 0
+        rows.append(idx[tuple(a[keep].T)])
+        cols.append(j[keep])
+        w.append(np.linalg.norm(d) * (0.1 + 0.5 * (cost[tuple(a[keep].T)] + cost[tuple(b[keep].T)])))
+    r, c, ww = np.concatenate(rows), np.concatenate(cols), np.concatenate(w)
+    graph = sp.coo_matrix((np.r_[ww, ww], (np.r_[r, c], np.r_[c, r])), shape=(len(vox), len(vox))).tocsr()
+    return graph, idx
+
+
+def bend_outside_bones(pos: np.ndarray, parents: np.ndarray, mirror: np.ndarray, bone_prob: np.ndarray,
+                       mask: np.ndarray, grid: Grid, surface: np.ndarray | None, inside_fn, plane=None):
+    """Insert a joint into each bone more than OUTSIDE_SHARE outside the mesh whose two joints the
+    shape's voxels join by a path bending at least MIN_BEND voxels away from it.
+
+    pos (J,3) canonical joints, parents (J,), mirror (J,) twins (itself on the plane; with a
+    symmetric ``plane`` a bone and its mirror are bent alike, by mirrored joints). ``inside_fn``:
+    canonical (P,3) -> (P,) bool. Returns (pos, parents, mirror) with the new joints appended.
+    """
+    child = np.flatnonzero(parents >= 0)
+    if not len(child):
+        return pos, parents, mirror
+    vox = grid.to_voxel(pos)
+    a, b = vox[parents[child]], vox[child]
+    length = np.linalg.norm(b - a, axis=1)
+    out = outside_lengths(a, b, mask, surface, inside_fn, grid.to_canonical)
+    bad = np.flatnonzero(out > OUTSIDE_SHARE * np.maximum(length, 1e-9))
+    if not len(bad):
+        return pos, parents, mirror
+    symmetric = plane is not None
+    if symmetric:  # one of each mirrored pair of bones: the one whose child is on the + side (or the plane)
+        bad = bad[plane.side(pos[child[bad]]) >= -1e-9]
+    graph, node = _voxel_graph(mask, voxel_costs(bone_prob, mask))
+    ends = np.clip(np.rint(np.stack([a[bad], b[bad]], axis=1)).astype(np.int64), 0, grid.size - 1)
+    src, dst = node[tuple(ends[:, 0].T)], node[tuple(ends[:, 1].T)]
+    ok = (src >= 0) & (dst >= 0)
+    if not ok.any():
+        return pos, parents, mirror
+    voxels = np.argwhere(mask)
+    _, pred = dijkstra(graph, indices=src[ok], return_predecessors=True)
+    pos, parents, mirror = pos.copy(), parents.copy(), mirror.copy()
+    for row, k in enumerate(np.flatnonzero(ok)):
+        path, n = [], dst[k]
+        while n >= 0 and n != src[k]:
+            path.append(n)
+            n = pred[row, n]
+        if n < 0 or len(path) < 2:
+            continue  # the body does not join them: the bone stays as it is
+        p = np.vstack([a[bad[k]], voxels[np.array(path[::-1][:-1])].astype(np.float64), b[bad[k]]])
+        inside = inside_fn(grid.to_canonical(p))
+        c = child[bad[k]]
+        twin_c = mirror[c]
+        # new joints from the parent's end towards the child, each inserted above the child
+        for new in grid.to_canonical(_corners(p, inside, mask, surface, inside_fn, grid)):
+            if symmetric and twin_c == c:  # then its parent is on the plane too: bent on it
+                new = new - plane.side(new[None])[0] * plane.normal
+            pos, parents, mirror = _insert(pos, parents, mirror, c, new)
+            if symmetric and twin_c != c:
+                pos, parents, mirror = _insert(pos, parents, mirror, twin_c, plane.reflect(new[None])[0])
+                mirror[-1], mirror[-2] = len(pos) - 2, len(pos) - 1
+    return pos, parents, mirror
+
+
+def _corners(path: np.ndarray, inside: np.ndarray, mask, surface, inside_fn, grid, depth: int = MAX_DEPTH) -> np.ndarray:
+    """(K,3) voxel points of ``path`` (P,3, its ends the bone's joints) where it must bend so that
+    every piece is at most OUTSIDE_SHARE outside: Douglas–Peucker, splitting at the inside path
+    voxel furthest from the chord while a piece is too far outside (at most ``depth`` levels)."""
+    a, b = path[0], path[-1]
+    length = np.linalg.norm(b - a)
+    if depth == 0 or len(path) < 3:
+        return np.zeros((0, 3))
+    if outside_lengths(a[None], b[None], mask, surface, inside_fn, grid.to_canonical)[0] <= OUTSIDE_SHARE * max(length, 1e-9):
+        return np.zeros((0, 3))
+    d = b - a
+    t = np.clip((path - a) @ d / max(d @ d, 1e-12), 0, 1)
+    off = np.where(inside, np.linalg.norm(path - (a + t[:, None] * d), axis=1), -1.0)
+    off[[0, -1]] = -1.0
+    k = int(np.argmax(off))
+    if off[k] < MIN_BEND:
+        return np.zeros((0, 3))
+    left = _corners(path[:k + 1], inside[:k + 1], mask, surface, inside_fn, grid, depth - 1)
+    right = _corners(path[k:], inside[k:], mask, surface, inside_fn, grid, depth - 1)
+    return np.vstack([left, path[k][None], right])
+
+
+def _insert(pos, parents, mirror, child: int, at: np.ndarray):
+    """A new joint at ``at`` between ``child`` and its parent (its own mirror for now)."""
+    J = len(pos)
+    parents = np.append(parents, parents[child])
+    parents[child] = J
+    return np.vstack([pos, at]), parents, np.append(mirror, J)
