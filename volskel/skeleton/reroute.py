@@ -1,12 +1,12 @@
-"""Bones that must leave the body are bent back into it: a joint is inserted where the body's path
+"""Bones that leave the body are bent back into it: joints are inserted where the body's path
 between their two joints turns.
 
 The spanning tree can only join the joints it is given. When the network misses a joint where a
 part turns (the pelvis of a sitting character, whose legs stick out in front), the cheapest bone
 between the two groups runs straight through the air. The body still joins them: the shortest
 path between the two joints through the shape's voxels, weighted by −log P_bone so that it follows
-the bone map, goes round through the missing joint. The new joint goes at the path's voxel
-furthest from the straight bone.
+the bone map, goes round through the missing joint. The path is simplified into a polyline
+(Douglas–Peucker) until each piece is mostly inside, and its corners become the new joints.
 """
 
 from __future__ import annotations
@@ -53,8 +53,9 @@ def _voxel_graph(mask: np.ndarray, cost: np.ndarray) -> tuple[sp.csr_matrix, np.
 
 def bend_outside_bones(pos: np.ndarray, parents: np.ndarray, mirror: np.ndarray, bone_prob: np.ndarray,
                        mask: np.ndarray, grid: Grid, surface: np.ndarray | None, inside_fn, plane=None):
-    """Insert a joint into each bone more than OUTSIDE_SHARE outside the mesh whose two joints the
-    shape's voxels join by a path bending at least MIN_BEND voxels away from it.
+    """Insert joints into each bone more than OUTSIDE_SHARE outside the mesh at the corners of the
+    shape's path between its two joints (:func:`_corners`); a bone whose ends the shape's voxels
+    do not join, or whose path bends less than MIN_BEND voxels away from it, stays as it is.
 
     pos (J,3) canonical joints, parents (J,), mirror (J,) twins (itself on the plane; with a
     symmetric ``plane`` a bone and its mirror are bent alike, by mirrored joints). ``inside_fn``:
