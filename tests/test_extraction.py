@@ -377,15 +377,18 @@ def test_bone_tree_asks_the_mesh_less_and_gives_the_fully_costed_tree(humanoid):
         w, _ = edge_cost_matrix(vox, bm, feats.mask, feats.surface, query.inside, feats.grid.to_canonical)
         full = grow(w + 1e-6 * np.linalg.norm(vox[:, None] - vox[None], axis=-1))
         asked.clear()
-        lazy = bone_tree(vox, bm, feats.mask, grow, feats.surface, inside, feats.grid.to_canonical, mirror)
+        lazy, out = bone_tree(vox, bm, feats.mask, grow, feats.surface, inside, feats.grid.to_canonical, mirror)
         np.testing.assert_array_equal(lazy, full)
+        bones = lazy >= 0  # the outside lengths of the tree's bones are the exact ones
+        _, exact_out = edge_cost_matrix(vox, bm, feats.mask, feats.surface, query.inside, feats.grid.to_canonical)
+        np.testing.assert_array_equal(out[bones, lazy[bones]], exact_out[bones, lazy[bones]])
         everything = []
         edge_cost_matrix(vox, bm, feats.mask, feats.surface, lambda p: everything.append(len(p)) or query.inside(p),
                          feats.grid.to_canonical)
         assert 0 < sum(asked) < 0.5 * sum(everything)
     # without the mesh: the mask-only tree
     w_mask, _ = edge_cost_matrix(vox, bm, feats.mask)
-    np.testing.assert_array_equal(bone_tree(vox, bm, feats.mask, lambda w: prim_tree(w, root)),
+    np.testing.assert_array_equal(bone_tree(vox, bm, feats.mask, lambda w: prim_tree(w, root))[0],
                                   prim_tree(w_mask + 1e-6 * np.linalg.norm(vox[:, None] - vox[None], axis=-1), root))
 
 
@@ -414,8 +417,10 @@ def test_a_bone_through_the_air_is_bent_back_into_the_body():
     # the bone map of the L's axis (what a good network predicts), without the corner's joint
     corner = to_c(np.array([[0, 0.1, 0]]))[0]
     bp = bone_map(feats.grid, Skeleton(["a", "corner", "b"], np.vstack([pos[0], corner, pos[1]]), [-1, 0, 1]))
-    new_pos, new_parents, mirror = bend_outside_bones(pos, parents, np.arange(2), bp, feats.mask, feats.grid,
-                                                     feats.surface, query.inside, plane)
+    _, outside = edge_cost_matrix(feats.grid.to_voxel(pos), bp, feats.mask, feats.surface, query.inside,
+                                  feats.grid.to_canonical)
+    new_pos, new_parents, mirror = bend_outside_bones(pos, parents, np.arange(2), outside, bp, feats.mask,
+                                                     feats.grid, feats.surface, query.inside, plane)
     assert len(new_pos) > 2 and new_parents[1] >= 2 and (new_parents[2:] >= 0).all()
     np.testing.assert_array_equal(mirror, np.arange(len(new_pos)))  # all on the plane
     np.testing.assert_allclose(plane.side(new_pos), 0, atol=1e-9)
@@ -425,6 +430,9 @@ def test_a_bone_through_the_air_is_bent_back_into_the_body():
     assert bad == 0.0 and bone_out < OUTSIDE_SHARE / 2
     # a bone inside is left alone
     inside_pos = to_c(np.array([[0, 0.9, 0], [0, 0.3, 0]]))
-    same = bend_outside_bones(inside_pos, parents, np.arange(2), bp, feats.mask, feats.grid, feats.surface,
+    _, outside = edge_cost_matrix(feats.grid.to_voxel(inside_pos), bp, feats.mask, feats.surface, query.inside,
+                                  feats.grid.to_canonical)
+    assert outside[0, 1] == 0.0
+    same = bend_outside_bones(inside_pos, parents, np.arange(2), outside, bp, feats.mask, feats.grid, feats.surface,
                               query.inside, plane)
     np.testing.assert_array_equal(same[0], inside_pos)

@@ -131,7 +131,7 @@ def thinning_skeleton(vertices: np.ndarray, faces: np.ndarray, grid: int = 88) -
     """3D thinning of the interior voxels (winding number) -> joint tree, in the mesh's frame."""
     from skimage.morphology import skeletonize
 
-    from ..features.grid import grid_for_bounds
+    from ..features.grid import grid_for_bounds, neighbour_pairs
     from ..features.sdf import solid_voxels
 
     v = np.asarray(vertices, dtype=np.float64)
@@ -144,19 +144,7 @@ def thinning_skeleton(vertices: np.ndarray, faces: np.ndarray, grid: int = 88) -
         # issues #3757, #6513): thinning it one voxel thinner along each axis changes the parity
         odd = solid & np.roll(solid, 1, 0) & np.roll(solid, 1, 1) & np.roll(solid, 1, 2)
         thin = skeletonize(odd)
-    ijk = np.argwhere(thin)
-    if len(ijk) == 0:
+    if not thin.any():
         raise ValueError("thinning left no voxels")
-    index = -np.ones(g.shape, dtype=np.int64)
-    index[tuple(ijk.T)] = np.arange(len(ijk))
-    edges = []
-    for off in np.array(np.meshgrid([-1, 0, 1], [-1, 0, 1], [-1, 0, 1], indexing="ij")).reshape(3, -1).T:
-        if tuple(off) <= (0, 0, 0):
-            continue
-        nb = ijk + off
-        ok = np.all((nb >= 0) & (nb < grid), axis=1)
-        k = np.full(len(ijk), -1)
-        k[ok] = index[tuple(nb[ok].T)]
-        has = k >= 0
-        edges.append(np.stack([np.flatnonzero(has), k[has]], axis=1))
-    return curve_to_skeleton(g.to_canonical(ijk), np.concatenate(edges), float(np.ptp(v, axis=0).max()))
+    ijk, edges, _ = neighbour_pairs(thin)
+    return curve_to_skeleton(g.to_canonical(ijk), edges, float(np.ptp(v, axis=0).max()))

@@ -59,6 +59,27 @@ def grid_for_bounds(bounds: np.ndarray, size: int = 88, margin: int = GRID_MARGI
     return Grid(size, center - voxel_size * (size - 1) / 2.0, voxel_size)
 
 
+def neighbour_pairs(occupied: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The 26-connected neighbours among the True voxels of (N,N,N) bool ``occupied``: (V,3)
+    int64 voxel indices (``np.argwhere`` order), (E,2) int64 index pairs into them, each pair
+    once, and (E,) float64 step lengths in voxels (1, √2 or √3)."""
+    ijk = np.argwhere(occupied)
+    index = np.full(occupied.shape, -1, dtype=np.int64)
+    index[tuple(ijk.T)] = np.arange(len(ijk))
+    pairs, steps = [], []
+    for off in np.array(list(np.ndindex(3, 3, 3))) - 1:
+        if tuple(off) <= (0, 0, 0):  # one of each ± pair: the first non-zero coordinate positive
+            continue
+        nb = ijk + off
+        ok = np.all((nb >= 0) & (nb < np.array(occupied.shape)), axis=1)
+        k = np.full(len(ijk), -1)
+        k[ok] = index[tuple(nb[ok].T)]
+        has = k >= 0
+        pairs.append(np.stack([np.flatnonzero(has), k[has]], axis=1))
+        steps.append(np.full(int(has.sum()), np.linalg.norm(off)))
+    return ijk, np.concatenate(pairs), np.concatenate(steps)
+
+
 def trilinear(volume: np.ndarray, voxel_coords: np.ndarray) -> np.ndarray:
     """Sample (N,N,N[,C]) ``volume`` at (P,3) continuous voxel coordinates; edges are clamped."""
     from scipy.ndimage import map_coordinates

@@ -109,7 +109,7 @@ def edge_cost_matrix(joints: np.ndarray, bone_prob: np.ndarray, mask: np.ndarray
 
 def bone_tree(joints: np.ndarray, bone_prob: np.ndarray, mask: np.ndarray, grow, surface: np.ndarray | None = None,
               inside_fn=None, to_canonical=None, mirror: np.ndarray | None = None,
-              seeds_per_joint: int = SEEDS_PER_JOINT) -> np.ndarray:
+              seeds_per_joint: int = SEEDS_PER_JOINT) -> tuple[np.ndarray, np.ndarray]:
     """(J,) parents of the tree ``grow`` ((J,J) costs -> (J,) parents: :func:`prim_tree` or
     :func:`symmetric_tree`) picks on the costs of :func:`edge_cost_matrix`, asking the mesh only
     about the bones that can matter.
@@ -122,6 +122,7 @@ def bone_tree(joints: np.ndarray, bone_prob: np.ndarray, mask: np.ndarray, grow,
     argument holds per stage and the tree is the one full costing gives (up to exact ties). A
     bone's ``mirror`` image (``mirror`` (J,) joint twins) is costed with it, because
     :func:`symmetric_tree` averages the two. With ``inside_fn`` None, the mask-only costs.
+    Also returns (J,J) the outside lengths (voxels) it used: exact for the tree's bones.
     """
     J = len(joints)
     # ties (e.g. two bones through the same outside voxels) go to the shorter bone
@@ -131,10 +132,10 @@ def bone_tree(joints: np.ndarray, bone_prob: np.ndarray, mask: np.ndarray, grow,
     if len(i):
         in_shape[i, j] = in_shape[j, i] = segment_costs(joints[i], joints[j], voxel_costs(bone_prob, mask))
         out[i, j] = out[j, i] = outside_lengths(joints[i], joints[j], mask)
-    if inside_fn is None or J < 2:
-        return grow(in_shape + OUTSIDE_COST_PER_VOXEL * out + tie)
-    exact = np.eye(J, dtype=bool)
     w = in_shape + OUTSIDE_COST_PER_VOXEL * out + tie
+    if inside_fn is None or J < 2:
+        return grow(w), out
+    exact = np.eye(J, dtype=bool)
     mirror = np.arange(J) if mirror is None else mirror
     order = np.argsort(w + np.where(exact, np.inf, 0.0), axis=1)[:, :min(seeds_per_joint, J - 1)]
     ask = np.zeros((J, J), bool)
@@ -152,7 +153,7 @@ def bone_tree(joints: np.ndarray, bone_prob: np.ndarray, mask: np.ndarray, grow,
         ask = np.zeros((J, J), bool)
         ask[child, parents[child]] = True
         if (exact | ~ask).all():
-            return parents
+            return parents, out
 
 
 def prim_tree(weights: np.ndarray, root: int, allowed: np.ndarray | None = None,

@@ -30,7 +30,7 @@ class ExtractionSettings:
     short_leaf_prob (× the most probable joint's) is dropped. drop_outside: 'gaps' drops the
     joints outside the mesh that have surface on both sides within gap_width voxels (in the air
     between two parts the grid cannot tell apart, e.g. between the legs), 'all' every joint
-    outside the mesh, 'none' none. bend: a bone more than a quarter outside the mesh gets a joint
+    outside the mesh, 'none' none. bend: a bone more than a quarter outside the mesh gets joints
     where the body's path between its ends turns (:mod:`.reroute`)."""
 
     sigma: float = 4.5
@@ -100,22 +100,25 @@ def extract_skeleton(joint_prob: np.ndarray, bone_prob: np.ndarray, mask: np.nda
     centroid = grid.to_canonical(np.argwhere(mask).mean(axis=0)[None])[0] if mask.any() else pos.mean(0)
     dist = np.linalg.norm(pos - centroid, axis=1)
     root = int(np.argmin(np.where(on_plane, dist, np.inf) if symmetric and on_plane.any() else dist))
+
     def grow(w):
         return symmetric_tree(w, root, mirror, side) if symmetric else prim_tree(w, root)
 
+    outside = None  # (J,J) voxels of each bone's length outside the shape, exact for the tree's bones
     if s.mst == "euclidean":
         parents = grow(np.linalg.norm(pos[:, None] - pos[None], axis=-1))
     else:
-        parents = bone_tree(vox, bp, mask, grow, surface, shape.inside if shape is not None else None,
-                            grid.to_canonical, mirror)
+        parents, outside = bone_tree(vox, bp, mask, grow, surface, shape.inside if shape is not None else None,
+                                     grid.to_canonical, mirror)
     prob = _sample(jp, grid.to_voxel(pos))
     keep = ~short_leaves(pos, parents, prob, s.short_leaf * grid.voxel_size, s.short_leaf_prob * prob.max())
     keep &= keep[mirror]  # twins go together
-    if not keep.all():
+    if not keep.all():  # leaves only: the other joints keep their parents, so the tree's bones stay
         pos, parents, mirror, side = _subset(keep, pos, parents, mirror, side)
-    if shape is not None and s.bend and s.mst == "bone":
-        pos, parents, mirror = bend_outside_bones(pos, parents, mirror, bp, mask, grid, surface, shape.inside,
-                                                  plane if symmetric else None)
+        outside = outside[np.ix_(keep, keep)] if outside is not None else None
+    if shape is not None and s.bend and outside is not None:
+        pos, parents, mirror = bend_outside_bones(pos, parents, mirror, outside, bp, mask, grid, surface,
+                                                  shape.inside, plane if symmetric else None)
     if shape is not None and s.refine:
         pos = centre_joints(pos, parents, shape, s.refine_shift * grid.voxel_size)
         if symmetric:

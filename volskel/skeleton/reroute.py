@@ -15,7 +15,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
-from ..features.grid import Grid
+from ..features.grid import Grid, neighbour_pairs
 from .bones import outside_lengths, voxel_costs
 
 #: A bone is bent when more than this share of its length is outside the mesh (the bad-bones
@@ -26,38 +26,29 @@ MIN_BEND = 1.5
 #: Levels of splitting per bone (at most 2^levels - 1 new joints).
 MAX_DEPTH = 2
 
-#: The 13 neighbour offsets whose first non-zero coordinate is positive: one of each ± pair.
-_STEPS = np.array([d for d in np.array(list(np.ndindex(3, 3, 3))) - 1 if d.any() and d[np.flatnonzero(d)[0]] > 0])
-
-
-def _voxel_graph(mask: np.ndarray, cost: np.ndarray) -> tuple[sp.csr_matrix, np.ndarray]:
+def _voxel_graph(mask: np.ndarray, cost: np.ndarray) -> tuple[sp.csr_matrix, np.ndarray, np.ndarray]:
     """26-connected graph over the (N,N,N) ``mask`` voxels: a step costs its length × (0.1 + the
-    mean ``cost`` of its two voxels). Returns the graph and the (N,N,N) node index (-1 off the mask)."""
-    idx = np.full(mask.shape, -1, np.int64)
-    vox = np.argwhere(mask)
-    idx[tuple(vox.T)] = np.arange(len(vox))
-    rows, cols, w = [], [], []
-    for d in _STEPS:
-        nb = vox + d
-        ok = np.all((nb >= 0) & (nb < np.array(mask.shape)), axis=1)
-        a, b = vox[ok], nb[ok]
-        j = idx[tuple(b.T)]
-        keep = j >= 0
-        rows.append(idx[tuple(a[keep].T)])
-        cols.append(j[keep])
-        w.append(np.linalg.norm(d) * (0.1 + 0.5 * (cost[tuple(a[keep].T)] + cost[tuple(b[keep].T)])))
-    r, c, ww = np.concatenate(rows), np.concatenate(cols), np.concatenate(w)
-    graph = sp.coo_matrix((np.r_[ww, ww], (np.r_[r, c], np.r_[c, r])), shape=(len(vox), len(vox))).tocsr()
-    return graph, idx
+    mean ``cost`` of its two voxels). Returns the graph, the (V,3) voxels of its nodes and the
+    (N,N,N) node index of each voxel (-1 off the mask)."""
+    vox, pairs, step = neighbour_pairs(mask)
+    node = np.full(mask.shape, -1, np.int64)
+    node[tuple(vox.T)] = np.arange(len(vox))
+    c = cost[tuple(vox.T)]
+    w = step * (0.1 + 0.5 * (c[pairs[:, 0]] + c[pairs[:, 1]]))
+    r, k = pairs.T
+    graph = sp.coo_matrix((np.r_[w, w], (np.r_[r, k], np.r_[k, r])), shape=(len(vox), len(vox))).tocsr()
+    return graph, vox, node
 
 
-def bend_outside_bones(pos: np.ndarray, parents: np.ndarray, mirror: np.ndarray, bone_prob: np.ndarray,
-                       mask: np.ndarray, grid: Grid, surface: np.ndarray | None, inside_fn, plane=None):
+def bend_outside_bones(pos: np.ndarray, parents: np.ndarray, mirror: np.ndarray, outside: np.ndarray,
+                       bone_prob: np.ndarray, mask: np.ndarray, grid: Grid, surface: np.ndarray | None, inside_fn,
+                       plane=None):
     """Insert joints into each bone more than OUTSIDE_SHARE outside the mesh at the corners of the
     shape's path between its two joints (:func:`_corners`); a bone whose ends the shape's voxels
     do not join, or whose path bends less than MIN_BEND voxels away from it, stays as it is.
 
-    pos (J,3) canonical joints, parents (J,), mirror (J,) twins (itself on the plane; with a
+    pos (J,3) canonical joints, parents (J,), outside (J,J) voxels of each bone's length outside
+    the mesh (as :func:`.bones.bone_tree` returns it: exact for the tree's bones), mirror (J,) twins (itself on the plane; with a
     symmetric ``plane`` a bone and its mirror are bent alike, by mirrored joints). ``inside_fn``:
     canonical (P,3) -> (P,) bool. Returns (pos, parents, mirror) with the new joints appended.
     """
@@ -67,20 +58,18 @@ def bend_outside_bones(pos: np.ndarray, parents: np.ndarray, mirror: np.ndarray,
     vox = grid.to_voxel(pos)
     a, b = vox[parents[child]], vox[child]
     length = np.linalg.norm(b - a, axis=1)
-    out = outside_lengths(a, b, mask, surface, inside_fn, grid.to_canonical)
-    bad = np.flatnonzero(out > OUTSIDE_SHARE * np.maximum(length, 1e-9))
+    bad = np.flatnonzero(outside[parents[child], child] > OUTSIDE_SHARE * np.maximum(length, 1e-9))
     if not len(bad):
         return pos, parents, mirror
     symmetric = plane is not None
     if symmetric:  # one of each mirrored pair of bones: the one whose child is on the + side (or the plane)
         bad = bad[plane.side(pos[child[bad]]) >= -1e-9]
-    graph, node = _voxel_graph(mask, voxel_costs(bone_prob, mask))
+    graph, voxels, node = _voxel_graph(mask, voxel_costs(bone_prob, mask))
     ends = np.clip(np.rint(np.stack([a[bad], b[bad]], axis=1)).astype(np.int64), 0, grid.size - 1)
     src, dst = node[tuple(ends[:, 0].T)], node[tuple(ends[:, 1].T)]
     ok = (src >= 0) & (dst >= 0)
     if not ok.any():
         return pos, parents, mirror
-    voxels = np.argwhere(mask)
     _, pred = dijkstra(graph, indices=src[ok], return_predecessors=True)
     pos, parents, mirror = pos.copy(), parents.copy(), mirror.copy()
     for row, k in enumerate(np.flatnonzero(ok)):
