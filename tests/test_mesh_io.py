@@ -47,6 +47,61 @@ def test_obj_keeps_vertex_order(tmp_path):
     np.testing.assert_array_equal(m.faces, f)
 
 
+def _crafted_files(tmp_path):
+    """Files that trimesh-free reading must read exactly as trimesh does, or leave to trimesh."""
+    from volskel.data.primitives import soup_humanoid
+
+    h = soup_humanoid(sections=12)
+    for ext in ("obj", "off", "glb", "gltf", "ply", "stl"):
+        h.export(tmp_path / f"h.{ext}")
+    same, moved = trimesh.Scene(), trimesh.Scene()
+    for i, m in enumerate([trimesh.creation.box(), trimesh.creation.icosphere(2), trimesh.creation.cylinder(0.3, 1.0)]):
+        same.add_geometry(m, node_name=f"n{i}")
+        moved.add_geometry(m, node_name=f"n{i}", transform=trimesh.transformations.translation_matrix([i, 0, 0]))
+    same.export(tmp_path / "scene.glb")
+    moved.export(tmp_path / "moved.glb")
+    texts = {"quad": "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nf 1 2 3 4\nf 1 2 5\n",
+             "slashes": "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 1\nvt 0 0\nvn 0 0 1\nf 1/1/1 2/1/1 3/1/1\nf 1//1 3//1 4//1\n",
+             "relative": "v 0 0 0\nv 1 0 0\nv 1 1 0\nf -3 -2 -1\n",
+             "objects": "o a\nv 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\no b\nv 0 0 1\nv 1 0 1\nv 1 1 1\nf 4 5 6\n",
+             "unused": "v 0 0 0\nv 1 0 0\nv 5 5 5\nv 1 1 0\nf 1 2 4\n",
+             "colours": "v 0 0 0 1 0 0\nv 1 0 0 0 1 0\nv 1 1 0 0 0 1\nf 1 2 3\n"}
+    for name, text in texts.items():
+        (tmp_path / f"{name}.obj").write_text(text)
+    return sorted(tmp_path.iterdir())
+
+
+def test_reading_without_trimesh_gives_trimeshs_arrays_or_leaves_the_file_to_it(tmp_path):
+    from volskel.io.mesh import _load_trimesh, _load_without_trimesh
+
+    read = []
+    for path in _crafted_files(tmp_path):
+        fast = _load_without_trimesh(path)
+        if path.suffix in (".obj", ".glb", ".off") and path.stem in ("h", "scene", "slashes", "unused", "colours"):
+            assert fast is not None, path.name
+        if fast is None:
+            continue
+        read.append(path.name)
+        ref = _load_trimesh(path)
+        assert fast[0].dtype == np.float64 and fast[1].dtype == np.int64
+        np.testing.assert_array_equal(fast[0], ref[0])
+        np.testing.assert_array_equal(fast[1], ref[1])
+    for left in ("quad.obj", "relative.obj", "objects.obj", "moved.glb", "h.ply", "h.stl"):
+        assert left not in read  # a polygon, relative indices, objects, node transforms: trimesh's reading
+    # and load_mesh reads those through trimesh, as before
+    assert len(load_mesh(tmp_path / "quad.obj").faces) == 3
+    np.testing.assert_allclose(np.ptp(load_mesh(tmp_path / "moved.glb").vertices[:, 0]), 2.8, atol=1e-6)  # box at 0, cylinder r 0.3 at 2
+
+
+def test_predicting_a_glb_does_not_import_trimesh():
+    code = ("import sys; from pathlib import Path; import volskel.commands.predict, volskel.pipeline, volskel.skin; "
+            "from volskel.io.mesh import load_mesh; "
+            "m = load_mesh(Path(volskel.__file__).parents[1] / 'examples' / 'soup_humanoid.glb'); "
+            "print(len(m.faces), 'trimesh' in sys.modules, 'networkx' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert int(out[0]) > 1000 and out[1:] == ["False", "False"]
+
+
 def test_assimp_formats_load(tmp_path):
     from volskel.io import assimp
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import trimesh
 
 from .features import Features, SymmetryPlane, compute_features, detect_symmetry
+from .io.mesh import TriangleMesh
 from .rig import Skeleton
 from .skeleton import ExtractionSettings, extract_skeleton
 from .skeleton.shape import ShapeQuery
@@ -42,7 +42,7 @@ def shape_query(feats: Features) -> ShapeQuery | None:
     return ShapeQuery(feats.vertices, feats.faces, feats.scene) if feats.vertices is not None else None
 
 
-def analyse(mesh: trimesh.Trimesh, grid: int, up: str = "+y", front: str = "+z", timer: Timer | None = None
+def analyse(mesh: TriangleMesh, grid: int, up: str = "+y", front: str = "+z", timer: Timer | None = None
             ) -> tuple[Features, SymmetryPlane]:
     """Features and symmetry plane of a mesh (the part of prediction that does not depend on g)."""
     timer = timer or Timer()
@@ -67,7 +67,7 @@ def run_network_and_extract(feats: Features, plane: SymmetryPlane, predictor, gr
     return Prediction(skel, canon, feats, plane, jp, bp, timer.seconds)
 
 
-def predict_skeleton(mesh: trimesh.Trimesh, predictor, granularity: float = DEFAULT_GRANULARITY,
+def predict_skeleton(mesh: TriangleMesh, predictor, granularity: float = DEFAULT_GRANULARITY,
                      settings: ExtractionSettings | None = None, up: str = "+y", front: str = "+z",
                      timer: Timer | None = None) -> Prediction:
     timer = timer or Timer()

@@ -6,10 +6,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import trimesh
 from scipy.spatial import cKDTree
 
-from ..io.mesh import clean_soup
+from ..io.mesh import TriangleMesh, clean_soup
 from ..io.normalize import Normalization, fit_normalization
 from ..util import Timer, atomic_path
 from .curvature import patch_radius, principal_curvatures
@@ -83,7 +82,7 @@ class Features:
             return cls(ch, z["mask"], Grid(ch.shape[1], z["origin"], float(z["voxel_size"])), norm)
 
 
-def compute_features(mesh: trimesh.Trimesh, grid: int = 88, up: str = "+y", front: str = "+z",
+def compute_features(mesh: TriangleMesh, grid: int = 88, up: str = "+y", front: str = "+z",
                      normalization: Normalization | None = None, seed: int = 0) -> Features:
     """Normalize a (possibly soup) mesh and compute its (5,N,N,N) features on an N³ grid.
 

@@ -1,8 +1,9 @@
 """Loading polygon meshes of any format into one triangle soup, with strict input checks.
 
-Every loader returns a ``trimesh.Trimesh`` built with ``process=False``: vertex order is the
-file's (skin weights and RigNet ``skin`` lines index it), duplicates and degenerate faces are
-kept for output, and :func:`clean_soup` gives the arrays the feature stages compute on.
+Every loader returns a :class:`TriangleMesh` (two arrays, as trimesh reads them with
+``process=False``): vertex order is the file's (skin weights and RigNet ``skin`` lines index it),
+duplicates and degenerate faces are kept for output, and :func:`clean_soup` gives the arrays the
+feature stages compute on.
 """
 
 from __future__ import annotations
@@ -10,8 +11,9 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from dataclasses import dataclass
+
 import numpy as np
-import trimesh
 
 from ..defaults import DEFAULT_MAX_FACES
 from ..errors import InputError, MissingDependencyError
@@ -29,8 +31,20 @@ MAX_COORDINATE = 1e38
 MIN_EXTENT = 1e-30
 
 
-def load_mesh(path: str | os.PathLike, max_faces: int = DEFAULT_MAX_FACES) -> trimesh.Trimesh:
-    """Read every triangle of a mesh file into one ``trimesh.Trimesh`` in the file's own frame.
+@dataclass
+class TriangleMesh:
+    """A triangle soup: vertices (V,3) float64 in the file's frame and order, faces (F,3) int64.
+
+    Every stage needs only these two arrays, and ``import trimesh`` alone costs 0.4-0.5 s of a
+    ``volskel predict`` (it imports networkx and scipy.optimize), so meshes are not Trimesh
+    objects; ``trimesh.Trimesh(m.vertices, m.faces, process=False)`` makes one when needed."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+
+
+def load_mesh(path: str | os.PathLike, max_faces: int = DEFAULT_MAX_FACES) -> TriangleMesh:
+    """Read every triangle of a mesh file into one :class:`TriangleMesh` in the file's own frame.
 
     Raises :class:`InputError` (one-line message) for: missing file, unknown format, unreadable or
     corrupted data, no faces, only degenerate faces, NaN/Inf coordinates, more than ``max_faces``.
@@ -49,7 +63,7 @@ def load_mesh(path: str | os.PathLike, max_faces: int = DEFAULT_MAX_FACES) -> tr
         raise InputError(f"empty file: {path}")
     try:
         if ext in TRIMESH_FORMATS:
-            vertices, faces = _load_trimesh(path)
+            vertices, faces = _load_without_trimesh(path) or _load_trimesh(path)
         else:
             vertices, faces = _load_assimp(path)
     except (InputError, MissingDependencyError):
@@ -60,8 +74,8 @@ def load_mesh(path: str | os.PathLike, max_faces: int = DEFAULT_MAX_FACES) -> tr
     return validated_mesh(vertices, faces, name=path.name, max_faces=max_faces)
 
 
-def validated_mesh(vertices, faces, name: str = "mesh", max_faces: int = DEFAULT_MAX_FACES) -> trimesh.Trimesh:
-    """Check raw arrays and wrap them, unprocessed, in a Trimesh. See :func:`load_mesh` for the checks."""
+def validated_mesh(vertices, faces, name: str = "mesh", max_faces: int = DEFAULT_MAX_FACES) -> TriangleMesh:
+    """Check raw arrays and wrap them, unprocessed, in a TriangleMesh. See :func:`load_mesh` for the checks."""
     vertices = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
     faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
     if len(faces) == 0:
@@ -85,7 +99,7 @@ def validated_mesh(vertices, faces, name: str = "mesh", max_faces: int = DEFAULT
                          "(rescale the mesh)")
     if not (relative_areas(vertices, faces) > 0).any():
         raise InputError(f"{name}: every face is degenerate (zero area)")
-    return trimesh.Trimesh(vertices, faces, process=False, validate=False)
+    return TriangleMesh(vertices, faces)
 
 
 def triangle_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -104,7 +118,7 @@ def relative_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return triangle_areas((v - lo) / extent, faces)
 
 
-def clean_soup(mesh: trimesh.Trimesh, return_source: bool = False):
+def clean_soup(mesh, return_source: bool = False):
     """Arrays for geometry processing: non-degenerate faces only, unreferenced vertices dropped.
 
     Duplicate vertices, inconsistent winding, holes and overlapping shells are left as they are:
@@ -135,6 +149,8 @@ def _check_stl(path: Path) -> None:
 
 
 def _load_trimesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    import trimesh
+
     if path.suffix.lower() == ".stl":
         _check_stl(path)
     kwargs = {"process": False}
@@ -151,8 +167,10 @@ def _load_trimesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
             np.concatenate([np.asarray(m.faces) + o for m, o in zip(meshes, offsets)]))
 
 
-def _scene_meshes(scene: trimesh.Scene) -> list[trimesh.Trimesh]:
-    """Every triangle mesh instance of a scene, with its node transform applied, in graph order."""
+def _scene_meshes(scene) -> list:
+    """Every triangle mesh instance of a trimesh Scene, with its node transform applied, in graph order."""
+    import trimesh
+
     out = []
     for node in scene.graph.nodes_geometry:
         transform, geom_name = scene.graph[node]
@@ -161,6 +179,88 @@ def _scene_meshes(scene: trimesh.Scene) -> list[trimesh.Trimesh]:
             v = trimesh.transform_points(np.asarray(geom.vertices, dtype=np.float64), transform)
             out.append(trimesh.Trimesh(v, np.asarray(geom.faces), process=False, validate=False))
     return out
+
+
+def _load_without_trimesh(path: Path) -> tuple[np.ndarray, np.ndarray] | None:
+    """The arrays trimesh's loader gives, read by libigl (OBJ, OFF) or pygltflib (glTF, GLB)
+    without importing trimesh, for the files where the two agree exactly: OBJ and OFF files of
+    triangles only, with no groups or objects; glTF scenes of triangle primitives under nodes
+    without transforms. None for every other file (and on any error), which trimesh then reads."""
+    ext = path.suffix.lower()
+    try:
+        if ext in (".obj", ".off"):
+            return _triangles_by_igl(path)
+        if ext in (".glb", ".gltf"):
+            return _untransformed_gltf(path)
+    except Exception:  # trimesh reads it, and says what is wrong if it cannot
+        return None
+    return None
+
+
+def _triangles_by_igl(path: Path) -> tuple[np.ndarray, np.ndarray] | None:
+    import igl
+
+    text = path.read_bytes()
+    if path.suffix.lower() == ".obj":
+        lines = [ln.split(None, 1) for ln in text.splitlines()]
+        keys = [ln[0] for ln in lines if ln]
+        if b"o" in keys or b"g" in keys or b"-" in b" ".join(ln[1] for ln in lines if len(ln) == 2 and ln[0] == b"f"):
+            return None  # objects or groups (trimesh splits them) or relative indices
+        n_v, n_f = keys.count(b"v"), keys.count(b"f")
+    else:
+        head = text.split(None, 4)  # OFF V F E
+        if len(head) < 4 or head[0] != b"OFF":
+            return None
+        n_v, n_f = int(head[1]), int(head[2])
+    V, F = igl.read_triangle_mesh(str(path))
+    if len(V) != n_v or len(F) != n_f or not n_f:  # a polygon igl split, a vertex it dropped
+        return None
+    return np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64)
+
+
+def _untransformed_gltf(path: Path) -> tuple[np.ndarray, np.ndarray] | None:
+    import pygltflib as gl
+
+    from .gltf import _accessor, _buffers
+
+    doc = gl.GLTF2().load(str(path))
+    if doc.extensionsRequired or not doc.scenes:
+        return None
+    identity = (None, [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1], [0, 0, 0], [0, 0, 0, 1], [1, 1, 1])
+    buffers, verts, faces, count = _buffers(doc, path), [], [], 0
+    if any(node.camera is not None for node in doc.nodes):
+        return None  # trimesh leaves a camera node out of its scene graph
+    # trimesh walks the node tree depth first from the last root and last child (a stack),
+    # each parent->child edge once; its meshes are in that order, a mesh's primitives in theirs
+    stack, seen = [(-1, r, True) for r in doc.scenes[doc.scene or 0].nodes or []], set()
+    while stack:
+        parent, child, placed = stack.pop()  # placed: no transform from the scene root to parent
+        if (parent, child) in seen:
+            continue
+        seen.add((parent, child))
+        node = doc.nodes[child]
+        placed = placed and all(getattr(node, k) in identity for k in ("matrix", "translation", "rotation", "scale"))
+        stack.extend((child, c, placed) for c in node.children or [])
+        if node.mesh is not None and not placed:
+            return None
+        for prim in doc.meshes[node.mesh].primitives if node.mesh is not None else []:
+            pos = doc.accessors[prim.attributes.POSITION]
+            if prim.mode not in (None, gl.TRIANGLES) or pos.sparse or pos.componentType != gl.FLOAT:
+                return None
+            v = _accessor(doc, buffers, prim.attributes.POSITION).astype(np.float64)
+            if prim.indices is None:
+                f = np.arange(len(v), dtype=np.int64).reshape(-1, 3)
+            elif doc.accessors[prim.indices].sparse:
+                return None
+            else:
+                f = _accessor(doc, buffers, prim.indices).astype(np.int64).reshape(-1, 3)
+            if len(f):
+                verts.append(v)
+                faces.append(f + count)
+                count += len(v)
+    if not faces:
+        return None
+    return np.concatenate(verts), np.concatenate(faces)
 
 
 def _load_assimp(path: Path) -> tuple[np.ndarray, np.ndarray]:

@@ -14,12 +14,12 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 import skfmm
-import trimesh
 
 from ..arrays import unique_rows
 from ..eval.metrics import sample_bones
 from ..features.grid import grid_for_bounds, trilinear
 from ..features.sdf import solid_voxels
+from ..io.mesh import TriangleMesh
 from ..rig import Skeleton
 
 #: Largest grid the binding runs on (a finer feature grid is resampled down to it).
@@ -139,7 +139,7 @@ def limit_influences(w: np.ndarray, k: int = 4, min_weight: float = 0.01) -> np.
     return np.divide(w, total, out=np.zeros_like(w), where=total > 0)
 
 
-def skin_mesh(mesh: trimesh.Trimesh, skeleton: Skeleton, features=None, settings: SkinSettings | None = None) -> Skeleton:
+def skin_mesh(mesh: TriangleMesh, skeleton: Skeleton, features=None, settings: SkinSettings | None = None) -> Skeleton:
     """The skeleton with geodesic weights for ``mesh`` (both in the mesh's frame). ``features``
     of that mesh lend their face orientation."""
     outward = None
