@@ -100,6 +100,30 @@ def test_overfit_one_sample_lowers_the_loss(tiny_shards):
         assert 0 <= cd < 100 and 0 <= iou <= 100 and joints >= 1 and 0 <= float(r["shards_bad_bones"]) <= 100
 
 
+def test_init_starts_from_other_weights_not_their_optimizer(tiny_shards):
+    from volskel.errors import InputError
+    from volskel.train.config import load_config
+    from volskel.train.loop import Trainer, save_checkpoint
+
+    cfg = load_config(str(write_config(tiny_shards, modules=1, amp="off")))
+    torch.manual_seed(5)
+    other = SkeletonNet(NetConfig(**(cfg.net.to_dict() | {"in_channels": 5})))
+    save_checkpoint(tiny_shards / "other.pt", model=other.state_dict(), net=other.cfg.to_dict())
+    cfg = load_config(str(write_config(tiny_shards, modules=1, amp="off", init=str(tiny_shards / "other.pt"))))
+    cfg.out = str(tiny_shards / "init")
+    t = Trainer(cfg, quiet=True)
+    assert t.step == 0
+    for k, v in other.state_dict().items():
+        assert torch.equal(t.model.state_dict()[k], v), k
+    wider = load_config(str(write_config(tiny_shards, modules=2, amp="off", init=str(tiny_shards / "other.pt"))))
+    wider.out = str(tiny_shards / "init2")
+    with pytest.raises(ValueError, match="network"):
+        Trainer(wider, quiet=True)
+    assert load_config(str(write_config(tiny_shards, init="shipped"))).init.endswith("weights/model.pt")
+    with pytest.raises(InputError, match="unknown"):
+        load_config(str(write_config(tiny_shards, inits="shipped")))
+
+
 def test_skeleton_scores_of_perfect_maps_are_perfect(tiny_shards):
     """The validation scorer on a stand-in model that returns the targets: the reference comes back."""
     import torch

@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from rigs_util import biped, chain_skeleton
 from volskel.errors import InputError
@@ -36,3 +37,19 @@ def test_reroot_forest_keeps_biggest_tree_and_attaches_nearest():
 def test_chain():
     s = chain_skeleton(3)
     assert list(s.children(0)) == [1] and s.root == 0
+
+
+def test_without_reparents_to_nearest_kept_ancestor_and_moves_weights():
+    # root 0 -> 1 -> 2 -> 3, and 1 -> 4: drop 1 and 2
+    W = sp.csr_matrix(np.array([[0.5, 0.25, 0.25, 0, 0], [0, 0, 0.5, 0.5, 0], [0, 0.7, 0, 0, 0.3]]))
+    skel = Skeleton(list("abcde"), np.arange(15.0).reshape(5, 3), [-1, 0, 1, 2, 1], W)
+    out = skel.without([1, 2])
+    assert out.names == ["a", "d", "e"]
+    np.testing.assert_array_equal(out.parents, [-1, 0, 0])
+    np.testing.assert_array_equal(out.positions, skel.positions[[0, 3, 4]])
+    np.testing.assert_allclose(out.weights.toarray(), [[1.0, 0, 0], [0.5, 0.5, 0], [0.7, 0, 0.3]])
+    out.validate()
+    mask = np.array([False, False, False, True, False])  # a bool mask works too: drop the leaf d
+    np.testing.assert_array_equal(skel.without(mask).parents, [-1, 0, 1, 1])
+    with pytest.raises(ValueError):
+        skel.without([0])

@@ -30,3 +30,25 @@ def test_build_resume_and_read(tmp_path):
     assert (x["joints"][idx] > 0.5).all()
     m = json.loads((out / "manifest.json").read_text())
     assert m["settings"]["grid"] == 32 and len(m["samples"]) == len(r)
+
+
+def test_levels_share_features_and_carry_their_own_granularity(tmp_path):
+    generate_dataset(tmp_path / "synth", 2, seed=4, workers=1)
+    out = tmp_path / "shards"
+    s = build_shards(tmp_path / "synth", out, grid=32, workers=1, levels=True)
+    r = ShardReader(out)
+    assert s["failed"] == 0 and s["samples"] == len(r) > 2
+    by_id = {}
+    for i in range(len(r)):
+        by_id.setdefault(r.samples[i]["id"], []).append(r.read(i))
+    for samples in by_id.values():
+        levels = [x["level"] for x in samples]
+        assert levels == list(range(len(samples))) and len(samples) >= 2
+        counts = [len(x["positions"]) for x in samples]
+        assert counts == sorted(counts, reverse=True) and len(set(counts)) == len(counts)
+        for x in samples[1:]:  # one mesh: the same features and mask, other targets
+            np.testing.assert_array_equal(x["features"], samples[0]["features"])
+            np.testing.assert_array_equal(x["mask"], samples[0]["mask"])
+            assert x["features_key"] == samples[0]["key"] != x["key"]
+            assert not np.array_equal(x["joints"], samples[0]["joints"])
+    assert json.loads((out / "manifest.json").read_text())["settings"]["levels"] is True

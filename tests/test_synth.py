@@ -45,3 +45,31 @@ def test_dataset_layout_resumable(tmp_path):
     mesh, skel = data.load(data.ids()[0])
     assert skel.weights.shape[0] == len(mesh.vertices)
     assert set(data.meta[data.ids()[0]]) >= {"body_plan", "params", "category"}
+
+
+@pytest.mark.parametrize("plan", ["humanoid_fingers", "biped_tail", "octopus", "insect", "dragon", "fish"])
+def test_levels_of_detail_drop_thin_parts_and_raise_granularity(plan):
+    """Each coarser level rigs the same mesh with fewer joints, and its granularity (the paper's
+    rule, measured on the mesh) is not lower: it leaves out the thinnest parts."""
+    from volskel.data.synth.levels import detail_levels
+    from volskel.data.targets import granularity
+    from volskel.features import compute_features
+    from volskel.io.mesh import validated_mesh
+
+    V, F, S, _ = generate_character(3, 11, plan=plan)
+    masks = detail_levels(S.names, S.parents)
+    assert 2 <= len(masks) <= 3 and not masks[0].any()
+    counts = [int(m.sum()) for m in masks]
+    assert counts == sorted(set(counts))  # each level drops strictly more
+    assert all((a <= b).all() for a, b in zip(masks, masks[1:]))  # and everything the finer one dropped
+    feats = compute_features(validated_mesh(V, F), grid=32)
+    gs = []
+    for m in masks:
+        level = S.without(m).validate()
+        np.testing.assert_allclose(level.weights.sum(axis=1), 1.0, atol=1e-6)
+        canon = level.with_positions(feats.normalization.to_canonical(level.positions))
+        gs.append(granularity(canon, feats.diameter_points, feats.diameter_values, 0.5 * feats.grid.voxel_size))
+    assert all(b >= 0.97 * a for a, b in zip(gs, gs[1:])), gs
+    if plan == "humanoid_fingers":
+        assert not any("finger" in S.names[j] for j in np.flatnonzero(~masks[1]))
+        assert gs[1] > 1.2 * gs[0], gs

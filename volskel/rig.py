@@ -101,6 +101,28 @@ class Skeleton:
     def index(self, name: str) -> int:
         return self.names.index(name)
 
+    def without(self, drop) -> "Skeleton":
+        """A copy without the joints ``drop`` (indices or a (J,) bool mask; never the root): each
+        kept joint hangs from its nearest kept ancestor, and a dropped joint's skin weight goes to
+        that ancestor too. Kept joints keep their order, names and positions."""
+        gone = np.zeros(len(self), dtype=bool)
+        gone[np.asarray(drop)] = True
+        if gone[self.root]:
+            raise ValueError("cannot drop the root joint")
+        anchor = np.arange(len(self))  # nearest kept ancestor-or-self of every joint
+        while gone[anchor].any():
+            anchor = np.where(gone[anchor], self.parents[anchor], anchor)
+        keep = np.flatnonzero(~gone)
+        column = -np.ones(len(self), dtype=np.int64)
+        column[keep] = np.arange(len(keep))
+        parents = self.parents[keep]
+        parents = np.where(parents >= 0, column[anchor[np.maximum(parents, 0)]], -1)
+        weights = None
+        if self.weights is not None:
+            to_kept = sp.csr_matrix((np.ones(len(self)), (np.arange(len(self)), column[anchor])), shape=(len(self), len(keep)))
+            weights = self.weights @ to_kept
+        return Skeleton([self.names[j] for j in keep], self.positions[keep], parents, weights)
+
 
 def reroot_forest(parents: np.ndarray, positions: np.ndarray) -> np.ndarray:
     """Make a forest of joints one tree: the root with most descendants stays the root; every

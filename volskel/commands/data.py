@@ -54,7 +54,7 @@ def cmd_build(args) -> int:
     t0 = time.perf_counter()
     summary = build_shards(resolve(args.source), resolve(args.out), grid=args.grid, augment=args.augment,
                            split=args.split, workers=args.workers, seed=args.seed, shard_size=args.shard_size,
-                           limit=args.limit)
+                           limit=args.limit, levels=args.levels)
     dt = time.perf_counter() - t0
     print(f"{summary['samples']} samples ({summary['new']} new) from {summary['characters']} characters in "
           f"{summary['shards']} shards, {summary['failed']} failed; {dt:.1f} s "
@@ -113,4 +113,7 @@ def register(sub, common) -> None:
     b.add_argument("--workers", type=int, default=os.cpu_count())
     b.add_argument("--seed", type=int, default=0)
     b.add_argument("--shard-size", type=int, default=64, help="samples per shard file")
+    b.add_argument("--levels", action="store_true",
+                   help="also rig each character at coarser levels of detail, each with its own granularity "
+                        "(procedural creatures: no digits, no chain tips, half tails; see volskel.data.synth.levels)")
     b.set_defaults(func=cmd_build)

@@ -25,23 +25,34 @@ from pathlib import Path
 import numpy as np
 
 from ..util import atomic_path, progress, write_text_atomic
+from .synth.levels import LEVELS, detail_levels
 from .targets import TARGET_SIGMA, bone_map, granularity, joint_map
 
 
-def make_sample(vertices: np.ndarray, faces: np.ndarray, skel, grid: int, sigma: float = TARGET_SIGMA) -> dict:
-    """Features, mask, targets and granularity of one character (input frame arrays)."""
+def make_samples(vertices: np.ndarray, faces: np.ndarray, skels: list, grid: int, sigma: float = TARGET_SIGMA) -> list[dict]:
+    """Features, mask, targets and granularity of one mesh (input frame arrays) rigged by each of
+    ``skels`` (e.g. its levels of detail): the features are computed once and shared."""
     from ..features import compute_features
     from ..io.mesh import validated_mesh
 
     feats = compute_features(validated_mesh(vertices, faces), grid=grid)
-    canon = skel.with_positions(feats.normalization.to_canonical(skel.positions))
-    g = granularity(canon, feats.diameter_points, feats.diameter_values, 0.5 * feats.grid.voxel_size)
-    return {"features": feats.channels.astype(np.float16), "mask": np.packbits(feats.mask.ravel()),
-            "joints": np.round(joint_map(feats.grid, canon, sigma) * 255).astype(np.uint8),
-            "bones": np.round(bone_map(feats.grid, canon, sigma) * 255).astype(np.uint8),
-            "positions": canon.positions.astype(np.float32), "parents": canon.parents.astype(np.int32),
-            "granularity": g, "normalization": feats.normalization.matrix().tolist(),
-            "origin": feats.grid.origin.tolist(), "voxel_size": feats.grid.voxel_size}
+    shared = {"features": feats.channels.astype(np.float16), "mask": np.packbits(feats.mask.ravel()),
+              "normalization": feats.normalization.matrix().tolist(), "origin": feats.grid.origin.tolist(),
+              "voxel_size": feats.grid.voxel_size}
+    out = []
+    for skel in skels:
+        canon = skel.with_positions(feats.normalization.to_canonical(skel.positions))
+        g = granularity(canon, feats.diameter_points, feats.diameter_values, 0.5 * feats.grid.voxel_size)
+        out.append(shared | {"joints": np.round(joint_map(feats.grid, canon, sigma) * 255).astype(np.uint8),
+                             "bones": np.round(bone_map(feats.grid, canon, sigma) * 255).astype(np.uint8),
+                             "positions": canon.positions.astype(np.float32), "parents": canon.parents.astype(np.int32),
+                             "granularity": g})
+    return out
+
+
+def make_sample(vertices: np.ndarray, faces: np.ndarray, skel, grid: int, sigma: float = TARGET_SIGMA) -> dict:
+    """Features, mask, targets and granularity of one character (input frame arrays)."""
+    return make_samples(vertices, faces, [skel], grid, sigma)[0]
 
 
 def _write_array(zf: zipfile.ZipFile, name: str, array: np.ndarray) -> None:
@@ -55,7 +66,7 @@ def _build_shard(task) -> dict:
     from ..io.dataset import RigDataset
     from .augment import augment
 
-    root, out, shard_name, ids, grid, n_aug, seed, sigma = task
+    root, out, shard_name, ids, grid, n_aug, seed, sigma, levels = task
     data = RigDataset(root)
     samples, failed = [], []
     path = out / f"{shard_name}.npz"
@@ -72,14 +83,18 @@ def _build_shard(task) -> dict:
                         if a is not None:
                             variants.append((a[0], a[1], {"augmented": True} | a[2]))
                     for v_idx, (vv, ss, info) in enumerate(variants):
-                        s = make_sample(vv, F, ss, grid, sigma)
-                        key = f"s{len(samples)}"
-                        for name in ("features", "mask", "joints", "bones", "positions", "parents"):
-                            _write_array(zf, f"{key}_{name}", s[name])
-                        samples.append({"shard": shard_name, "key": key, "id": model_id, "variant": v_idx,
-                                        "granularity": s["granularity"], "normalization": s["normalization"],
-                                        "origin": s["origin"], "voxel_size": s["voxel_size"],
-                                        "category": data.category(model_id)} | info)
+                        rigs = [ss.without(m) for m in detail_levels(ss.names, ss.parents)] if levels else [ss]
+                        first = f"s{len(samples)}"
+                        for level, s in enumerate(make_samples(vv, F, rigs, grid, sigma)):
+                            key = f"s{len(samples)}"
+                            shared = ("features", "mask") if level == 0 else ()  # coarser levels read the first's
+                            for name in shared + ("joints", "bones", "positions", "parents"):
+                                _write_array(zf, f"{key}_{name}", s[name])
+                            samples.append({"shard": shard_name, "key": key, "id": model_id, "variant": v_idx,
+                                            "granularity": s["granularity"], "normalization": s["normalization"],
+                                            "origin": s["origin"], "voxel_size": s["voxel_size"],
+                                            "category": data.category(model_id)} | info
+                                           | ({"level": level, "features_key": first} if levels else {}))
                 except Exception as exc:  # one bad character never stops a build
                     failed.append({"id": model_id, "reason": f"{type(exc).__name__}: {str(exc)[:200]}"})
     result = {"samples": samples, "failed": failed}
@@ -89,22 +104,23 @@ def _build_shard(task) -> dict:
 
 def build_shards(source: Path, out: Path, grid: int = 88, augment: int = 0, split: str | None = None,
                  workers: int | None = None, seed: int = 0, shard_size: int = 64, limit: int | None = None,
-                 sigma: float = TARGET_SIGMA) -> dict:
-    """Build (or resume) the shards of a RigNet-layout dataset; returns a summary."""
+                 sigma: float = TARGET_SIGMA, levels: bool = False) -> dict:
+    """Build (or resume) the shards of a RigNet-layout dataset; returns a summary. ``levels``: also
+    a sample per coarser level of detail of each rig (``synth.levels``; procedural creatures)."""
     from ..io.dataset import RigDataset
 
     data = RigDataset(source)
     ids = data.ids(split)[:limit]
     out.mkdir(parents=True, exist_ok=True)
     settings = {"source": str(Path(source).resolve()), "split": split, "grid": grid, "augment": augment, "seed": seed,
-                "sigma_voxels": sigma, "format": 1}
+                "sigma_voxels": sigma, "format": 1} | ({"levels": True} if levels else {})
     old = out / "settings.json"
     if old.is_file() and json.loads(old.read_text()) != settings:
         from ..errors import InputError
 
         raise InputError(f"{out} holds shards built with other settings ({old}); use another --out")
     write_text_atomic(old, json.dumps(settings, indent=1))
-    per_shard = max(1, shard_size // (1 + augment))
+    per_shard = max(1, shard_size // ((1 + augment) * (LEVELS if levels else 1)))
     tasks, results = [], {}
     for k in range(0, len(ids), per_shard):
         name = f"shard_{k // per_shard:05d}"
@@ -112,7 +128,7 @@ def build_shards(source: Path, out: Path, grid: int = 88, augment: int = 0, spli
         if done.is_file() and (out / f"{name}.npz").is_file():
             results[name] = json.loads(done.read_text())
         else:
-            tasks.append((Path(source), out, name, ids[k:k + per_shard], grid, augment, seed, sigma))
+            tasks.append((Path(source), out, name, ids[k:k + per_shard], grid, augment, seed, sigma, levels))
     new = 0
     workers = max(1, workers or os.cpu_count() or 1)
     bar = progress(total=len(ids), desc="samples", unit="char", initial=len(ids) - sum(len(t[3]) for t in tasks))
@@ -162,9 +178,9 @@ class ShardReader:
         if z is None:
             z = self._open[s["shard"]] = np.load(self.folder / f"{s['shard']}.npz")
         n = self.settings["grid"]
-        k = s["key"]
-        return {"features": z[f"{k}_features"].astype(np.float32),
-                "mask": np.unpackbits(z[f"{k}_mask"])[: n**3].reshape(n, n, n).astype(bool),
+        k, f = s["key"], s.get("features_key", s["key"])
+        return {"features": z[f"{f}_features"].astype(np.float32),
+                "mask": np.unpackbits(z[f"{f}_mask"])[: n**3].reshape(n, n, n).astype(bool),
                 "joints": z[f"{k}_joints"].astype(np.float32) / 255.0,
                 "bones": z[f"{k}_bones"].astype(np.float32) / 255.0,
                 "positions": z[f"{k}_positions"].astype(np.float64), "parents": z[f"{k}_parents"].astype(np.int64)} | s

@@ -36,9 +36,10 @@ class TrainConfig:
     val_metrics_limit: int = 8  # per val folder: characters whose extracted skeleton is scored (0: none)
     seed: int = 0
     workers: int = 1
-    amp: str = "auto"       # auto: bf16 on CPU, fp16/bf16 AMP on CUDA; "off" for fp32
+    amp: str = "auto"       # auto: bf16 on a CPU with AMX-BF16 (fp32 without), fp16/bf16 AMP on CUDA; "bf16"; "off": fp32
     compile: bool = False
     channels_last: bool = True
+    init: str | None = None  # weights to start from (a best.pt, a checkpoint, "shipped": the packaged model)
 
 
 def load_config(path_or_name: str) -> TrainConfig:
@@ -70,4 +71,13 @@ def load_config(path_or_name: str) -> TrainConfig:
     return TrainConfig(name=raw.get("name", p.stem), out=str(resolve(raw.get("out", f"runs/{p.stem}"))),
                        train=[str(resolve(d)) for d in data["train"]], val=[str(resolve(d)) for d in data["val"]],
                        repeat=data.get("repeat"),
-                       channels=data.get("channels"), net=net, **train)
+                       channels=data.get("channels"), net=net,
+                       **train | ({"init": _init_path(train["init"])} if train.get("init") else {}))
+
+
+def _init_path(init: str) -> str:
+    from ..paths import resolve
+
+    if init == "shipped":
+        return str(Path(__file__).resolve().parents[1] / "weights" / "model.pt")
+    return str(resolve(init))

@@ -48,7 +48,11 @@ def _autocast(device: torch.device, amp: str):
     if amp == "off":
         return torch.autocast(device.type, enabled=False)
     if device.type == "cpu":
-        return torch.autocast("cpu", dtype=torch.bfloat16)
+        # bf16 pays only where the CPU multiplies it in hardware: with AMX-BF16 a 48³ step is 3-5×
+        # faster than fp32; on an AVX2-only CPU (measured: AMD EPYC, 2 cores) over 5× slower
+        from ..model.runtime import cpu_has_amx_bf16
+
+        return torch.autocast("cpu", dtype=torch.bfloat16, enabled=amp == "bf16" or cpu_has_amx_bf16())
     dtype = torch.bfloat16 if torch.cuda.is_bf16_supported() else torch.float16
     return torch.autocast("cuda", dtype=dtype)
 
@@ -109,11 +113,20 @@ class Trainer:
             self.opt.load_state_dict(state["optimizer"])
             self.step, self.epoch, self.pos, self.best_val = state["step"], state["epoch"], state["pos"], state["best_val"]
             torch.set_rng_state(state["torch_rng"])
+        elif cfg.init:
+            self._init_from(cfg.init)
         self.forward_model = self.model
         if cfg.compile:
             self.forward_model = torch.compile(self.model)
         if self.distributed:
             self.forward_model = DistributedDataParallel(self.forward_model)
+
+    def _init_from(self, path: str) -> None:
+        """Start from another run's weights (fine-tuning): the model only, not its optimizer or step."""
+        state = torch.load(path, map_location=self.device, weights_only=False)
+        if state.get("net") != self.net_cfg.to_dict():
+            raise ValueError(f"{path} is a {state.get('net')} network, this config trains {self.net_cfg.to_dict()}")
+        self.model.load_state_dict(state["model"])
 
     # ------------------------------------------------------------------ pieces
     def _batch_to(self, batch):

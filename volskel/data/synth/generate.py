@@ -107,14 +107,7 @@ def drop_outside_leaves(skel: Skeleton, V: np.ndarray, F: np.ndarray) -> Skeleto
         drop = np.flatnonzero(leaf & (wn < 0.5))
         if not len(drop):
             return skel
-        keep = np.setdiff1d(np.arange(len(skel)), drop)
-        W = skel.weights.tolil()
-        for j in drop:
-            W[:, skel.parents[j]] = W[:, skel.parents[j]] + W[:, j]
-        remap = -np.ones(len(skel), dtype=np.int64)
-        remap[keep] = np.arange(len(keep))
-        parents = np.where(skel.parents[keep] >= 0, remap[np.maximum(skel.parents[keep], 0)], -1)
-        skel = Skeleton([skel.names[j] for j in keep], skel.positions[keep], parents, W.tocsr()[:, keep])
+        skel = skel.without(drop)
 
 
 def generate_character(index: int, seed: int = 0, plan: str | None = None):

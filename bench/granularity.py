@@ -1,0 +1,55 @@
+"""Does the granularity control change the level of detail? The model's joint count per character
+at a sweep of granularity values, and at each reference rig's own value.
+
+    python bench/granularity.py data/zeroad data/stk data/synth [--split val] [--limit 40] [--weights W]
+
+Features and symmetry are computed once per character; the network and the extraction run once
+per value. Prints, per dataset, each character's counts and three shares (the model issue's
+goals): counts that never rise from the finest to the coarsest value, a finest ÷ coarsest count
+of at least 1.5, and a count at the reference's own granularity within 25% of the reference's.
+"""
+
+import argparse
+
+import numpy as np
+
+from volskel.data.targets import granularity
+from volskel.io.dataset import RigDataset
+from volskel.model.runtime import Predictor
+from volskel.pipeline import analyse, run_network_and_extract
+
+SWEEP = (0.005, 0.01, 0.02, 0.04, 0.08)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("data", nargs="+")
+    ap.add_argument("--split", default="val")
+    ap.add_argument("--limit", type=int, default=40)
+    ap.add_argument("--weights")
+    args = ap.parse_args()
+    predictor = Predictor(args.weights)
+    print(f"granularity sweep {SWEEP}; weights {args.weights or 'shipped'}")
+    for root in args.data:
+        data = RigDataset(root)
+        ids = data.ids(args.split)[: args.limit]
+        monotone, ranged, matched = [], [], []
+        print(f"\n{root} {args.split} ({len(ids)} characters)")
+        print(f"  {'character':<28s} " + " ".join(f"{g:>6}" for g in SWEEP) + "   ref g   at ref   ref")
+        for mid in ids:
+            mesh, ref = data.load(mid)
+            feats, plane = analyse(mesh, predictor.grid)
+            counts = [len(run_network_and_extract(feats, plane, predictor, g).skeleton) for g in SWEEP]
+            canon = ref.with_positions(feats.normalization.to_canonical(ref.positions))
+            g_ref = granularity(canon, feats.diameter_points, feats.diameter_values, 0.5 * feats.grid.voxel_size)
+            at_ref = len(run_network_and_extract(feats, plane, predictor, g_ref).skeleton)
+            monotone.append(all(b <= a for a, b in zip(counts, counts[1:])))
+            ranged.append(counts[0] >= 1.5 * counts[-1])
+            matched.append(abs(at_ref - len(ref)) <= 0.25 * len(ref))
+            print(f"  {mid[:28]:<28s} " + " ".join(f"{n:>6d}" for n in counts) + f"  {g_ref:6.4f}  {at_ref:6d}  {len(ref):4d}")
+        print(f"  never rising {np.mean(monotone):.0%}, finest/coarsest >= 1.5 {np.mean(ranged):.0%}, "
+              f"within 25% of the reference at its own g {np.mean(matched):.0%}")
+
+
+if __name__ == "__main__":
+    main()
