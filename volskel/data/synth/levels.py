@@ -7,10 +7,12 @@ besides its full rig, coarser rigs that leave out its thinnest parts, the way an
 background character: level 1 drops the digits (fingers, toe ends) and the tip joint of every
 thin chain (tail, trunk, antenna, tentacle, fin, wing, claw); level 2 also keeps only the first
 half of the tapering chains (tail, trunk, antenna, tentacle). Each level removes bones from
-thinner parts than those it keeps, so its granularity is not below its finer level's (a test).
-Chains of even thickness (spine, neck, legs, a serpent's body) are never thinned: granularity
-cannot see their joint spacing (dropping a snake's tip lowered its value), and a joint count the
-control cannot see would only be noise to the network.
+thinner parts than those it keeps, so its granularity rises, but often little: on 1,191 shard
+variants of 600 creatures level 1 raised it by a median 7% (fingers: up to 2×) and lowered it
+slightly on 15%, because the 5th percentile also moves with which surface points are nearest to
+the remaining bones (the tests allow 3% down). Chains of even thickness (spine, neck, legs, a
+serpent's body) are never thinned: granularity cannot see their joint spacing (dropping a
+snake's tip lowered its value), and a joint count the control cannot see is only noise to it.
 """
 
 from __future__ import annotations
