@@ -13,7 +13,7 @@ import argparse
 
 import numpy as np
 
-from volskel.data.targets import granularity
+from volskel.data.targets import rig_granularity
 from volskel.io.dataset import RigDataset
 from volskel.model.runtime import Predictor
 from volskel.pipeline import analyse, run_network_and_extract
@@ -40,8 +40,7 @@ def main():
             mesh, ref = data.load(mid)
             feats, plane = analyse(mesh, predictor.grid)
             counts = [len(run_network_and_extract(feats, plane, predictor, g).skeleton) for g in SWEEP]
-            canon = ref.with_positions(feats.normalization.to_canonical(ref.positions))
-            g_ref = granularity(canon, feats.diameter_points, feats.diameter_values, 0.5 * feats.grid.voxel_size)
+            g_ref = rig_granularity(feats, ref)
             at_ref = len(run_network_and_extract(feats, plane, predictor, g_ref).skeleton)
             monotone.append(all(b <= a for a, b in zip(counts, counts[1:])))
             ranged.append(counts[0] >= 1.5 * counts[-1])

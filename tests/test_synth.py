@@ -52,7 +52,7 @@ def test_levels_of_detail_drop_thin_parts_and_raise_granularity(plan):
     """Each coarser level rigs the same mesh with fewer joints, and its granularity (the paper's
     rule, measured on the mesh) is not lower: it leaves out the thinnest parts."""
     from volskel.data.synth.levels import detail_levels
-    from volskel.data.targets import granularity
+    from volskel.data.targets import rig_granularity
     from volskel.features import compute_features
     from volskel.io.mesh import validated_mesh
 
@@ -67,8 +67,7 @@ def test_levels_of_detail_drop_thin_parts_and_raise_granularity(plan):
     for m in masks:
         level = S.without(m).validate()
         np.testing.assert_allclose(level.weights.sum(axis=1), 1.0, atol=1e-6)
-        canon = level.with_positions(feats.normalization.to_canonical(level.positions))
-        gs.append(granularity(canon, feats.diameter_points, feats.diameter_values, 0.5 * feats.grid.voxel_size))
+        gs.append(rig_granularity(feats, level))
     assert all(b >= 0.97 * a for a, b in zip(gs, gs[1:])), gs
     if plan == "humanoid_fingers":
         assert not any("finger" in S.names[j] for j in np.flatnonzero(~masks[1]))

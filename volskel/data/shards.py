@@ -26,7 +26,7 @@ import numpy as np
 
 from ..util import atomic_path, progress, write_text_atomic
 from .synth.levels import LEVELS, detail_levels
-from .targets import TARGET_SIGMA, bone_map, granularity, joint_map
+from .targets import TARGET_SIGMA, bone_map, joint_map, rig_granularity
 
 
 def make_samples(vertices: np.ndarray, faces: np.ndarray, skels: list, grid: int, sigma: float = TARGET_SIGMA) -> list[dict]:
@@ -42,7 +42,7 @@ def make_samples(vertices: np.ndarray, faces: np.ndarray, skels: list, grid: int
     out = []
     for skel in skels:
         canon = skel.with_positions(feats.normalization.to_canonical(skel.positions))
-        g = granularity(canon, feats.diameter_points, feats.diameter_values, 0.5 * feats.grid.voxel_size)
+        g = rig_granularity(feats, skel)
         out.append(shared | {"joints": np.round(joint_map(feats.grid, canon, sigma) * 255).astype(np.uint8),
                              "bones": np.round(bone_map(feats.grid, canon, sigma) * 255).astype(np.uint8),
                              "positions": canon.positions.astype(np.float32), "parents": canon.parents.astype(np.int32),

@@ -51,3 +51,10 @@ def granularity(skel: Skeleton, diameter_points: np.ndarray, diameter_values: np
         return float("nan")
     _, idx = cKDTree(diameter_points[ok]).query(sample_bones(skel, step))
     return float(np.percentile(diameter_values[ok][np.unique(idx)], percentile))
+
+
+def rig_granularity(feats, skel: Skeleton) -> float:
+    """The granularity of ``skel`` (input frame, as the mesh of ``feats``, a ``features.Features``)
+    measured on the features' shape diameter, bones sampled every half voxel."""
+    canon = skel.with_positions(feats.normalization.to_canonical(skel.positions))
+    return granularity(canon, feats.diameter_points, feats.diameter_values, 0.5 * feats.grid.voxel_size)

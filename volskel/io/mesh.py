@@ -9,9 +9,8 @@ feature stages compute on.
 from __future__ import annotations
 
 import os
-from pathlib import Path
-
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -224,12 +223,10 @@ def _untransformed_gltf(path: Path) -> tuple[np.ndarray, np.ndarray] | None:
     from .gltf import _accessor, _buffers
 
     doc = gl.GLTF2().load(str(path))
-    if doc.extensionsRequired or not doc.scenes:
-        return None
+    if doc.extensionsRequired or not doc.scenes or any(node.camera is not None for node in doc.nodes):
+        return None  # (trimesh leaves a camera node out of its scene graph)
     identity = (None, [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1], [0, 0, 0], [0, 0, 0, 1], [1, 1, 1])
     buffers, verts, faces, count = _buffers(doc, path), [], [], 0
-    if any(node.camera is not None for node in doc.nodes):
-        return None  # trimesh leaves a camera node out of its scene graph
     # trimesh walks the node tree depth first from the last root and last child (a stack),
     # each parent->child edge once; its meshes are in that order, a mesh's primitives in theirs
     stack, seen = [(-1, r, True) for r in doc.scenes[doc.scene or 0].nodes or []], set()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 from importlib import resources
@@ -27,6 +28,7 @@ def torch_available() -> bool:
     return importlib.util.find_spec("torch") is not None
 
 
+@functools.cache  # the CPU does not change; the training loop asks every step
 def cpu_has_amx_bf16() -> bool:
     """Whether this CPU multiplies bf16 in hardware (Linux /proc/cpuinfo flag ``amx_bf16``)."""
     try:
