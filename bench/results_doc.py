@@ -54,10 +54,12 @@ def main(src: str, docs: str) -> None:
              "*bone out*, the share of the bone length outside the mesh (24 samples per bone); *bad bones*, the share "
              "of bones more than 25% outside; *detour*, the share of predicted bones whose two joints, projected on "
              "their nearest reference bones, the reference tree joins by a path longer than 2 × the bone + 5% of the "
-             "model. The *reference* row scores the artists' own rigs: game meshes are open and layered, so even "
-             "their bones leave the surface. Detour has a floor on these rigs: extraction on maps rendered from the "
-             "reference rigs themselves (the oracle) scores 13.7% on the validation split, because 0 A.D. rigs carry "
-             "bones such as belly or jaw-from-pelvis helpers that run through the body and catch the projections.", "",
+             "model (a foot-to-foot or hand-to-hip bone). A joint projects on every reference bone within 2.5% of the "
+             "model of its nearest one, the shortest path counting: with the nearest bone only, bones running side "
+             "by side (chest to neck and chest to shoulder, a spine and a belly or jaw-from-pelvis helper) made a "
+             "clavicle or a spine bone a detour, and maps rendered from the reference rigs themselves (the oracle) "
+             "scored 13.6% on the validation split (0.9% now). The *reference* row scores the artists' own rigs: "
+             "game meshes are open and layered, so even their bones leave the surface.", "",
              "## Means", "", markdown_table(r), "", "## Medians", "", markdown_table(r, "median"), "",
              "## Per category", "", "CD-J2J:", "", category_table(r, "cd_j2j"), "", "MR-ref:", "",
              category_table(r, "mr_ref"), "", "Bad bones:", "", category_table(r, "bad_bones"), "", "## Pictures", "",

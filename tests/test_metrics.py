@@ -153,3 +153,17 @@ def test_detour_flags_a_foot_to_foot_bone():
     bad = Skeleton(["hips", "l_foot", "r_foot"], [[0, 1, 0], [0.3, 0, 0], [-0.3, 0, 0]], [-1, 0, 1])
     assert detour_rate(bad, ref) == 0.5
     assert detour_rate(ref, ref) == 0.0
+
+
+def test_detour_takes_the_shortest_of_ambiguous_projections():
+    """Two reference bones leave the chest side by side (chest->neck, chest->shoulder, 0.02
+    apart at the top); a clavicle from the neck's base to the arm is no detour, though its first
+    joint is nearest to the neck bone and the tree joins the two picks only through the chest."""
+    ref = Skeleton(["chest", "neck", "shoulder", "arm"], [[0, 0, 0], [0, 1, 0], [0.02, 1, 0], [0.4, 1, 0]],
+                   [-1, 0, 0, 2])
+    clavicle = Skeleton(["chest", "neck_base", "arm"], [[0, 0, 0], [0.005, 0.95, 0], [0.4, 1, 0]], [-1, 0, 1])
+    assert detour_rate(clavicle, ref, ambiguity=0.0) == 0.5  # strict nearest: 0.95 + 0.95 + 0.4 > 2 x 0.4 + 0.05
+    assert detour_rate(clavicle, ref) == 0.0
+    # the foot-to-foot bone stays a detour: the other leg is far beyond the ambiguity
+    legs = Skeleton(["hips", "l_foot", "r_foot"], [[0, 1, 0], [0.3, 0, 0], [-0.3, 0, 0]], [-1, 0, 0])
+    assert detour_rate(Skeleton(legs.names, legs.positions, [-1, 0, 1]), legs, ambiguity=0.1) == 0.5

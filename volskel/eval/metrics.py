@@ -30,6 +30,11 @@ BAD_BONE_OUTSIDE = 0.25
 #: DETOUR_FACTOR × its length + DETOUR_SLACK × scale.
 DETOUR_FACTOR = 2.0
 DETOUR_SLACK = 0.05
+#: A joint projects onto every reference bone within this × scale of its nearest one (one
+#: voxel at 48³): inside one body part the nearest of two nearly parallel bones (chest->neck and
+#: chest->shoulder, a spine and a belly helper) is a coin toss, and the path between the two
+#: picks is not the bone's detour.
+DETOUR_AMBIGUITY = 0.025
 WORST = {"cd_j2j": 0.5, "cd_j2b": 0.5, "cd_b2b": 0.5, "mr_pred": 0.0, "mr_ref": 0.0, "iou": 0.0, "prec": 0.0, "rec": 0.0,
          "bone_out": 1.0, "bad_bones": 1.0, "detour": 1.0}
 METRICS = tuple(WORST)
@@ -202,27 +207,32 @@ def tree_distances(skel: Skeleton) -> np.ndarray:
     return shortest_path(g.tocsr(), directed=False)
 
 
-def detour_rate(pred: Skeleton, ref: Skeleton, scale: float = 1.0) -> float:
+def detour_rate(pred: Skeleton, ref: Skeleton, scale: float = 1.0, ambiguity: float = DETOUR_AMBIGUITY) -> float:
     """``detour``: the share of predicted bones whose two joints, each projected onto its nearest
     reference bone, are joined along the reference tree by a path longer than
     DETOUR_FACTOR × the predicted bone's length + DETOUR_SLACK × scale (a foot-to-foot or
-    hand-to-hip bone). 0 when either rig has no bones."""
+    hand-to-hip bone). A joint may project onto any reference bone within ``ambiguity`` × scale
+    of its nearest one; the shortest of those paths counts (``ambiguity`` 0: the nearest only).
+    0 when either rig has no bones."""
     if len(pred) < 2 or len(ref) < 2:
         return 0.0
     ra, rb = segments(ref)
-    rbones = ref.bones
-    seg, t = nearest_on_bones(pred.positions, ra, rb)
+    t, dist = _closest_on_segments(pred.positions, ra, rb)  # (P,S)
+    near = dist <= dist.min(axis=1, keepdims=True) + ambiguity * scale  # (P,S) the candidate projections
     L = np.linalg.norm(rb - ra, axis=1)
-    D = tree_distances(ref)
-    ends = rbones[seg]  # (P,2) the parent and child joint of each joint's nearest reference bone
-    off = np.stack([t * L[seg], (1.0 - t) * L[seg]], axis=1)  # (P,2) distance to each of them
-    i, j = pred.bones[:, 0], pred.bones[:, 1]
-    # through the ends of the two bones: min over the four combinations (exact on a tree)
-    via = off[i][:, :, None] + D[ends[i][:, :, None], ends[j][:, None, :]] + off[j][:, None, :]
-    path = via.reshape(len(i), 4).min(axis=1)
-    same = seg[i] == seg[j]
-    path[same] = np.abs(t[i] - t[j])[same] * L[seg[i]][same]
-    length = np.linalg.norm(pred.positions[i] - pred.positions[j], axis=1)
+    off = np.stack([t * L, (1.0 - t) * L], axis=-1)  # (P,S,2) along each bone to its parent and child joint
+    ends = ref.bones
+    D = tree_distances(ref)[ends[:, None, :, None], ends[None, :, None, :]]  # (S,S,2,2) between bone ends
+    S = len(ends)
+    path = np.empty(len(pred.bones))
+    for k in range(0, len(path), 32):  # (32,S,S,2,2) at a time: bounded memory on big rigs
+        i, j = pred.bones[k:k + 32, 0], pred.bones[k:k + 32, 1]
+        # through the ends of the two bones: min over the four combinations (exact on a tree)
+        via = (off[i][:, :, None, :, None] + D[None] + off[j][:, None, :, None, :]).min(axis=(3, 4))
+        via[:, np.arange(S), np.arange(S)] = np.abs(t[i] - t[j]) * L  # both on one bone: along it
+        via[~(near[i][:, :, None] & near[j][:, None, :])] = np.inf
+        path[k:k + 32] = via.min(axis=(1, 2))
+    length = np.linalg.norm(pred.positions[pred.bones[:, 0]] - pred.positions[pred.bones[:, 1]], axis=1)
     return float(np.mean(path > DETOUR_FACTOR * length + DETOUR_SLACK * scale))
 
 
