@@ -159,3 +159,25 @@ def test_features_roundtrip_npz(tmp_path, sphere_features):
     np.testing.assert_allclose(g.normalization.matrix(), sphere_features.normalization.matrix())
     with np.load(p) as z:
         assert set(z.files) >= {"features", "mask", "origin", "voxel_size"}
+
+
+def test_one_winding_tree_gives_libigls_values_and_is_shared_with_extraction(capsule_features):
+    """WindingNumber keeps libigl's tree: bit-identical to fast_winding_number, which rebuilds it
+    per call, on query sets of any size; the features hand theirs to extraction's inside test."""
+    import igl
+
+    from volskel.features.sdf import WindingNumber
+    from volskel.pipeline import shape_query
+
+    f = capsule_features
+    wn = WindingNumber(f.vertices, f.faces)
+    rng = np.random.default_rng(3)
+    lo, hi = f.vertices.min(0) - 0.1, f.vertices.max(0) + 0.1
+    for n in (1, 300, 5000):
+        q = lo + rng.random((n, 3)) * (hi - lo)
+        np.testing.assert_array_equal(wn(q), igl.fast_winding_number(f.vertices, f.faces, q))
+    assert wn(np.zeros((0, 3))).shape == (0,)
+    shape = shape_query(f)
+    assert shape.winding is f.winding is not None
+    centre = 0.5 * (f.vertices.min(0) + f.vertices.max(0))
+    assert shape.inside(np.stack([centre, hi + 1.0])).tolist() == [True, False]

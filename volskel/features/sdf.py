@@ -83,6 +83,24 @@ def orient_faces(vertices: np.ndarray, faces: np.ndarray, rays_total: int = 20_0
     return out
 
 
+class WindingNumber:
+    """The generalized winding number of one triangle soup at any number of query sets:
+    ``WindingNumber(vertices (V,3), faces (F,3))(points (P,3)) -> (P,) float64``.
+
+    libigl's ``fast_winding_number(V, F, Q)`` builds its tree on every call (~0.05-0.09 s on a
+    22k-face mesh, most of a call of a few hundred points); ``FastWindingNumberBVH`` keeps it and
+    returns bit-identical values, so the features and every inside test of extraction share one."""
+
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray):
+        self.bvh = igl.FastWindingNumberBVH()
+        self.bvh.init(np.ascontiguousarray(vertices, np.float64), np.ascontiguousarray(faces, np.int64))
+
+    def __call__(self, points: np.ndarray) -> np.ndarray:
+        if len(points) == 0:
+            return np.zeros(0)
+        return self.bvh.winding_number(np.ascontiguousarray(points, np.float64))
+
+
 def inside_mesh(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """(P,) bool: |generalized winding number| >= 0.5 at (P,3) points. The absolute value makes
     the test independent of face orientation (an inside-out mesh has w = -1 inside)."""
@@ -93,21 +111,23 @@ def inside_mesh(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> 
     return np.abs(w) >= 0.5
 
 
-def winding_occupancy(vertices: np.ndarray, faces: np.ndarray, grid: Grid, surface_voxels: np.ndarray) -> np.ndarray:
+def winding_occupancy(vertices: np.ndarray, faces: np.ndarray, grid: Grid, surface_voxels: np.ndarray,
+                      winding: WindingNumber | None = None) -> np.ndarray:
     """(N,N,N) bool: voxel centres with generalized winding number > 0.5 (libigl's fast winding number).
 
     The winding number is robust to holes, overlapping shells and flipped faces. Away from the
     surface it changes little, so it is evaluated at every voxel near the surface, at a few
     probes of each connected region of the rest, and over a whole region only when its probes
     disagree (a region leaking through a large hole). This is ~10x cheaper than all N³ voxels.
+    ``winding``: the soup's ``WindingNumber`` when the caller keeps one.
     """
     shape = grid.shape
     near = ndimage.binary_dilation(surface_voxels, structure=np.ones((3, 3, 3), bool))
     inside = np.zeros(shape, bool)
-    v, f = np.ascontiguousarray(vertices, np.float64), np.ascontiguousarray(faces, np.int64)
+    winding = winding or WindingNumber(vertices, faces)
 
     def wn(flat: np.ndarray) -> np.ndarray:
-        return igl.fast_winding_number(v, f, grid.centers(flat)) > 0.5
+        return winding(grid.centers(flat)) > 0.5
 
     near_flat = np.flatnonzero(near)
     inside.flat[near_flat] = wn(near_flat)

@@ -15,7 +15,7 @@ from .curvature import patch_radius, principal_curvatures
 from .density import mean_edge_length, vertex_density
 from .diameter import ray_scene, shape_diameter
 from .grid import Grid, grid_for_bounds
-from .sdf import orient_faces, signed_distance, winding_occupancy
+from .sdf import WindingNumber, orient_faces, signed_distance, winding_occupancy
 from .surface import SurfaceSamples, first_per_voxel, orient_normals, sample_surface
 
 CHANNELS = ("sdf", "k1", "k2", "diameter", "density")
@@ -39,7 +39,8 @@ class Features:
     samples: the dense surface samples (canonical) with outward normals, kept for later stages
         (granularity, skinning); diameter_points/diameter_values: where the shape diameter was measured.
     vertices, faces: the cleaned mesh in canonical coordinates, faces oriented outward (for the
-        stages that ask the exact mesh: extraction, skinning), and scene, its Embree ray scene;
+        stages that ask the exact mesh: extraction, skinning), scene, its Embree ray scene, and
+        winding, its ``sdf.WindingNumber``;
         source_vertex: (V,) int64 index of each of those vertices in the input mesh, so that
         ``source_vertex[faces]`` are the oriented faces in the input's indexing. None when loaded
         from an .npz.
@@ -57,6 +58,7 @@ class Features:
     faces: np.ndarray | None = field(default=None, repr=False)
     scene: object = field(default=None, repr=False)
     source_vertex: np.ndarray | None = field(default=None, repr=False)
+    winding: object = field(default=None, repr=False)
 
     @property
     def surface(self) -> np.ndarray:
@@ -104,7 +106,8 @@ def compute_features(mesh: TriangleMesh, grid: int = 88, up: str = "+y", front: 
     with timer("sdf: orient faces"):
         faces = orient_faces(vertices, faces)
     with timer("sdf: winding number"):
-        inside = winding_occupancy(vertices, faces, g, surface)
+        winding = WindingNumber(vertices, faces)
+        inside = winding_occupancy(vertices, faces, g, surface, winding)
     with timer("sdf: fast marching"):
         sdf = signed_distance(g, inside, tree, surface)
         orient_normals(samples, sdf, g)
@@ -128,4 +131,4 @@ def compute_features(mesh: TriangleMesh, grid: int = 88, up: str = "+y", front: 
         density = vertex_density(vertices, faces, g, edge_length)
     channels = np.stack([sdf, k1.reshape(g.shape), k2.reshape(g.shape), diameter.reshape(g.shape), density]).astype(np.float32)
     return Features(channels, inside | surface, g, norm, samples, samples.points[dpts], diam, timer.seconds,
-                    vertices, faces, scene, source_vertex)
+                    vertices, faces, scene, source_vertex, winding)

@@ -11,19 +11,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..features.sdf import inside_mesh
+from ..features.sdf import WindingNumber
 
 
 @dataclass
 class ShapeQuery:
     """vertices (V,3) float64 and faces (F,3) int64 of the mesh in canonical coordinates (the
     frame of the grid). Face orientation does not matter: inside means |winding number| >= 0.5.
-    scene: the Embree scene of those triangles when one is at hand (the features built one for
-    the shape diameter); built on the first ray cast otherwise."""
+    scene, winding: the Embree scene and the ``features.sdf.WindingNumber`` of those triangles
+    when they are at hand (the features built both); built on first use otherwise."""
 
     vertices: np.ndarray
     faces: np.ndarray
     scene: object = field(default=None, repr=False)
+    winding: object = field(default=None, repr=False)
 
     def __post_init__(self):
         self.vertices = np.ascontiguousarray(self.vertices, dtype=np.float64)
@@ -31,7 +32,9 @@ class ShapeQuery:
 
     def inside(self, points: np.ndarray) -> np.ndarray:
         """(P,) bool for (P,3) canonical points."""
-        return inside_mesh(np.asarray(points, dtype=np.float64).reshape(-1, 3), self.vertices, self.faces)
+        if self.winding is None:
+            self.winding = WindingNumber(self.vertices, self.faces)
+        return np.abs(self.winding(np.asarray(points, dtype=np.float64).reshape(-1, 3))) >= 0.5
 
     def hits(self, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
         """(R,) distance along each unit ray to the first surface it meets; inf where it misses."""
