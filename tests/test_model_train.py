@@ -59,6 +59,10 @@ def test_granularity_changes_the_output():
     a, _ = net.predict(x, torch.tensor([0.0]))
     b, _ = net.predict(x, torch.tensor([1.0]))
     assert (a - b).abs().max() > 1e-4
+    logged = SkeletonNet(NetConfig(grid=16, modules=1, granularity_encoding="log")).eval()
+    a, _ = logged.predict(x, torch.tensor([0.01]))
+    b, _ = logged.predict(x, torch.tensor([0.02]))
+    assert (a - b).abs().max() > 1e-4
     off = SkeletonNet(NetConfig(grid=16, modules=1, use_granularity=False)).eval()
     a, _ = off.predict(x, torch.tensor([0.0]))
     b, _ = off.predict(x, torch.tensor([1.0]))
@@ -115,6 +119,15 @@ def test_init_starts_from_other_weights_not_their_optimizer(tiny_shards):
     assert t.step == 0
     for k, v in other.state_dict().items():
         assert torch.equal(t.model.state_dict()[k], v), k
+    # a new encoding of g is the one difference allowed: its bottleneck weights start at zero
+    relog = load_config(str(write_config(tiny_shards, modules=1, amp="off", init=str(tiny_shards / "other.pt"))))
+    relog.out, relog.net = str(tiny_shards / "init-log"), NetConfig(**(cfg.net.to_dict() | {"granularity_encoding": "log"}))
+    mine = Trainer(relog, quiet=True).model.state_dict()
+    for k, v in other.state_dict().items():
+        if k.endswith("bottleneck.0.weight"):
+            assert torch.equal(mine[k][:, :-4], v[:, :-4]) and not mine[k][:, -4:].any() and v[:, -4:].any(), k
+        else:
+            assert torch.equal(mine[k], v), k
     wider = load_config(str(write_config(tiny_shards, modules=2, amp="off", init=str(tiny_shards / "other.pt"))))
     wider.out = str(tiny_shards / "init2")
     with pytest.raises(ValueError, match="network"):
@@ -207,7 +220,17 @@ def test_two_process_gloo_training(tiny_shards):
     assert (tiny_shards / "ddp" / "checkpoint.pt").is_file()
 
 
-@pytest.mark.parametrize("name", ["paper-88", "cpu-48", "ablation-1-module", "ablation-2-modules", "ablation-sdf-only",
+def test_log_encoding_gives_each_doubling_of_granularity_one_unit():
+    from volskel.model.hourglass import encode_granularity
+
+    g = torch.tensor([0.005, 0.01, 0.02, 0.04, 0.08])
+    np.testing.assert_allclose(encode_granularity(g, "log").numpy(), [-2, -1, 0, 1, 2], atol=1e-6)
+    assert torch.equal(encode_granularity(g, "raw"), g)
+    with pytest.raises(ValueError, match="granularity_encoding"):
+        NetConfig(granularity_encoding="sqrt")
+
+
+@pytest.mark.parametrize("name", ["paper-88", "cpu-48", "cpu-48-thickness", "ablation-1-module", "ablation-2-modules", "ablation-sdf-only",
                                   "ablation-no-granularity"])
 def test_shipped_configs_load(name):
     from volskel.train.config import load_config
@@ -216,6 +239,7 @@ def test_shipped_configs_load(name):
     assert cfg.net.grid in (48, 88) and cfg.train and cfg.val
     expected = {"ablation-1-module": (1, None, True), "ablation-2-modules": (2, None, True),
                 "ablation-sdf-only": (4, [0], True), "ablation-no-granularity": (4, None, False)}
+    assert cfg.net.granularity_encoding == ("log" if name == "cpu-48-thickness" else "raw")
     if name in expected:
         assert (cfg.net.modules, cfg.channels, cfg.net.use_granularity) == expected[name]
 

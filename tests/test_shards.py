@@ -51,4 +51,4 @@ def test_levels_share_features_and_carry_their_own_granularity(tmp_path):
             np.testing.assert_array_equal(x["mask"], samples[0]["mask"])
             assert x["features_key"] == samples[0]["key"] != x["key"]
             assert not np.array_equal(x["joints"], samples[0]["joints"])
-    assert json.loads((out / "manifest.json").read_text())["settings"]["levels"] is True
+    assert json.loads((out / "manifest.json").read_text())["settings"]["levels"] == "thickness"

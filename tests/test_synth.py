@@ -48,27 +48,48 @@ def test_dataset_layout_resumable(tmp_path):
 
 
 @pytest.mark.parametrize("plan", ["humanoid_fingers", "biped_tail", "octopus", "insect", "dragon", "fish"])
-def test_levels_of_detail_drop_thin_parts_and_raise_granularity(plan):
-    """Each coarser level rigs the same mesh with fewer joints, and its granularity (the paper's
-    rule, measured on the mesh) is not lower: it leaves out the thinnest parts."""
-    from volskel.data.synth.levels import detail_levels
-    from volskel.data.targets import rig_granularity
+def test_levels_of_detail_drop_thin_tips_and_raise_granularity(plan):
+    """Each coarser level rigs the same mesh with fewer joints, dropping only tip-ward runs of
+    thin bones, and its granularity (the paper's rule, measured on the mesh) never falls and ends
+    at least 1.5x the full rig's (1.9-3x on these six plans): the control must see the level."""
+    from volskel.data.shards import make_samples
+    from volskel.data.synth.levels import MIN_KEPT, detail_levels
+    from volskel.data.targets import granularity
     from volskel.features import compute_features
     from volskel.io.mesh import validated_mesh
 
     V, F, S, _ = generate_character(3, 11, plan=plan)
-    masks = detail_levels(S.names, S.parents)
+    feats = compute_features(validated_mesh(V, F), grid=32)
+    canon = S.with_positions(feats.normalization.to_canonical(S.positions))
+    step = 0.5 * feats.grid.voxel_size
+    masks = detail_levels(canon, feats.diameter_points, feats.diameter_values, step)
     assert 2 <= len(masks) <= 3 and not masks[0].any()
     counts = [int(m.sum()) for m in masks]
-    assert counts == sorted(set(counts))  # each level drops strictly more
+    assert counts == sorted(set(counts)) and len(S) - counts[-1] >= MIN_KEPT * len(S)
     assert all((a <= b).all() for a, b in zip(masks, masks[1:]))  # and everything the finer one dropped
-    feats = compute_features(validated_mesh(V, F), grid=32)
+    has_parent = S.parents >= 0
+    kids = np.bincount(S.parents[has_parent], minlength=len(S))
     gs = []
     for m in masks:
-        level = S.without(m).validate()
+        dropped_kids = np.bincount(S.parents[has_parent & m], minlength=len(S))
+        assert not (m & (dropped_kids < kids)).any()  # a dropped joint's children are all dropped: tips only
+        level = canon.without(m).validate()
         np.testing.assert_allclose(level.weights.sum(axis=1), 1.0, atol=1e-6)
-        gs.append(rig_granularity(feats, level))
-    assert all(b >= 0.97 * a for a, b in zip(gs, gs[1:])), gs
+        gs.append(granularity(level, feats.diameter_points, feats.diameter_values, step))
+    assert all(b >= a for a, b in zip(gs, gs[1:])) and gs[-1] >= 1.5 * gs[0], gs
+    samples = make_samples(V, F, S, 32, levels=True)  # the shard builder's levels are these
+    assert [len(s["parents"]) for s in samples] == [len(S) - c for c in counts]
+    np.testing.assert_allclose([s["granularity"] for s in samples], gs)
     if plan == "humanoid_fingers":
-        assert not any("finger" in S.names[j] for j in np.flatnonzero(~masks[1]))
-        assert gs[1] > 1.2 * gs[0], gs
+        assert sum("finger" in S.names[j] for j in np.flatnonzero(masks[1])) >= 10, "fingers are the thinnest tips"
+
+
+def test_thin_tips_keeps_thin_bones_that_lead_to_thick_parts():
+    """A hand-made tree: root 0 - neck 1 (thin) - head 2 (thick); root - arm 3 (thin) - hand 4
+    (thin). The arm and hand go; the neck stays, because the head beyond it stays."""
+    from volskel.data.synth.levels import thin_tips
+
+    parents = np.array([-1, 0, 1, 0, 3])
+    thin = np.array([False, True, False, True, True])
+    assert thin_tips(parents, thin).tolist() == [False, False, False, True, True]
+    assert not thin_tips(parents, np.ones(5, bool))[0]  # never the root

@@ -26,12 +26,14 @@ import numpy as np
 
 from ..util import atomic_path, progress, write_text_atomic
 from .synth.levels import LEVELS, detail_levels
-from .targets import TARGET_SIGMA, bone_map, joint_map, rig_granularity
+from .targets import TARGET_SIGMA, bone_map, granularity, joint_map
 
 
-def make_samples(vertices: np.ndarray, faces: np.ndarray, skels: list, grid: int, sigma: float = TARGET_SIGMA) -> list[dict]:
-    """Features, mask, targets and granularity of one mesh (input frame arrays) rigged by each of
-    ``skels`` (e.g. its levels of detail): the features are computed once and shared."""
+def make_samples(vertices: np.ndarray, faces: np.ndarray, skel, grid: int, sigma: float = TARGET_SIGMA,
+                 levels: bool = False) -> list[dict]:
+    """Features, mask, targets and granularity of one character (input frame arrays): one sample,
+    or with ``levels`` one per level of detail of its rig (``synth.levels``), the features computed
+    once and shared."""
     from ..features import compute_features
     from ..io.mesh import validated_mesh
 
@@ -39,20 +41,23 @@ def make_samples(vertices: np.ndarray, faces: np.ndarray, skels: list, grid: int
     shared = {"features": feats.channels.astype(np.float16), "mask": np.packbits(feats.mask.ravel()),
               "normalization": feats.normalization.matrix().tolist(), "origin": feats.grid.origin.tolist(),
               "voxel_size": feats.grid.voxel_size}
+    canon = skel.with_positions(feats.normalization.to_canonical(skel.positions))
+    step = 0.5 * feats.grid.voxel_size
+    masks = detail_levels(canon, feats.diameter_points, feats.diameter_values, step) if levels else [None]
     out = []
-    for skel in skels:
-        canon = skel.with_positions(feats.normalization.to_canonical(skel.positions))
-        g = rig_granularity(feats, skel)
-        out.append(shared | {"joints": np.round(joint_map(feats.grid, canon, sigma) * 255).astype(np.uint8),
-                             "bones": np.round(bone_map(feats.grid, canon, sigma) * 255).astype(np.uint8),
-                             "positions": canon.positions.astype(np.float32), "parents": canon.parents.astype(np.int32),
+    for drop in masks:
+        rig = canon if drop is None else canon.without(drop)
+        g = granularity(rig, feats.diameter_points, feats.diameter_values, step)
+        out.append(shared | {"joints": np.round(joint_map(feats.grid, rig, sigma) * 255).astype(np.uint8),
+                             "bones": np.round(bone_map(feats.grid, rig, sigma) * 255).astype(np.uint8),
+                             "positions": rig.positions.astype(np.float32), "parents": rig.parents.astype(np.int32),
                              "granularity": g})
     return out
 
 
 def make_sample(vertices: np.ndarray, faces: np.ndarray, skel, grid: int, sigma: float = TARGET_SIGMA) -> dict:
     """Features, mask, targets and granularity of one character (input frame arrays)."""
-    return make_samples(vertices, faces, [skel], grid, sigma)[0]
+    return make_samples(vertices, faces, skel, grid, sigma)[0]
 
 
 def _write_array(zf: zipfile.ZipFile, name: str, array: np.ndarray) -> None:
@@ -83,9 +88,8 @@ def _build_shard(task) -> dict:
                         if a is not None:
                             variants.append((a[0], a[1], {"augmented": True} | a[2]))
                     for v_idx, (vv, ss, info) in enumerate(variants):
-                        rigs = [ss.without(m) for m in detail_levels(ss.names, ss.parents)] if levels else [ss]
                         first = f"s{len(samples)}"
-                        for level, s in enumerate(make_samples(vv, F, rigs, grid, sigma)):
+                        for level, s in enumerate(make_samples(vv, F, ss, grid, sigma, levels)):
                             key = f"s{len(samples)}"
                             shared = ("features", "mask") if level == 0 else ()  # coarser levels read the first's
                             for name in shared + ("joints", "bones", "positions", "parents"):
@@ -113,7 +117,7 @@ def build_shards(source: Path, out: Path, grid: int = 88, augment: int = 0, spli
     ids = data.ids(split)[:limit]
     out.mkdir(parents=True, exist_ok=True)
     settings = {"source": str(Path(source).resolve()), "split": split, "grid": grid, "augment": augment, "seed": seed,
-                "sigma_voxels": sigma, "format": 1} | ({"levels": True} if levels else {})
+                "sigma_voxels": sigma, "format": 1} | ({"levels": "thickness"} if levels else {})
     old = out / "settings.json"
     if old.is_file() and json.loads(old.read_text()) != settings:
         from ..errors import InputError

@@ -2,7 +2,7 @@
 
     stem      5³ conv (5 -> 8) + residual block               -> S1, 8 ch, N³
     module    encoder: [res block, stride-2 conv] x 3          N -> N/2 -> N/4 -> N/8, 8 -> 16 -> 24 -> 36 ch
-              granularity g tiled to 4 ch, concatenated         40 ch at N/8 -> 1³ conv -> 36 ch
+              granularity g (raw or log2(g/0.02)) tiled to 4 ch, concatenated at N/8 (40 ch) -> 1³ conv -> 36 ch
               decoder: [res block, x2 transpose conv] x 3, each level + res block(encoder map)
               heads: res block, conv 8 -> 4 -> 1, sigmoid       joint map, bone map
     stacking  module m > 1 reads concat(S1, joints_{m-1}, bones_{m-1}) (10 ch)
@@ -16,13 +16,29 @@ import torch
 from torch import nn
 
 
+GRANULARITY_ENCODINGS = ("raw", "log")
+#: The granularity the 'log' encoding maps to 0: the middle of the control's range (0.005-0.08).
+GRANULARITY_CENTRE = 0.02
+
+
+def encode_granularity(g: torch.Tensor, encoding: str) -> torch.Tensor:
+    """(B,) granularity in units of the model's longest side -> (B,) what the bottleneck reads.
+    'log' gives each doubling of g the same unit step: raw g spans only 0.005-0.08, so its
+    bottleneck weights get gradients ~g and the shipped 'raw' model learned to ignore it."""
+    if encoding == "log":
+        return torch.log2(g.clamp_min(1e-4) / GRANULARITY_CENTRE)
+    return g
+
+
 @dataclass
 class NetConfig:
     """grid: N (divisible by 8); modules: stacked hourglasses; widths: channels at N, N/2, N/4,
     N/8; granularity_channels: copies of g at the bottleneck; norm: 'group' | 'batch' | 'none'
     (on CPU in bf16 'none' trains 3.5x faster than 'group' at 48³; blocks then start as identities);
     in_channels: feature channels (5, or 1 for the SDF-only ablation); use_granularity: False for
-    the no-granularity ablation (the bottleneck then gets zeros)."""
+    the no-granularity ablation (the bottleneck then gets zeros); granularity_encoding: what the
+    bottleneck reads, 'raw' (g itself, about 0.005-0.08: the cpu-48 model of 2026) or 'log'
+    (log2(g / 0.02), about -2..2; see ``encode_granularity``)."""
 
     grid: int = 88
     modules: int = 4
@@ -31,6 +47,11 @@ class NetConfig:
     norm: str = "group"
     in_channels: int = 5
     use_granularity: bool = True
+    granularity_encoding: str = "raw"
+
+    def __post_init__(self):
+        if self.granularity_encoding not in GRANULARITY_ENCODINGS:
+            raise ValueError(f"granularity_encoding {self.granularity_encoding!r} is not one of {GRANULARITY_ENCODINGS}")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -128,6 +149,8 @@ class SkeletonNet(nn.Module):
     def forward(self, x, g):
         if not self.cfg.use_granularity:
             g = torch.zeros_like(g)
+        else:
+            g = encode_granularity(g, self.cfg.granularity_encoding)
         s1 = self.stem(x)
         outs, h = [], s1
         for m, hg in enumerate(self.hourglasses):

@@ -124,9 +124,18 @@ class Trainer:
     def _init_from(self, path: str) -> None:
         """Start from another run's weights (fine-tuning): the model only, not its optimizer or step."""
         state = torch.load(path, map_location=self.device, weights_only=False)
-        if state.get("net") != self.net_cfg.to_dict():
-            raise ValueError(f"{path} is a {state.get('net')} network, this config trains {self.net_cfg.to_dict()}")
+        theirs = NetConfig(**state.get("net", {})).to_dict() if isinstance(state.get("net"), dict) else None
+        ours = self.net_cfg.to_dict()
+        key = "granularity_encoding"
+        if theirs is None or {**theirs, key: None} != {**ours, key: None}:
+            raise ValueError(f"{path} is a {state.get('net')} network, this config trains {ours}")
         self.model.load_state_dict(state["model"])
+        if theirs[key] != ours[key]:
+            # a new encoding of g: its bottleneck weights start at zero, so training starts from the
+            # other model as it is at g = 0 (its raw-g offsets were ~0.02 x weights: negligible)
+            with torch.no_grad():
+                for hg in self.model.hourglasses:
+                    hg.bottleneck[0].weight[:, -hg.g_ch:] = 0.0
 
     # ------------------------------------------------------------------ pieces
     def _batch_to(self, batch):

@@ -1,70 +1,92 @@
-"""Coarser rigs of one creature: the same mesh rigged at fewer levels of detail.
+"""Coarser rigs of one character: the same mesh rigged at fewer levels of detail.
 
 The paper's granularity (``data.targets.granularity``) belongs to a rig on its mesh: the 5th
 percentile of the shape diameter where its bones run. A network can only learn it as a control
-if it sees one shape rigged at several levels, each with its own value. So each creature gets,
-besides its full rig, coarser rigs that leave out its thinnest parts, the way an artist rigs a
-background character: level 1 drops the digits (fingers, toe ends) and the tip joint of every
-thin chain (tail, trunk, antenna, tentacle, fin, wing, claw); level 2 also keeps only the first
-half of the tapering chains (tail, trunk, antenna, tentacle). Each level removes bones from
-thinner parts than those it keeps, so its granularity rises, but often little: on 1,191 shard
-variants of 600 creatures level 1 raised it by a median 7% (fingers: up to 2×) and lowered it
-slightly on 15%, because the 5th percentile also moves with which surface points are nearest to
-the remaining bones (the tests allow 3% down). Chains of even thickness (spine, neck, legs, a
-serpent's body) are never thinned: granularity cannot see their joint spacing (dropping a
-snake's tip lowered its value), and a joint count the control cannot see is only noise to it.
+if it sees one shape rigged at several levels, each with its own value, and if a level's value
+says which parts it rigs. So a coarser level drops the thin extremities by measured thickness:
+at factor f, every tip-ward run of bones thinner than f × the full rig's granularity (a bone's
+thickness: the median shape diameter of the surface points nearest to it). Whatever is left
+runs through parts at least about f × g thick, so its granularity rises with f: over the 1,191
+shard variants of 600 training creatures, level 1 (f = 1.3) raised it by a median 1.32×
+(10th-90th percentile 1.10-1.61×) and level 2 (f = 2) by 1.91× (1.52-2.31×)
+(``docs/granularity.md``). The first rule, by joint names (digits and chain tips), moved it by a
+median 1.07×: the network saw one shape with almost one g and different joint counts. A level that would keep fewer than
+``MIN_KEPT`` of the joints (a worm is one thin part) is left out: the control should thin a rig,
+not erase it.
 """
 
 from __future__ import annotations
 
-import re
-
 import numpy as np
 
-#: Chains whose tip joint level 1 drops (the stem of a joint name: ``l_tail_03`` -> ``tail``).
-TIP_CHAINS = re.compile(r"(^|_)(tail|trunk|antenna|fin|wing|claw|arm\d+)$")
-#: Chains of which level 2 keeps only the first half.
-TAPERING_CHAINS = re.compile(r"(^|_)(tail|trunk|antenna|arm\d+)$")
-#: Joints level 1 drops wherever they are.
-DIGITS = re.compile(r"finger|toe_end$")
-#: The number of levels ``detail_levels`` returns at most: the full rig and two coarser ones.
-LEVELS = 3
+#: Thickness thresholds of the coarser levels, in units of the full rig's granularity.
+LEVEL_FACTORS = (1.3, 2.0)
+#: The number of levels ``detail_levels`` returns at most: the full rig and the coarser ones.
+LEVELS = 1 + len(LEVEL_FACTORS)
+#: The least share of the full rig's joints a coarser level keeps.
+MIN_KEPT = 0.4
 
 
-def _chains(names: list[str], parents: np.ndarray) -> list[list[int]]:
-    """Leaf-ending chains of joints that share a name stem (``tail_01`` ... ``tail_08``), root
-    side first; only stems of ``TIP_CHAINS``."""
-    stems = [re.sub(r"_?\d+$", "", n) for n in names]
-    is_leaf = ~np.isin(np.arange(len(names)), parents[parents >= 0])
-    out = []
-    for leaf in np.flatnonzero(is_leaf):
-        stem = stems[leaf]
-        if not TIP_CHAINS.search(stem) or not re.search(r"\d+$", names[leaf]):
-            continue
-        chain, j = [int(leaf)], int(parents[leaf])
-        while j >= 0 and stems[j] == stem and (parents == j).sum() == 1:
-            chain.append(j)
-            j = int(parents[j])
-        out.append(chain[::-1])
+def detail_levels(skel, points: np.ndarray, values: np.ndarray, step: float) -> list[np.ndarray]:
+    """(J,) bool masks of the joints to drop, one per level from the full rig (all False) to the
+    coarsest. ``skel`` and the (P,3) surface ``points`` with their (P,) shape ``values``
+    (diameters, NaN where unknown) share a frame; bones are sampled every ``step``. A level that
+    drops nothing more than the one before, or keeps fewer than ``MIN_KEPT`` of the joints, is
+    left out, so the list has 1 to ``LEVELS`` masks, each dropping strictly more than the last."""
+    from ..targets import granularity
+
+    ok = np.isfinite(values)
+    masks = [np.zeros(len(skel), dtype=bool)]
+    if not ok.any() or len(skel) < 2:
+        return masks
+    g = granularity(skel, points, values, step)
+    thickness = bone_diameters(skel, points[ok], values[ok], step)
+    for factor in LEVEL_FACTORS:
+        drop = thin_tips(skel.parents, thickness < factor * g)
+        if drop.sum() > masks[-1].sum() and (~drop).sum() >= MIN_KEPT * len(skel):
+            masks.append(drop)
+    return masks
+
+
+def bone_diameters(skel, points: np.ndarray, values: np.ndarray, step: float) -> np.ndarray:
+    """(J,) the median shape diameter of the surface points nearest to the bone into each joint,
+    sampled every ``step`` (the root: inf). ``points`` (P,3), ``values`` (P,) finite diameters, in
+    the skeleton's frame."""
+    from scipy.spatial import cKDTree
+
+    child = np.flatnonzero(skel.parents >= 0)
+    a, b = skel.positions[skel.parents[child]], skel.positions[child]
+    n = np.maximum(np.ceil(np.linalg.norm(b - a, axis=1) / step).astype(int), 1) + 1
+    bone = np.repeat(np.arange(len(child)), n)
+    t = np.arange(len(bone)) - np.repeat(np.cumsum(n) - n, n)
+    samples = a[bone] + (t / (n[bone] - 1))[:, None] * (b - a)[bone]
+    _, idx = cKDTree(points).query(samples)
+    out = np.full(len(skel), np.inf)
+    order = np.lexsort((values[idx], bone))  # per bone, its samples' diameters in increasing order
+    start = np.cumsum(n) - n
+    out[child] = values[idx][order][start + (n - 1) // 2]
     return out
 
 
-def detail_levels(names: list[str], parents: np.ndarray) -> list[np.ndarray]:
-    """(J,) bool masks of the joints to drop, one per level from the full rig (all False) to the
-    coarsest; a level that would drop nothing more than the one before is left out, so the list
-    has 1 to ``LEVELS`` masks, each dropping strictly more joints than the last."""
+def thin_tips(parents: np.ndarray, thin: np.ndarray) -> np.ndarray:
+    """(J,) bool: the joints whose own bone and every bone below them are thin (``thin`` (J,)
+    bool): the tip-ward suffixes of thin parts, never the root. A thick part beyond a thin one (a
+    head beyond a thin neck) keeps the thin bones leading to it."""
     parents = np.asarray(parents)
-    J = len(names)
-    level1 = np.array([bool(DIGITS.search(n)) for n in names])
-    level2 = level1.copy()
-    for chain in _chains(names, parents):
-        if len(chain) >= 2:  # a one-joint chain is all tip: keep it
-            level1[chain[-1]] = level2[chain[-1]] = True
-        stem = re.sub(r"_?\d+$", "", names[chain[0]])
-        if TAPERING_CHAINS.search(stem) and len(chain) >= 4:
-            level2[chain[(len(chain) + 1) // 2:]] = True
-    masks = [np.zeros(J, dtype=bool)]
-    for m in (level1, level2):
-        if m.sum() > masks[-1].sum():
-            masks.append(m)
-    return masks
+    J = len(parents)
+    depth = np.zeros(J, dtype=int)
+    for _ in range(J):  # depth by relaxation: J passes at most (a chain), no loop over voxels
+        new = np.where(parents >= 0, depth[np.maximum(parents, 0)] + 1, 0)
+        if (new == depth).all():
+            break
+        depth = new
+    gone = thin & (parents >= 0)
+    has_kept_child = np.zeros(J, dtype=bool)
+    for j in np.argsort(-depth, kind="stable"):  # children before parents
+        if not gone[j]:
+            if parents[j] >= 0:
+                has_kept_child[parents[j]] = True
+        elif has_kept_child[j]:
+            gone[j] = False
+            has_kept_child[parents[j]] = True
+    return gone
