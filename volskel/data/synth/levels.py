@@ -10,9 +10,9 @@ runs through parts at least about f × g thick, so its granularity rises with f:
 shard variants of 600 training creatures, level 1 (f = 1.3) raised it by a median 1.32×
 (10th-90th percentile 1.10-1.61×) and level 2 (f = 2) by 1.91× (1.52-2.31×)
 (``docs/granularity.md``). The first rule, by joint names (digits and chain tips), moved it by a
-median 1.07×: the network saw one shape with almost one g and different joint counts. A level that would keep fewer than
-``MIN_KEPT`` of the joints (a worm is one thin part) is left out: the control should thin a rig,
-not erase it.
+median 1.07×: the network saw one shape with almost one g and different joint counts. A level
+that would keep fewer than ``MIN_KEPT`` of the joints (a worm is one thin part) is left out: the
+control should thin a rig, not erase it.
 """
 
 from __future__ import annotations
@@ -49,8 +49,8 @@ def detail_levels(skel, points: np.ndarray, values: np.ndarray, step: float) -> 
 
 
 def bone_diameters(skel, points: np.ndarray, values: np.ndarray, step: float) -> np.ndarray:
-    """(J,) the median shape diameter of the surface points nearest to the bone into each joint,
-    sampled every ``step`` (the root: inf). ``points`` (P,3), ``values`` (P,) finite diameters, in
+    """(J,) the (lower) median shape diameter of the surface points nearest to the bone into each
+    joint, sampled every ``step`` (the root: inf). ``points`` (P,3), ``values`` (P,) finite diameters, in
     the skeleton's frame."""
     from scipy.spatial import cKDTree
 
