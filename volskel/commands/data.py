@@ -115,5 +115,5 @@ def register(sub, common) -> None:
     b.add_argument("--shard-size", type=int, default=64, help="samples per shard file")
     b.add_argument("--levels", action="store_true",
                    help="also rig each character at coarser levels of detail, each with its own granularity "
-                        "(procedural creatures: no digits, no chain tips, half tails; see volskel.data.synth.levels)")
+                        "(thin tips cut by measured thickness; see volskel.data.synth.levels)")
     b.set_defaults(func=cmd_build)

@@ -101,14 +101,14 @@ class WindingNumber:
         return self.bvh.winding_number(np.ascontiguousarray(points, np.float64))
 
 
-def inside_mesh(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+def inside_mesh(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
+                winding: WindingNumber | None = None) -> np.ndarray:
     """(P,) bool: |generalized winding number| >= 0.5 at (P,3) points. The absolute value makes
-    the test independent of face orientation (an inside-out mesh has w = -1 inside)."""
+    the test independent of face orientation (an inside-out mesh has w = -1 inside).
+    ``winding``: the soup's ``WindingNumber`` when the caller keeps one."""
     if len(points) == 0:
         return np.zeros(0, bool)
-    w = igl.fast_winding_number(np.ascontiguousarray(vertices, np.float64), np.ascontiguousarray(faces, np.int64),
-                                np.ascontiguousarray(points, np.float64))
-    return np.abs(w) >= 0.5
+    return np.abs((winding or WindingNumber(vertices, faces))(points)) >= 0.5
 
 
 def winding_occupancy(vertices: np.ndarray, faces: np.ndarray, grid: Grid, surface_voxels: np.ndarray,

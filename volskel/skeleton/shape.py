@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..features.sdf import WindingNumber
+from ..features.sdf import WindingNumber, inside_mesh
 
 
 @dataclass
@@ -34,7 +34,7 @@ class ShapeQuery:
         """(P,) bool for (P,3) canonical points."""
         if self.winding is None:
             self.winding = WindingNumber(self.vertices, self.faces)
-        return np.abs(self.winding(np.asarray(points, dtype=np.float64).reshape(-1, 3))) >= 0.5
+        return inside_mesh(np.asarray(points, dtype=np.float64).reshape(-1, 3), self.vertices, self.faces, self.winding)
 
     def hits(self, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
         """(R,) distance along each unit ray to the first surface it meets; inf where it misses."""

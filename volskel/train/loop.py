@@ -124,11 +124,12 @@ class Trainer:
     def _init_from(self, path: str) -> None:
         """Start from another run's weights (fine-tuning): the model only, not its optimizer or step."""
         state = torch.load(path, map_location=self.device, weights_only=False)
-        theirs = NetConfig(**state.get("net", {})).to_dict() if isinstance(state.get("net"), dict) else None
+        net = state.get("net")
+        theirs = NetConfig(**net).to_dict() if isinstance(net, dict) else None
         ours = self.net_cfg.to_dict()
         key = "granularity_encoding"
         if theirs is None or {**theirs, key: None} != {**ours, key: None}:
-            raise ValueError(f"{path} is a {state.get('net')} network, this config trains {ours}")
+            raise ValueError(f"{path} is a {net} network, this config trains {ours}")
         self.model.load_state_dict(state["model"])
         if theirs[key] != ours[key]:
             # a new encoding of g: its bottleneck weights start at zero, so training starts from the
