@@ -32,6 +32,7 @@ VARIANTS = {
     "refine shift 2 voxels": ({"refine": True, "refine_shift": 2.0}, True),
     "no short-leaf pruning": ({"short_leaf": 0.0}, True),
     "no merging": ({"merge_distance": 0.0}, True),
+    "no fork folding": ({"fold_width": 0.0}, True),
 }
 SHOW = ("cd_j2j", "cd_j2b", "mr_pred", "mr_ref", "iou", "bone_out", "bad_bones", "detour")
 

@@ -29,9 +29,10 @@ def main(src: str, docs: str) -> None:
     r = json.loads((src / "results.json").read_text())
     img = docs / "img"
     img.mkdir(parents=True, exist_ok=True)
-    for old in img.glob("*.png"):  # pictures of an earlier evaluation
-        old.unlink()
     methods = [m for m in r["methods"] if m != "reference"]  # the reference has no pictures of its own
+    for m in methods:  # this script's pictures of an earlier evaluation (docs/img holds others too)
+        for old in img.glob(f"{m}_*.png"):
+            old.unlink()
     first = r["methods"][methods[0]]["per_model"]
     # a few pictures: the best, a median and the worst model of volskel by CD-J2J, every method
     ranked = sorted(first, key=lambda i: first[i]["cd_j2j"])

@@ -436,3 +436,23 @@ def test_a_bone_through_the_air_is_bent_back_into_the_body():
     same = bend_outside_bones(inside_pos, parents, np.arange(2), outside, bp, feats.mask, feats.grid, feats.surface,
                               query.inside, plane)
     np.testing.assert_array_equal(same[0], inside_pos)
+
+
+def test_a_leaf_on_its_siblings_bone_becomes_that_bones_joint():
+    """P -> {L, S} with L on the segment P-S is the chain P -> L -> S; a leaf off the line, or past
+    the sibling's end, stays a leaf; a leaf folds only with its mirror twin."""
+    from volskel.skeleton.extract import fold_forks
+
+    pos = np.array([[0, 0, 0], [1, 0, 0], [0.4, 0.01, 0], [0, 1, 0], [0, 0.5, 0.3], [1.5, 0, 0]], float)
+    parents = np.array([-1, 0, 0, 0, 0, 1])  # 1 has a child, 2 lies on 0-1, 4 is off 0-3
+    np.testing.assert_array_equal(fold_forks(pos, parents, 0.05), [-1, 2, 0, 0, 0, 1])
+    np.testing.assert_array_equal(fold_forks(pos, parents, 0.001), parents)  # 0.01 off the line
+    past = pos.copy()
+    past[2] = [1.2, 0, 0]  # beyond the sibling's end: a real branch
+    np.testing.assert_array_equal(fold_forks(past, parents, 0.05), parents)
+    # mirrored pair: 1 <-> 3 and 2 <-> 4; 2 folds into 0-1 but its twin 4 lies off 0-3, so neither folds
+    mirror = np.array([0, 3, 4, 1, 2, 5])
+    np.testing.assert_array_equal(fold_forks(pos, parents, 0.05, mirror), parents)
+    sym = pos.copy()
+    sym[3], sym[4] = [-1, 0, 0], [-0.4, 0.01, 0]
+    np.testing.assert_array_equal(fold_forks(sym, parents, 0.05, mirror), [-1, 2, 0, 4, 0, 1])

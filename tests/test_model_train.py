@@ -133,6 +133,10 @@ def test_init_starts_from_other_weights_not_their_optimizer(tiny_shards):
     with pytest.raises(ValueError, match="network"):
         Trainer(wider, quiet=True)
     assert load_config(str(write_config(tiny_shards, init="shipped"))).init.endswith("weights/model.pt")
+    missing = load_config(str(write_config(tiny_shards, modules=1, init="runs/no-such-run/checkpoint.pt")))
+    missing.out = str(tiny_shards / "init3")
+    with pytest.raises(InputError, match="no such model to start from: runs/no-such-run"):
+        Trainer(missing, quiet=True)
     with pytest.raises(InputError, match="unknown"):
         load_config(str(write_config(tiny_shards, inits="shipped")))
 
@@ -230,15 +234,19 @@ def test_log_encoding_gives_each_doubling_of_granularity_one_unit():
         NetConfig(granularity_encoding="sqrt")
 
 
-@pytest.mark.parametrize("name", ["paper-88", "cpu-48", "cpu-48-thickness", "ablation-1-module", "ablation-2-modules", "ablation-sdf-only",
-                                  "ablation-no-granularity"])
+SHIPPED_CONFIGS = sorted(p.stem for p in (Path(__file__).resolve().parents[1] / "volskel" / "train" / "configs").glob("*.toml"))
+
+
+@pytest.mark.parametrize("name", SHIPPED_CONFIGS)
 def test_shipped_configs_load(name):
     from volskel.train.config import load_config
 
+    assert {"paper-88", "cpu-48", "cpu-48-thickness"} <= set(SHIPPED_CONFIGS)
     cfg = load_config(name)
     assert cfg.net.grid in (48, 88) and cfg.train and cfg.val
     expected = {"ablation-1-module": (1, None, True), "ablation-2-modules": (2, None, True),
                 "ablation-sdf-only": (4, [0], True), "ablation-no-granularity": (4, None, False)}
+    # the granularity fine-tune reads log2(g / 0.02); the recipes that reproduce model v1 read raw g
     assert cfg.net.granularity_encoding == ("log" if name == "cpu-48-thickness" else "raw")
     if name in expected:
         assert (cfg.net.modules, cfg.channels, cfg.net.use_granularity) == expected[name]

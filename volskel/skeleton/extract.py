@@ -46,6 +46,7 @@ class ExtractionSettings:
     short_leaf_prob: float = 0.5
     gap_width: float = 2.0
     bend: bool = True
+    fold_width: float = 1.0
     names: str = "humanoid"
 
 
@@ -116,6 +117,13 @@ def extract_skeleton(joint_prob: np.ndarray, bone_prob: np.ndarray, mask: np.nda
     if not keep.all():  # leaves only: the other joints keep their parents, so the tree's bones stay
         pos, parents, mirror, side = _subset(keep, pos, parents, mirror, side)
         outside = outside[np.ix_(keep, keep)] if outside is not None else None
+    if s.fold_width > 0:
+        folded = fold_forks(pos, parents, s.fold_width * grid.voxel_size, mirror)
+        if outside is not None:  # a piece of a tree bone is outside at most as much as the bone
+            moved = np.flatnonzero(folded != parents)
+            outside = outside.copy()
+            outside[folded[moved], moved] = outside[moved, folded[moved]] = outside[parents[moved], moved]
+        parents = folded
     if shape is not None and s.bend and outside is not None:
         pos, parents, mirror = bend_outside_bones(pos, parents, mirror, outside, bp, mask, grid, surface,
                                                   shape.inside, plane if symmetric else None)
@@ -149,6 +157,41 @@ def short_leaves(pos: np.ndarray, parents: np.ndarray, prob: np.ndarray, length:
     leaf &= parents >= 0
     bone = np.linalg.norm(pos - pos[np.maximum(parents, 0)], axis=1)
     return leaf & (bone < length) & (prob < min_prob)
+
+
+def fold_forks(pos: np.ndarray, parents: np.ndarray, width: float, mirror: np.ndarray | None = None) -> np.ndarray:
+    """(J,) parents where every leaf L lying on the bone from its parent P to a sibling S (within
+    ``width`` of the segment, strictly between its ends) has become S's parent: P -> {L, S}
+    becomes the chain P -> L -> S. Two peaks of the joint map along one limb otherwise give a
+    fork of two bones on one line (a spur the naming takes for fingers). With ``mirror`` (J,)
+    twin indices, a leaf folds only when its twin does, so a symmetric tree stays symmetric."""
+    J = len(pos)
+    has_kids = np.bincount(parents[parents >= 0], minlength=J) > 0
+    leaves = np.flatnonzero((parents >= 0) & ~has_kids)
+    target, offset = np.full(J, -1), np.full(J, np.inf)
+    for leaf in leaves:  # a few leaves, each with a few siblings
+        p = parents[leaf]
+        sibs = np.flatnonzero(parents == p)
+        sibs = sibs[sibs != leaf]
+        if not len(sibs):
+            continue
+        d = pos[sibs] - pos[p]
+        t = (d @ (pos[leaf] - pos[p])) / np.maximum((d * d).sum(axis=1), 1e-300)
+        off = np.linalg.norm(pos[p] + t[:, None] * d - pos[leaf], axis=1)
+        ok = (t > 0) & (t < 1) & (off < width)
+        if ok.any():
+            best = np.flatnonzero(ok)[np.argmin(off[ok])]
+            target[leaf], offset[leaf] = sibs[best], off[best]
+    if mirror is not None:
+        folds = target >= 0
+        target[folds & (target[mirror] != mirror[np.maximum(target, 0)])] = -1
+    out = parents.copy()
+    taken = set()
+    for leaf in sorted(np.flatnonzero(target >= 0), key=lambda k: offset[k]):  # a bone takes its nearest leaf
+        if target[leaf] not in taken:
+            out[target[leaf]] = leaf
+            taken.add(int(target[leaf]))
+    return out
 
 
 def _sample(volume: np.ndarray, vox: np.ndarray) -> np.ndarray:

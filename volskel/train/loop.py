@@ -23,7 +23,9 @@ import torch.distributed as dist
 from torch.nn.parallel import DistributedDataParallel
 from torch.utils.data import DataLoader, DistributedSampler
 
+from ..errors import InputError
 from ..model.hourglass import NetConfig, SkeletonNet, masked_bce, parameter_count
+from ..paths import HOME_VARIABLE
 from ..util import atomic_path, progress
 from .config import TrainConfig
 from .data import ShardDataset
@@ -123,6 +125,9 @@ class Trainer:
 
     def _init_from(self, path: str) -> None:
         """Start from another run's weights (fine-tuning): the model only, not its optimizer or step."""
+        if not Path(path).is_file():
+            raise InputError(f"no such model to start from: {path} ([train] init; data/ and runs/ paths "
+                             f"are under ${HOME_VARIABLE} when it is set)")
         state = torch.load(path, map_location=self.device, weights_only=False)
         net = state.get("net")
         theirs = NetConfig(**net).to_dict() if isinstance(net, dict) else None
