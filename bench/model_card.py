@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 
 from volskel.eval.runner import markdown_table
-from volskel.train.config import CONFIG_DIR
+from volskel.train.config import CONFIG_DIR, TrainConfig
 
 WEIGHTS = Path(__file__).resolve().parents[1] / "volskel" / "weights"
 #: What the first stage below started from (update when a shipped model starts a new lineage).
@@ -65,21 +65,23 @@ def learning_curve(cfg: dict, rows: list[dict]) -> str:
 def stage_text(run: Path, last: bool, step: int) -> str:
     cfg = json.loads((run / "config.json").read_text())
     toml = _toml(cfg["name"])
-    train = toml.get("train", {})
+    # the config's own values over TrainConfig's defaults; init as written (load_config would
+    # resolve it to this machine's path)
+    train = {k: f.default for k, f in TrainConfig.__dataclass_fields__.items()} | toml.get("train", {})
     data = toml.get("data", {})
     hours, rows = training_log(run, step if last else None)
-    steps = step if last else int(rows[-1]["step"]) if rows else train.get("steps", 0)
+    steps = step if last else int(rows[-1]["step"]) if rows else train["steps"]
     repeat = data.get("repeat") or [1] * len(cfg["train"])
     mix = ", ".join(f"`{Path(d).name}` ×{k}" for d, k in zip(cfg["train"], repeat))
     init = train.get("init")
     return f"""### `{cfg['name']}` ({steps:,} steps, {hours:.1f} h)
 
 Config `volskel/train/configs/{cfg['name']}.toml`; starts from {f'`{init}`' if init else 'random weights'};
-trains on {mix} (per epoch); batch {train.get('batch_size', 1)}, Adam, lr {train.get('lr', 1e-3):g} with
-{train.get('warmup_steps', 0)} warm-up steps and cosine decay; granularity encoding
-`{cfg['net'].get('granularity_encoding', 'raw')}`. Validation every {train.get('val_every', 500):,} steps: the
-loss over up to {train.get('val_limit', 64)} samples, the skeleton metrics (in %, at each sample's own g) over the
-first {train.get('val_metrics_limit', 8)} characters of each folder.
+trains on {mix} (per epoch); batch {train['batch_size']}, Adam, lr {train['lr']:g} with
+{train['warmup_steps']} warm-up steps and cosine decay; granularity encoding
+`{cfg['net'].get('granularity_encoding', 'raw')}`. Validation every {train['val_every']:,} steps: the
+loss over up to {train['val_limit']} samples, the skeleton metrics (in %, at each sample's own g) over the
+first {train['val_metrics_limit']} characters of each folder.
 
 {learning_curve(cfg, rows)}
 """

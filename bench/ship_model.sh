@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Put a trained run into the package and measure it (run from the repo root):
-#   bench/ship_model.sh runs/cpu-48-v2/checkpoint.pt [EARLIER_RUN_DIR ...]
+#   bench/ship_model.sh runs/cpu-48-thickness/best.pt [EARLIER_RUN_DIR ...]
 # exports model.onnx (+ model.json) and model.pt into volskel/weights, tunes the extraction on the
 # validation splits (TUNE=0: keeps the shipped model's extraction settings), evaluates volskel and
 # the baselines on the 0 A.D. test split and writes MODEL.md (the earlier runs are the stages the
@@ -11,6 +11,7 @@ shift || true
 v=.venv/bin/volskel
 H=${VOLSKEL_HOME:-.}      # where data/ lives
 old=$(mktemp)
+trap 'rm -f "$old"' EXIT
 cp volskel/weights/model.json "$old"
 $v export-onnx "$CKPT" -o volskel/weights/model.onnx
 if [ "${TUNE:-1}" = 0 ]; then

@@ -12,6 +12,7 @@ import pytest
 torch = pytest.importorskip("torch")
 
 from volskel.model.hourglass import NetConfig, SkeletonNet, masked_bce, parameter_count  # noqa: E402
+from volskel.train.config import CONFIG_DIR  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -234,7 +235,7 @@ def test_log_encoding_gives_each_doubling_of_granularity_one_unit():
         NetConfig(granularity_encoding="sqrt")
 
 
-SHIPPED_CONFIGS = sorted(p.stem for p in (Path(__file__).resolve().parents[1] / "volskel" / "train" / "configs").glob("*.toml"))
+SHIPPED_CONFIGS = sorted(p.stem for p in CONFIG_DIR.glob("*.toml"))
 
 
 @pytest.mark.parametrize("name", SHIPPED_CONFIGS)
