@@ -278,3 +278,16 @@ def test_help_and_argument_errors_load_no_heavy_library():
             "print(heavy)\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.stdout.strip().splitlines()[-1] == "[]", r.stdout + r.stderr
+
+
+def test_rigging_a_mesh_imports_no_scoring_or_training_library(tmp_path):
+    """What `volskel predict -o X.glb` runs does not import scipy.optimize (scoring's Hungarian
+    match, 0.17 s of import) or torch (the onnxruntime backend needs neither)."""
+    example = Path(__file__).resolve().parents[1] / "examples" / "soup_humanoid.glb"
+    code = ("import sys\nfrom volskel.cli import main\n"
+            "assert main(['predict', sys.argv[1], '-o', sys.argv[2], '--backend', 'onnx']) == 0\n"
+            "print([m for m in ('scipy.optimize', 'torch') if m in sys.modules])\n")
+    out = tmp_path / "x.glb"
+    r = subprocess.run([sys.executable, "-c", code, str(example), str(out)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and out.is_file(), r.stderr
+    assert r.stdout.strip().splitlines()[-1] == "[]", r.stdout + r.stderr

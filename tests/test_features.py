@@ -181,3 +181,23 @@ def test_one_winding_tree_gives_libigls_values_and_is_shared_with_extraction(cap
     assert shape.winding is f.winding is not None
     centre = 0.5 * (f.vertices.min(0) + f.vertices.max(0))
     assert shape.inside(np.stack([centre, hi + 1.0])).tolist() == [True, False]
+
+
+def test_orientation_reuses_a_scene_of_any_winding():
+    """orient_faces gives the same faces with its own Embree scene or with one built from the
+    same triangles wound differently (compute_features shares one scene with the shape diameter)."""
+    from volskel.features.diameter import ray_scene
+    from volskel.features.sdf import orient_faces
+
+    rng = np.random.default_rng(2)
+    a = trimesh.creation.icosphere(3, radius=0.5)
+    b = trimesh.creation.box((0.3, 0.3, 0.3))
+    b.apply_translation([0.6, 0.0, 0.0])
+    soup = trimesh.util.concatenate([a, b])
+    faces = soup.faces.copy()
+    flip = rng.random(len(faces)) < 0.4
+    faces[flip] = faces[flip][:, ::-1]
+    own = orient_faces(soup.vertices, faces)
+    assert np.array_equal(own, orient_faces(soup.vertices, faces, scene=ray_scene(soup.vertices, soup.faces)))
+    # and it is outward: the closed sphere and box get positive signed volume
+    assert trimesh.Trimesh(soup.vertices, own, process=False).volume > 0

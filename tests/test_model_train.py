@@ -129,6 +129,14 @@ def test_init_starts_from_other_weights_not_their_optimizer(tiny_shards):
             assert torch.equal(mine[k][:, :-4], v[:, :-4]) and not mine[k][:, -4:].any() and v[:, -4:].any(), k
         else:
             assert torch.equal(mine[k], v), k
+    # so is the grid: the weights of a fully convolutional net fit any N³
+    finer = load_config(str(write_config(tiny_shards, modules=1, amp="off", init=str(tiny_shards / "other.pt"))))
+    finer.out = str(tiny_shards / "init-24")
+    other24 = other.cfg.to_dict() | {"grid": 24}
+    save_checkpoint(tiny_shards / "other24.pt", model=other.state_dict(), net=other24)
+    finer.init = str(tiny_shards / "other24.pt")
+    mine = Trainer(finer, quiet=True).model.state_dict()
+    assert all(torch.equal(mine[k], v) for k, v in other.state_dict().items())
     wider = load_config(str(write_config(tiny_shards, modules=2, amp="off", init=str(tiny_shards / "other.pt"))))
     wider.out = str(tiny_shards / "init2")
     with pytest.raises(ValueError, match="network"):
@@ -244,11 +252,16 @@ def test_shipped_configs_load(name):
 
     assert {"paper-88", "cpu-48", "cpu-48-thickness"} <= set(SHIPPED_CONFIGS)
     cfg = load_config(name)
-    assert cfg.net.grid in (48, 88) and cfg.train and cfg.val
+    assert cfg.net.grid in (48, 64, 88) and cfg.train and cfg.val
     expected = {"ablation-1-module": (1, None, True), "ablation-2-modules": (2, None, True),
                 "ablation-sdf-only": (4, [0], True), "ablation-no-granularity": (4, None, False)}
-    # the granularity fine-tune reads log2(g / 0.02); the recipes that reproduce model v1 read raw g
-    assert cfg.net.granularity_encoding == ("log" if name == "cpu-48-thickness" else "raw")
+    # the granularity fine-tune and the runs from model v2 read log2(g / 0.02); the recipes that
+    # reproduce model v1 read raw g
+    from_v2 = name == "cpu-48-thickness" or name.startswith("cmp-grid-")
+    assert cfg.net.granularity_encoding == ("log" if from_v2 else "raw")
+    if name.startswith("cmp-grid-"):  # the equal-time pair: one recipe, two grids
+        assert cfg.net.grid == int(name.rsplit("-", 1)[1]) and cfg.init.endswith("runs/model-v2.pt")
+        assert all(f"-{cfg.net.grid}-" in d for d in cfg.train + cfg.val)
     if name in expected:
         assert (cfg.net.modules, cfg.channels, cfg.net.use_granularity) == expected[name]
 

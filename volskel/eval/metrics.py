@@ -10,7 +10,6 @@ from dataclasses import asdict, dataclass
 
 import igl
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 
 from ..features.sdf import inside_mesh
@@ -160,6 +159,10 @@ def hungarian_match(pred: np.ndarray, ref: np.ndarray, tolerance: np.ndarray) ->
     """One-to-one matching of (P,3) predicted to (R,3) reference joints minimizing the total
     distance (Hungarian); a pair is matched when its distance is below the reference joint's
     tolerance. Returns (matched, precision = m/P, recall = m/R, IoU = 2m/(P+R))."""
+    # here, not at the top: scipy.optimize is 0.17 s of import that skinning (which imports this
+    # module for sample_bones) and every predict would pay
+    from scipy.optimize import linear_sum_assignment
+
     d = np.linalg.norm(pred[:, None] - ref[None], axis=-1)
     rows, cols = linear_sum_assignment(d)
     m = int(np.sum(d[rows, cols] < tolerance[cols]))

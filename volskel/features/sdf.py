@@ -19,7 +19,7 @@ _SEED_OFFSET = 0.9
 
 
 def orient_faces(vertices: np.ndarray, faces: np.ndarray, rays_total: int = 20_000, min_rays: int = 10,
-                 seed: int = 0) -> np.ndarray:
+                 seed: int = 0, scene=None) -> np.ndarray:
     """(F,3) faces re-wound so that every patch faces outward (after Takayama et al. 2014).
 
     A flipped face counts negatively in the winding number, so a soup with random winding
@@ -31,6 +31,8 @@ def orient_faces(vertices: np.ndarray, faces: np.ndarray, rays_total: int = 20_0
     is outside. Written here rather than with libigl's ``reorient_facets_raycast`` because that
     one draws its directions from an unseeded, thread-shared generator: two calls gave different
     windings, hence different features and rigs. This one is deterministic for a given ``seed``.
+    ``scene``: an Embree scene of these triangles in this order, to reuse one already built (any
+    winding: the rays only test whether they escape).
     """
     from .diameter import first_hits, ray_scene
     from .surface import local_frames
@@ -73,7 +75,7 @@ def orient_faces(vertices: np.ndarray, faces: np.ndarray, rays_total: int = 20_0
     sin_t = np.sqrt(1 - cos_t**2)
     d = (np.cos(phi) * sin_t)[:, None] * t1 + (np.sin(phi) * sin_t)[:, None] * t2 + cos_t[:, None] * n
     eps = 1e-6 * extent
-    scene = ray_scene(vm, consistent)
+    scene = ray_scene(vertices, faces) if scene is None else scene
     front = ~np.isfinite(first_hits(scene, points + eps * n, d))
     back = ~np.isfinite(first_hits(scene, points - eps * n, -d))
     vote = np.bincount(patch[face], weights=front.astype(float) - back, minlength=n_patch)

@@ -104,7 +104,9 @@ def compute_features(mesh: TriangleMesh, grid: int = 88, up: str = "+y", front: 
         surface.flat[samples.voxel] = True
         tree = cKDTree(samples.points)
     with timer("sdf: orient faces"):
-        faces = orient_faces(vertices, faces)
+        # one Embree scene for orientation and shape diameter: a ray's hit does not depend on winding
+        scene = ray_scene(vertices, faces)
+        faces = orient_faces(vertices, faces, scene=scene)
     with timer("sdf: winding number"):
         winding = WindingNumber(vertices, faces)
         inside = winding_occupancy(vertices, faces, g, surface, winding)
@@ -121,7 +123,6 @@ def compute_features(mesh: TriangleMesh, grid: int = 88, up: str = "+y", front: 
         k2, _ = sub.per_voxel_mean(curv[:, 1], n_vox)
     with timer("shape diameter"):
         dpts = first_per_voxel(samples.voxel, DIAMETER_POINTS_PER_VOXEL, seed + 1)
-        scene = ray_scene(vertices, faces)
         diam = shape_diameter(scene, samples.points[dpts], samples.normals[dpts], g.voxel_size, seed)
         dsub = SurfaceSamples(samples.points[dpts], samples.normals[dpts], samples.voxel[dpts])
         diameter, _ = dsub.per_voxel_mean(diam, n_vox)

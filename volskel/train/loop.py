@@ -133,7 +133,9 @@ class Trainer:
         theirs = NetConfig(**net).to_dict() if isinstance(net, dict) else None
         ours = self.net_cfg.to_dict()
         key = "granularity_encoding"
-        if theirs is None or {**theirs, key: None} != {**ours, key: None}:
+        # the net is fully convolutional, so its weights fit any grid: a 48³ model can start a 64³ run
+        free = {key: None, "grid": None}
+        if theirs is None or theirs | free != ours | free:
             raise ValueError(f"{path} is a {net} network, this config trains {ours}")
         self.model.load_state_dict(state["model"])
         if theirs[key] != ours[key]:
