@@ -3,10 +3,12 @@
     python bench/train_step.py [--grids 48 64 88] [--batch 2] [--steps 6] [--threads N] [--shards DIR ...]
                                [--layouts channels_last contiguous] [--compile]
 
-For each grid: the raw step (forward, masked BCE, backward, Adam) on one batch held in memory,
+For each grid: the raw step (the loop's own ``optimizer_step``: forward, masked BCE, backward,
+clipping, Adam) on one batch held in memory,
 the same with validation-free ``Trainer`` steps that read their batches from shards (data
 loading and batching included), and their ratio. The shipped model's architecture and the
-precision ``volskel train`` would use here (``amp = "auto"``). A grid is timed through the
+precision ``volskel train`` would use here (``amp = "auto"``); the architecture is the shipped
+model's (``volskel/weights/model.json``) at each grid. A grid is timed through the
 trainer only where a shard folder of that grid is given (in the first layout), and the raw step
 in each memory layout (``--layouts``; ``--compile``: also under torch.compile). Prints one row
 per grid and variant.
@@ -14,6 +16,7 @@ per grid and variant.
 
 import argparse
 import csv
+import json
 import statistics
 import sys
 import tempfile
@@ -25,12 +28,13 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from volskel.model.hourglass import NetConfig, SkeletonNet, masked_bce  # noqa: E402
+from volskel.model.hourglass import NetConfig, SkeletonNet  # noqa: E402
+from volskel.model.runtime import shipped_model_path  # noqa: E402
 from volskel.train.config import TrainConfig  # noqa: E402
 from volskel.train.data import ShardDataset  # noqa: E402
-from volskel.train.loop import Trainer, _autocast  # noqa: E402
+from volskel.train.loop import Trainer, optimizer_step  # noqa: E402
 
-NET = dict(modules=4, widths=[8, 16, 24, 36], norm="none", granularity_encoding="log")
+NET = {k: v for k, v in json.loads(shipped_model_path().with_suffix(".json").read_text())["net"].items() if k != "grid"}
 
 
 def raw_step_seconds(grid: int, batch: int, steps: int, layout: str = "channels_last", compile: bool = False) -> float:
@@ -46,12 +50,7 @@ def raw_step_seconds(grid: int, batch: int, steps: int, layout: str = "channels_
     times = []
     for _ in range(steps + 2):
         t0 = time.perf_counter()
-        with _autocast(torch.device("cpu"), "auto"):
-            outs = forward(x, g)
-        loss, _ = masked_bce(outs, joints, bones, mask)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
+        optimizer_step(net, forward, opt, (x, g, mask, joints, bones), torch.device("cpu"), "auto")
         times.append(time.perf_counter() - t0)
     return statistics.median(times[2:])
 

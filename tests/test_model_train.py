@@ -130,11 +130,9 @@ def test_init_starts_from_other_weights_not_their_optimizer(tiny_shards):
         else:
             assert torch.equal(mine[k], v), k
     # so is the grid: the weights of a fully convolutional net fit any N³
-    finer = load_config(str(write_config(tiny_shards, modules=1, amp="off", init=str(tiny_shards / "other.pt"))))
+    save_checkpoint(tiny_shards / "other24.pt", model=other.state_dict(), net=other.cfg.to_dict() | {"grid": 24})
+    finer = load_config(str(write_config(tiny_shards, modules=1, amp="off", init=str(tiny_shards / "other24.pt"))))
     finer.out = str(tiny_shards / "init-24")
-    other24 = other.cfg.to_dict() | {"grid": 24}
-    save_checkpoint(tiny_shards / "other24.pt", model=other.state_dict(), net=other24)
-    finer.init = str(tiny_shards / "other24.pt")
     mine = Trainer(finer, quiet=True).model.state_dict()
     assert all(torch.equal(mine[k], v) for k, v in other.state_dict().items())
     wider = load_config(str(write_config(tiny_shards, modules=2, amp="off", init=str(tiny_shards / "other.pt"))))

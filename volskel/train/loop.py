@@ -66,6 +66,21 @@ def lr_at(step: int, cfg: TrainConfig) -> float:
     return cfg.lr * (cfg.lr_min_fraction + (1 - cfg.lr_min_fraction) * 0.5 * (1 + math.cos(math.pi * min(t, 1.0))))
 
 
+def optimizer_step(model, forward, opt, batch: tuple, device: torch.device, amp: str) -> tuple:
+    """One training step on ``batch`` = (x, g, mask, joints, bones) tensors: forward (through
+    ``forward``, the model or its compiled / distributed wrapper), masked BCE, backward, gradient
+    clipping, Adam. Returns (loss, per-module losses)."""
+    x, g, m, j, bo = batch
+    with _autocast(device, amp):
+        outs = forward(x, g)
+    loss, per = masked_bce(outs, j, bo, m)
+    opt.zero_grad(set_to_none=True)
+    loss.backward()
+    torch.nn.utils.clip_grad_norm_(model.parameters(), 5.0)
+    opt.step()
+    return loss, per
+
+
 def save_checkpoint(path: Path, **state) -> None:
     with atomic_path(path) as tmp:
         torch.save(state, tmp)
@@ -268,14 +283,8 @@ class Trainer:
                 lr = lr_at(self.step, cfg)
                 for group in self.opt.param_groups:
                     group["lr"] = lr
-                x, g, m, j, bo = self._batch_to(batch)
-                with _autocast(self.device, cfg.amp):
-                    outs = self.forward_model(x, g)
-                loss, per = masked_bce(outs, j, bo, m)
-                self.opt.zero_grad(set_to_none=True)
-                loss.backward()
-                torch.nn.utils.clip_grad_norm_(self.model.parameters(), 5.0)
-                self.opt.step()
+                loss, per = optimizer_step(self.model, self.forward_model, self.opt, self._batch_to(batch),
+                                           self.device, cfg.amp)
                 self.step += 1
                 self.pos += 1
                 losses.append(float(loss.detach()))
