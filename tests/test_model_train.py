@@ -255,11 +255,15 @@ def test_shipped_configs_load(name):
                 "ablation-sdf-only": (4, [0], True), "ablation-no-granularity": (4, None, False)}
     # the granularity fine-tune and the runs from model v2 read log2(g / 0.02); the recipes that
     # reproduce model v1 read raw g
-    from_v2 = name == "cpu-48-thickness" or name.startswith("cmp-grid-")
+    from_v2 = name == "cpu-48-thickness" or name.startswith(("cmp-grid-", "cpu-64"))
     assert cfg.net.granularity_encoding == ("log" if from_v2 else "raw")
     if name.startswith("cmp-grid-"):  # the equal-time pair: one recipe, two grids
         assert cfg.net.grid == int(name.rsplit("-", 1)[1]) and cfg.init.endswith("runs/model-v2.pt")
         assert all(f"-{cfg.net.grid}-" in d for d in cfg.train + cfg.val)
+    if name.startswith("cpu-64"):  # the chosen grid, continued from the end of its equal-time run, then long
+        start = {"cpu-64": "runs/cmp-grid-64-final.pt", "cpu-64-long": "runs/cpu-64-final.pt"}[name]
+        assert cfg.net.grid == 64 and cfg.init.endswith(start)
+        assert all("-64-" in d for d in cfg.train + cfg.val)
     if name in expected:
         assert (cfg.net.modules, cfg.channels, cfg.net.use_granularity) == expected[name]
 

@@ -55,3 +55,23 @@ def test_score_missing_prediction_is_a_failure(tmp_path, run_cli):
 def test_score_bad_dataset_exits_2(tmp_path, run_cli):
     code, _, err = run_cli("score", tmp_path, tmp_path)
     assert code == 2 and "not a RigNet-layout dataset" in err
+
+
+def test_tune_searches_the_given_grid_and_saves_its_best(tmp_path, run_cli):
+    import shutil
+
+    from volskel.model.runtime import shipped_model_path
+
+    make_dataset(tmp_path / "data")
+    model = tmp_path / "model.onnx"
+    shutil.copy(shipped_model_path(), model)
+    shutil.copy(shipped_model_path().with_suffix(".json"), model.with_suffix(".json"))
+    code, out, err = run_cli("tune", tmp_path / "data", "--split", "test", "--weights", model,
+                             "--sigmas", "2.5", "--thresholds", "0.2", "0.5", "--save")
+    assert code == 0, err
+    rows = [line.split() for line in out.splitlines() if line.startswith("   2.5 ")]
+    assert [r[1] for r in rows] == ["0.200", "0.500"] and sum(r[-1] == "*" for r in rows) == 1
+    best = next(float(r[1]) for r in rows if r[-1] == "*")
+    saved = json.loads(model.with_suffix(".json").read_text())
+    assert saved["extraction"] == {"sigma": 2.5, "threshold": best}
+    assert saved["extraction_tuning"]["models"] == 2 and saved["net"]  # the network's settings are kept

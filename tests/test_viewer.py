@@ -159,7 +159,10 @@ def test_view_command_serves_the_shipped_model(example):
     finally:
         proc.terminate()
         proc.wait(timeout=10)
-    assert cfg["grid"] == 48 and cfg["initial"]
+    from volskel.model.runtime import shipped_model_path
+
+    assert cfg["grid"] == json.loads(shipped_model_path().with_suffix(".json").read_text())["net"]["grid"]
+    assert cfg["initial"]
 
 
 @pytest.fixture

@@ -6,12 +6,13 @@ from pathlib import Path
 
 
 def cmd_tune(args) -> int:
-    from ..eval.tune import save_tuned, tune_extraction
+    from ..eval.tune import SIGMAS, THRESHOLDS, save_tuned, tune_extraction
     from ..io.dataset import RigDataset
     from ..model.runtime import MANY_PASSES, Predictor
 
     predictor = Predictor(args.weights, meshes=MANY_PASSES)
-    result = tune_extraction([RigDataset(d) for d in args.data], args.split, predictor, args.granularity, args.limit)
+    result = tune_extraction([RigDataset(d) for d in args.data], args.split, predictor, args.granularity, args.limit,
+                             sigmas=args.sigmas or SIGMAS, thresholds=args.thresholds or THRESHOLDS)
     table, best = result["table"], result["best"]
     print(f"{'sigma':>6s} {'t':>7s} {'CD-J2J':>8s} {'MR-ref':>7s} {'IoU':>6s} {'bad bones':>9s} {'joints':>7s}")
     for row in sorted(table, key=lambda r: (r["sigma"], r["threshold"])):
@@ -43,5 +44,10 @@ def register(sub, common) -> None:
     p.add_argument("--weights", help="model (.onnx with a .json beside it); default: the shipped one")
     p.add_argument("--granularity", type=number_in(0.0, 1.0, lo_open=False), default=DEFAULT_GRANULARITY)
     p.add_argument("--limit", type=int, help="at most N models per dataset")
+    p.add_argument("--sigmas", nargs="+", type=number_in(0.0, 100.0), metavar="S",
+                   help="soft-NMS widths to try, in voxels (default: 1.5 to 7, 7 values)")
+    p.add_argument("--thresholds", nargs="+", type=number_in(0.0, 1.0, hi_open=True), metavar="T",
+                   help="stop thresholds to try (default: 0.005 to 0.65, 9 values); a narrower grid is faster: "
+                        "the network runs once, each setting re-runs the extraction on every model")
     p.add_argument("--save", action="store_true", help="write the best settings into the model's JSON")
     p.set_defaults(func=cmd_tune)
