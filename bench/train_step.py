@@ -6,9 +6,9 @@
 For each grid: the raw step (the loop's own ``optimizer_step``: forward, masked BCE, backward,
 clipping, Adam) on one batch held in memory,
 the same with validation-free ``Trainer`` steps that read their batches from shards (data
-loading and batching included), and their ratio. The shipped model's architecture and the
-precision ``volskel train`` would use here (``amp = "auto"``); the architecture is the shipped
-model's (``volskel/weights/model.json``) at each grid. A grid is timed through the
+loading and batching included), and their ratio. The shipped model's architecture
+(``volskel/weights/model.json``) at each grid, in the precision ``volskel train`` would use here
+(``amp = "auto"``). A grid is timed through the
 trainer only where a shard folder of that grid is given (in the first layout), and the raw step
 in each memory layout (``--layouts``; ``--compile``: also under torch.compile). Prints one row
 per grid and variant.
@@ -16,7 +16,6 @@ per grid and variant.
 
 import argparse
 import csv
-import json
 import statistics
 import sys
 import tempfile
@@ -29,12 +28,12 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from volskel.model.hourglass import NetConfig, SkeletonNet  # noqa: E402
-from volskel.model.runtime import shipped_model_path  # noqa: E402
+from volskel.model.runtime import model_meta  # noqa: E402
 from volskel.train.config import TrainConfig  # noqa: E402
 from volskel.train.data import ShardDataset  # noqa: E402
 from volskel.train.loop import Trainer, optimizer_step  # noqa: E402
 
-NET = {k: v for k, v in json.loads(shipped_model_path().with_suffix(".json").read_text())["net"].items() if k != "grid"}
+NET = {k: v for k, v in model_meta()["net"].items() if k != "grid"}
 
 
 def raw_step_seconds(grid: int, batch: int, steps: int, layout: str = "channels_last", compile: bool = False) -> float:

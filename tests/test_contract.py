@@ -266,9 +266,9 @@ def test_the_same_input_gives_the_same_rig_and_both_backends_agree(tmp_path):
     a, b = read_rignet(tmp_path / "t1.txt"), read_rignet(tmp_path / "o.txt")
     assert a.names == b.names and list(a.parents) == list(b.parents)
     from volskel.features.grid import GRID_MARGIN
-    from volskel.model.runtime import shipped_model_path
+    from volskel.model.runtime import model_meta
 
-    grid = json.loads(shipped_model_path().with_suffix(".json").read_text())["net"]["grid"]
+    grid = model_meta()["net"]["grid"]
     voxel = np.ptp(a.positions, axis=0).max() / (grid - 2 * GRID_MARGIN)  # the model spans this many voxels
     assert np.abs(a.positions - b.positions).max() < 0.1 * voxel
 

@@ -159,9 +159,9 @@ def test_view_command_serves_the_shipped_model(example):
     finally:
         proc.terminate()
         proc.wait(timeout=10)
-    from volskel.model.runtime import shipped_model_path
+    from volskel.model.runtime import model_meta
 
-    assert cfg["grid"] == json.loads(shipped_model_path().with_suffix(".json").read_text())["net"]["grid"]
+    assert cfg["grid"] == model_meta()["net"]["grid"]
     assert cfg["initial"]
 
 

@@ -21,6 +21,13 @@ def shipped_model_path() -> Path:
     return Path(str(resources.files(SHIPPED) / "model.onnx"))
 
 
+def model_meta(path: str | os.PathLike | None = None) -> dict:
+    """The JSON beside a model (``model.json`` for ``model.onnx``: network and extraction settings);
+    the shipped model's when ``path`` is None, {} when there is none."""
+    meta_path = Path(path or shipped_model_path()).with_suffix(".json")
+    return json.loads(meta_path.read_text()) if meta_path.is_file() else {}
+
+
 def torch_available() -> bool:
     """Whether torch is installed, without importing it (importing costs ~1.6 s)."""
     import importlib.util
@@ -120,8 +127,7 @@ class Predictor:
                 raise InputError("--device cuda: this onnxruntime has no CUDA provider (use --device cpu)")
             providers = ["CUDAExecutionProvider", "CPUExecutionProvider"] if device == "cuda" else ["CPUExecutionProvider"]
             self.session = ort.InferenceSession(str(path), opts, providers=providers)
-            meta_path = path.with_suffix(".json")
-            meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
+            meta = model_meta(path)
             self.net = meta.get("net", {})
             self.extraction = meta.get("extraction")
             self.grid = int(self.session.get_inputs()[0].shape[2])
@@ -139,8 +145,7 @@ class Predictor:
             self.in_channels = self.model.cfg.in_channels
             self.net = self.model.cfg.to_dict()
             # the tuned extraction settings live in the .json beside the model (or in the checkpoint)
-            meta_path = path.with_suffix(".json")
-            self.extraction = (json.loads(meta_path.read_text()).get("extraction") if meta_path.is_file()
+            self.extraction = (model_meta(path).get("extraction") if path.with_suffix(".json").is_file()
                                else torch.load(path, map_location="cpu", weights_only=False).get("extraction"))
 
     def predict(self, channels: np.ndarray, granularity: float = 0.02, channel_index=None) -> tuple[np.ndarray, np.ndarray]:

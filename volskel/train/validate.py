@@ -27,11 +27,9 @@ BAD_BONE_OUTSIDE = 0.25
 def val_settings() -> ExtractionSettings:
     """Extraction for validation: the shipped model's tuned settings (its model.json), without
     symmetry (shards keep no symmetry plane)."""
-    import json
+    from ..model.runtime import model_meta
 
-    from ..model.runtime import shipped_model_path
-
-    tuned = json.loads(shipped_model_path().with_suffix(".json").read_text()).get("extraction") or {}
+    tuned = model_meta().get("extraction") or {}
     return ExtractionSettings(**tuned, symmetrize=False)
 
 
