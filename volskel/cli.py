@@ -7,6 +7,7 @@ exit code 2; outputs are written atomically, so a failed run leaves no partial f
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 
@@ -64,3 +65,23 @@ def main(argv: list[str] | None = None) -> int:
     if getattr(args, "verbose", False):
         print(f"volskel {args.command}: {time.perf_counter() - t0:.2f} s", file=sys.stderr)
     return code or 0
+
+
+def run() -> None:
+    """The console command (``volskel``, ``python -m volskel``): :func:`main`, then exit.
+
+    The interpreter's own teardown (freeing every module, array and onnxruntime's thread pool)
+    took 0.1-0.2 s of a one-mesh predict, after its files were written. Every output is written
+    and closed by then, so the process leaves at once, unless a child process or a non-daemon
+    thread still runs: those get the normal exit, which waits for them."""
+    import threading
+
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    busy = any(t is not threading.main_thread() and not t.daemon for t in threading.enumerate())
+    if not busy and "multiprocessing" in sys.modules:
+        busy = bool(sys.modules["multiprocessing"].active_children())
+    if busy:
+        sys.exit(code)
+    os._exit(code)

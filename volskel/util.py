@@ -56,23 +56,34 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> None:
 
 
 class Timer:
-    """Collects wall-clock seconds per named stage; ``with timer('sdf'): ...``."""
+    """Collects wall-clock seconds per named stage; ``with timer('sdf'): ...``. A stage run
+    alongside another (``with timer('symmetry', beside='network')``) is reported as such and left
+    out of the total, which stays the wall time of the stages."""
 
     def __init__(self) -> None:
         self.seconds: dict[str, float] = {}
+        self.beside: dict[str, str] = {}
 
     @contextlib.contextmanager
-    def __call__(self, name: str) -> Iterator[None]:
+    def __call__(self, name: str, beside: str | None = None) -> Iterator[None]:
+        if beside:
+            self.beside[name] = beside
         t0 = time.perf_counter()
         try:
             yield
         finally:
             self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - t0
 
+    def call(self, name: str, fn, *args, **kwargs):
+        """``fn(*args, **kwargs)``, timed as ``name`` (for work handed to another thread)."""
+        with self(name):
+            return fn(*args, **kwargs)
+
     def report(self, stream=sys.stderr) -> None:
-        total = sum(self.seconds.values())
         for name, s in self.seconds.items():
-            print(f"  {name:<22s} {s:7.3f} s", file=stream)
+            note = f"   (beside the {self.beside[name]})" if name in self.beside else ""
+            print(f"  {name:<22s} {s:7.3f} s{note}", file=stream)
+        total = sum(s for name, s in self.seconds.items() if name not in self.beside)
         print(f"  {'total':<22s} {total:7.3f} s", file=stream)
 
 

@@ -65,6 +65,8 @@ def batch_stems(meshes: list[Path]) -> dict[Path, str]:
 
 
 def predict_one(src: Path, targets: list[Path], predictor, args, timer=None) -> dict:
+    """Rig one mesh into ``targets``. ``predictor``: a Predictor, or a future of one (a model
+    still loading)."""
     from ..io.mesh import load_mesh
     from ..io.rigs import write_rig
     from ..pipeline import predict_skeleton, settings_for
@@ -73,6 +75,9 @@ def predict_one(src: Path, targets: list[Path], predictor, args, timer=None) -> 
     timer = timer or Timer()
     with timer("load"):
         mesh = load_mesh(src, max_faces=args.max_faces)
+    if hasattr(predictor, "result"):
+        with timer("model"):
+            predictor = predictor.result()
     settings = settings_for(predictor, sigma=args.sigma, threshold=args.threshold, names=args.names)
     pred = predict_skeleton(mesh, predictor, args.granularity, settings, args.up, args.front, timer)
     skel = pred.skeleton
@@ -157,10 +162,14 @@ def cmd_predict(args) -> int:
     if not src.exists():
         raise InputError(f"no such file or folder: {src}")
     if src.is_file():
-        predictor = Predictor(args.weights, backend=args.backend, device=args.device)
+        from concurrent.futures import ThreadPoolExecutor
+
         timer = Timer()
         targets = _targets(src, args.output, args.format, batch=False)
-        info = predict_one(src, targets, predictor, args, timer)
+        # the model loads (onnxruntime's import and session) while the mesh loads
+        with ThreadPoolExecutor(1, thread_name_prefix="volskel-model") as pool:
+            loading = pool.submit(Predictor, args.weights, backend=args.backend, device=args.device)
+            info = predict_one(src, targets, loading, args, timer)
         print(f"{src.name}: {info['joints']} joints -> " + ", ".join(str(t) for t in targets)
               + (f" (+ {targets[0].with_suffix('.png')})" if args.preview else ""))
         if args.verbose:

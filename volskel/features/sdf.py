@@ -157,13 +157,15 @@ def winding_occupancy(vertices: np.ndarray, faces: np.ndarray, grid: Grid, surfa
     return inside
 
 
-def signed_distance(grid: Grid, inside: np.ndarray, surface_tree: cKDTree, surface_voxels: np.ndarray) -> np.ndarray:
-    """(N,N,N) float32 signed distance in voxel units, negative inside.
+def unsigned_distance(grid: Grid, surface_tree: cKDTree, surface_voxels: np.ndarray) -> np.ndarray:
+    """(N,N,N) float64 distance to the surface in voxel units (``np.where(inside, -d, d)`` is
+    the features' signed distance).
 
     Exact distance to the dense surface samples on voxels near the surface; elsewhere fast
     marching (scikit-fmm, second order) from the level set at ``_SEED_OFFSET`` voxels around the
     surface. Marching from the unsigned distance rather than the sign change keeps open sheets
-    (capes, single-sided fins) in the field, where the sign never changes.
+    (capes, single-sided fins) in the field, where the sign never changes; it also leaves the
+    march independent of the faces' orientation, so it runs while the faces are oriented.
     """
     near = ndimage.binary_dilation(surface_voxels, structure=np.ones((3, 3, 3), bool), iterations=2)
     near_flat = np.flatnonzero(near)
@@ -173,18 +175,19 @@ def signed_distance(grid: Grid, inside: np.ndarray, surface_tree: cKDTree, surfa
     phi.flat[near_flat] = exact - _SEED_OFFSET
     unsigned = np.asarray(skfmm.distance(phi, dx=1.0, order=2), dtype=np.float64) + _SEED_OFFSET
     unsigned.flat[near_flat] = exact
-    return np.where(inside, -unsigned, unsigned).astype(np.float32)
+    return unsigned
 
 
 def solid_voxels(vertices: np.ndarray, faces: np.ndarray, grid: Grid, samples_per_voxel_area: float = 8.0,
-                 outward: np.ndarray | None = None) -> np.ndarray:
+                 outward: np.ndarray | None = None, winding=None) -> np.ndarray:
     """(N,N,N) bool interior + surface voxels of a soup (winding number of the faces re-oriented,
     or of ``outward``, the same surface already wound outward), with a lighter surface sampling
-    than the features use."""
+    than the features use. ``winding``: (P,3) points -> (P,) winding numbers of that outward
+    surface when the caller has its tree already (e.g. the features', in another frame)."""
     from .surface import sample_surface
 
     samples = sample_surface(vertices, faces, grid, per_voxel_area=samples_per_voxel_area)
     surface = np.zeros(grid.shape, bool)
     surface.flat[samples.voxel] = True
     outward = orient_faces(vertices, faces) if outward is None else outward
-    return winding_occupancy(vertices, outward, grid, surface) | surface
+    return winding_occupancy(vertices, outward, grid, surface, winding) | surface

@@ -10,12 +10,13 @@ from scipy.spatial import cKDTree
 
 from ..io.mesh import TriangleMesh, clean_soup
 from ..io.normalize import Normalization, fit_normalization
+from ..parallel import Beside, Forked
 from ..util import Timer, atomic_path
 from .curvature import patch_radius, principal_curvatures
 from .density import mean_edge_length, vertex_density
 from .diameter import ray_scene, shape_diameter
 from .grid import Grid, grid_for_bounds
-from .sdf import WindingNumber, orient_faces, signed_distance, winding_occupancy
+from .sdf import WindingNumber, orient_faces, unsigned_distance, winding_occupancy
 from .surface import SurfaceSamples, first_per_voxel, orient_normals, sample_surface
 
 CHANNELS = ("sdf", "k1", "k2", "diameter", "density")
@@ -98,38 +99,47 @@ def compute_features(mesh: TriangleMesh, grid: int = 88, up: str = "+y", front: 
         vertices = norm.to_canonical(v_in)
         g = grid_for_bounds(np.stack([vertices.min(0), vertices.max(0)]), grid)
         n_vox = g.size**3
-    with timer("sample surface"):
-        samples = sample_surface(vertices, faces, g, seed=seed)
-        surface = np.zeros(g.shape, bool)
-        surface.flat[samples.voxel] = True
-        tree = cKDTree(samples.points)
-    with timer("sdf: orient faces"):
+    # with a core to spare: Embree's rays release the GIL, so the faces are oriented and the
+    # shape diameter measured on a helper thread while this one samples and fits curvatures
+    with Beside() as beside:
         # one Embree scene for orientation and shape diameter: a ray's hit does not depend on winding
         scene = ray_scene(vertices, faces)
-        faces = orient_faces(vertices, faces, scene=scene)
-    with timer("sdf: winding number"):
-        winding = WindingNumber(vertices, faces)
-        inside = winding_occupancy(vertices, faces, g, surface, winding)
-    with timer("sdf: fast marching"):
-        sdf = signed_distance(g, inside, tree, surface)
-        orient_normals(samples, sdf, g)
-    with timer("curvature"):
-        centers = first_per_voxel(samples.voxel, CURVATURE_CENTERS_PER_VOXEL, seed)
-        edge_length = mean_edge_length(vertices, faces)
-        radius = patch_radius(g.voxel_size, edge_length)
-        curv = principal_curvatures(samples.points[centers], samples.normals[centers], samples.points, samples.normals, tree, radius, seed=seed)
-        sub = SurfaceSamples(samples.points[centers], samples.normals[centers], samples.voxel[centers])
-        k1, _ = sub.per_voxel_mean(curv[:, 0], n_vox)
-        k2, _ = sub.per_voxel_mean(curv[:, 1], n_vox)
-    with timer("shape diameter"):
+        oriented = beside.submit(timer.call, "orient faces", orient_faces, vertices, faces, scene=scene)
+        with timer("sample surface"):
+            samples = sample_surface(vertices, faces, g, seed=seed)
+            surface = np.zeros(g.shape, bool)
+            surface.flat[samples.voxel] = True
+            tree = cKDTree(samples.points)
+        # the march holds the GIL, and so does libigl's winding number: the march runs in a
+        # forked process meanwhile
+        distance = Forked(lambda: unsigned_distance(g, tree, surface), g.shape)
+        faces = oriented.result()
+        with timer("winding number"):
+            winding = WindingNumber(vertices, faces)
+            inside = winding_occupancy(vertices, faces, g, surface, winding)
+        with timer("distance"):
+            unsigned = distance.result()
+            sdf = np.where(inside, -unsigned, unsigned).astype(np.float32)
+            orient_normals(samples, sdf, g)
         dpts = first_per_voxel(samples.voxel, DIAMETER_POINTS_PER_VOXEL, seed + 1)
-        diam = shape_diameter(scene, samples.points[dpts], samples.normals[dpts], g.voxel_size, seed)
-        dsub = SurfaceSamples(samples.points[dpts], samples.normals[dpts], samples.voxel[dpts])
-        diameter, _ = dsub.per_voxel_mean(diam, n_vox)
-        # a surface voxel whose rays all missed (an open sheet) still marks the surface: use one voxel
-        diameter[surface.ravel() & (diameter <= 0)] = g.voxel_size
-    with timer("density"):
-        density = vertex_density(vertices, faces, g, edge_length)
+        diam = beside.submit(timer.call, "shape diameter", shape_diameter, scene, samples.points[dpts],
+                             samples.normals[dpts], g.voxel_size, seed)
+        with timer("curvature"):
+            centers = first_per_voxel(samples.voxel, CURVATURE_CENTERS_PER_VOXEL, seed)
+            edge_length = mean_edge_length(vertices, faces)
+            radius = patch_radius(g.voxel_size, edge_length)
+            curv = principal_curvatures(samples.points[centers], samples.normals[centers], samples.points,
+                                        samples.normals, tree, radius, seed=seed)
+            sub = SurfaceSamples(samples.points[centers], samples.normals[centers], samples.voxel[centers])
+            k1, _ = sub.per_voxel_mean(curv[:, 0], n_vox)
+            k2, _ = sub.per_voxel_mean(curv[:, 1], n_vox)
+        with timer("density"):
+            density = vertex_density(vertices, faces, g, edge_length)
+        diam = diam.result()
+    dsub = SurfaceSamples(samples.points[dpts], samples.normals[dpts], samples.voxel[dpts])
+    diameter, _ = dsub.per_voxel_mean(diam, n_vox)
+    # a surface voxel whose rays all missed (an open sheet) still marks the surface: use one voxel
+    diameter[surface.ravel() & (diameter <= 0)] = g.voxel_size
     channels = np.stack([sdf, k1.reshape(g.shape), k2.reshape(g.shape), diameter.reshape(g.shape), density]).astype(np.float32)
     return Features(channels, inside | surface, g, norm, samples, samples.points[dpts], diam, timer.seconds,
                     vertices, faces, scene, source_vertex, winding)

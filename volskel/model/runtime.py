@@ -120,9 +120,12 @@ class Predictor:
         if self.backend == "onnx":
             import onnxruntime as ort
 
+            from ..parallel import cpu_budget
+
             opts = ort.SessionOptions()
-            if threads:
-                opts.intra_op_num_threads = threads
+            # this process's cores (a --jobs worker's share, a container's CPU set), not the
+            # machine's: the maps do not depend on the count (bench/network.py)
+            opts.intra_op_num_threads = threads or cpu_budget()
             if device == "cuda" and "CUDAExecutionProvider" not in ort.get_available_providers():
                 raise InputError("--device cuda: this onnxruntime has no CUDA provider (use --device cpu)")
             providers = ["CUDAExecutionProvider", "CPUExecutionProvider"] if device == "cuda" else ["CPUExecutionProvider"]

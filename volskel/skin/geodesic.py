@@ -20,6 +20,7 @@ from ..eval.metrics import sample_bones
 from ..features.grid import grid_for_bounds, trilinear
 from ..features.sdf import solid_voxels
 from ..io.mesh import TriangleMesh
+from ..parallel import cpu_budget, forked_rows
 from ..rig import Skeleton
 
 #: Largest grid the binding runs on (a finer feature grid is resampled down to it).
@@ -62,11 +63,18 @@ def _vertex_adjacency(vertices: np.ndarray, faces: np.ndarray) -> sp.csr_matrix:
 
 
 def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, settings: SkinSettings | None = None,
-                     outward_faces: np.ndarray | None = None) -> sp.csr_matrix:
+                     outward_faces: np.ndarray | None = None, processes: int | None = None,
+                     winding=None) -> sp.csr_matrix:
     """(V,J) skin weights for (V,3)/(F,3) and a skeleton in the same (any) frame.
 
     ``outward_faces`` (F',3): the non-degenerate faces wound outward (the features' orientation,
-    in the same vertex indexing) for the winding number, which saves orienting them again."""
+    in the same vertex indexing) for the winding number, which saves orienting them again.
+    ``processes``: how many processes share the fast marches (default: this process's cores,
+    :func:`volskel.parallel.cpu_budget`); the weights do not depend on it. ``winding``: (P,3)
+    points of this frame -> (P,) winding numbers of the outward faces, to reuse a tree built
+    already (the features', through their normalization: a similarity leaves winding numbers
+    unchanged up to rounding), which saves building another."""
+    processes = cpu_budget() if processes is None else processes
     s = settings or SkinSettings()
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
@@ -80,7 +88,8 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
     f_ok = f[area > 0]
     pts = np.concatenate([v, skel.positions])
     grid = grid_for_bounds(np.stack([pts.min(0), pts.max(0)]), s.grid, margin=3)
-    solid = solid_voxels(v, f_ok, grid, outward=outward_faces)
+    unit_winding = None if winding is None else (lambda q: winding(q * size + lo))
+    solid = solid_voxels(v, f_ok, grid, outward=outward_faces, winding=unit_winding)
     speed = np.where(solid, 1.0, s.outside_speed)
     J = len(skel)
     movers = np.flatnonzero(np.isin(np.arange(J), skel.parents[skel.parents >= 0]))
@@ -88,7 +97,10 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
         return sp.csr_matrix((np.ones(len(v)), (np.arange(len(v)), np.full(len(v), skel.root))), shape=(len(v), J))
     dist = np.full((len(v), J), np.inf)
     vox_v = grid.to_voxel(v)
-    for j in movers:
+
+    def travel_time(m: int) -> np.ndarray:
+        """(V,) travel time in voxels from mover ``movers[m]``'s bones to every vertex."""
+        j = movers[m]
         kids = skel.children(j)
         seg = Skeleton(["a"] + [f"c{k}" for k in range(len(kids))], np.vstack([skel.positions[j], skel.positions[kids]]),
                        [-1] + [0] * len(kids))
@@ -103,7 +115,10 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
             t = np.zeros(grid.shape)
         t = np.ma.filled(t, np.inf) if np.ma.isMaskedArray(t) else np.asarray(t)
         t = np.where(phi < 0, 0.0, t)
-        dist[:, j] = trilinear(np.minimum(t, 1e6), vox_v)
+        return trilinear(np.minimum(t, 1e6), vox_v)
+
+    # scikit-fmm holds the GIL for a whole march, so the marches share the cores as processes
+    dist[:, movers] = forked_rows(travel_time, len(movers), len(v), processes).T
     lost = ~np.isfinite(dist[:, movers]).any(axis=1) | (dist[:, movers].min(axis=1) >= 1e5)
     if lost.any():  # beyond the band (a part floating far from the body): straight through the air
         from ..eval.metrics import point_segment_distance
@@ -142,10 +157,13 @@ def limit_influences(w: np.ndarray, k: int = 4, min_weight: float = 0.01) -> np.
 def skin_mesh(mesh: TriangleMesh, skeleton: Skeleton, features=None, settings: SkinSettings | None = None) -> Skeleton:
     """The skeleton with geodesic weights for ``mesh`` (both in the mesh's frame). ``features``
     of that mesh lend their face orientation."""
-    outward = None
+    outward = winding = None
     if features is not None and features.faces is not None and features.source_vertex is not None:
         outward = features.source_vertex[features.faces]
-    W = geodesic_weights(np.asarray(mesh.vertices), np.asarray(mesh.faces), skeleton, settings, outward)
+        if features.winding is not None:
+            winding = lambda p: features.winding(features.normalization.to_canonical(p))  # noqa: E731
+    W = geodesic_weights(np.asarray(mesh.vertices), np.asarray(mesh.faces), skeleton, settings, outward,
+                         winding=winding)
     empty = np.asarray(W.sum(axis=1)).ravel() <= 0
     if empty.any():
         W = W.tolil()

@@ -1,0 +1,93 @@
+"""The helpers that put this machine's other cores to work change no result, only the time."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from volskel.parallel import Beside, can_fork, cpu_budget, forked_rows
+
+needs_fork = pytest.mark.skipif(not can_fork(), reason="fork-based helpers run on Linux only")
+
+
+def test_cpu_budget_is_a_jobs_workers_share_when_set(monkeypatch):
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")
+    assert cpu_budget() == 1
+    monkeypatch.setenv("OMP_NUM_THREADS", "not a number")
+    assert cpu_budget() == len(os.sched_getaffinity(0))
+    monkeypatch.delenv("OMP_NUM_THREADS")
+    assert cpu_budget() == len(os.sched_getaffinity(0))
+
+
+@needs_fork
+@pytest.mark.parametrize("processes", [1, 2, 3, 8])
+def test_forked_rows_equal_the_rows_computed_here(processes):
+    rng = np.random.default_rng(0)
+    table = rng.random((5, 1000))
+    rows = forked_rows(lambda i: np.sqrt(table[i]) * i, 5, 1000, processes)
+    np.testing.assert_array_equal(rows, np.sqrt(table) * np.arange(5)[:, None])
+
+
+@needs_fork
+def test_a_failing_child_leaves_its_rows_to_the_parent():
+    parent = os.getpid()
+
+    def row(i):
+        if os.getpid() != parent:
+            raise RuntimeError("the child fails")
+        return np.full(3, float(i))
+
+    np.testing.assert_array_equal(forked_rows(row, 4, 3, 2), np.repeat(np.arange(4.0)[:, None], 3, axis=1))
+
+
+def test_beside_runs_at_once_on_one_core_and_keeps_errors_for_result(monkeypatch):
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")
+    order = []
+    with Beside() as beside:
+        assert beside.pool is None
+        later = beside.submit(order.append, "helper")
+        order.append("here")
+        failed = beside.submit(lambda: 1 / 0)
+    assert order == ["helper", "here"] and later.result() is None
+    with pytest.raises(ZeroDivisionError):
+        failed.result()
+
+
+def test_features_and_rig_do_not_depend_on_the_cores(monkeypatch):
+    """The features (helper threads for Embree's rays) and the skin weights (forked fast
+    marches) are bit-identical on one core and on two."""
+    from volskel.data.synth.generate import generate_character
+    from volskel.features import compute_features
+    from volskel.io.mesh import TriangleMesh
+    from volskel.rig import Skeleton
+    from volskel.skin import geodesic_weights
+
+    V, F, S, _ = generate_character(3, 0, plan="humanoid")
+    mesh = TriangleMesh(V, F)
+    bare = Skeleton(S.names, S.positions, S.parents)
+    monkeypatch.setenv("OMP_NUM_THREADS", "2")
+    two = compute_features(mesh, grid=32)
+    w_two = geodesic_weights(V, F, bare, processes=2).toarray()
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")
+    one = compute_features(mesh, grid=32)
+    w_one = geodesic_weights(V, F, bare, processes=1).toarray()
+    np.testing.assert_array_equal(one.channels, two.channels)
+    np.testing.assert_array_equal(one.faces, two.faces)
+    np.testing.assert_array_equal(w_one, w_two)
+
+
+def test_the_command_exits_at_once_with_mains_code_and_complete_files(tmp_path):
+    """`python -m volskel` leaves without the interpreter's teardown (os._exit), after main()'s
+    exit code and every output are out: a written rig, an error's one line and code 2."""
+    example = Path(__file__).resolve().parents[1] / "examples" / "soup_humanoid.glb"
+    out = tmp_path / "x.txt"
+    r = subprocess.run([sys.executable, "-m", "volskel", "predict", str(example), "-o", str(out)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "joints ->" in r.stdout, r.stderr
+    assert out.read_text().count("\njoints ") + out.read_text().startswith("joints ") >= 10
+    r = subprocess.run([sys.executable, "-m", "volskel", "predict", str(tmp_path / "none.obj")],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and r.stderr.strip() == f"volskel: error: no such file or folder: {tmp_path / 'none.obj'}"
