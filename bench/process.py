@@ -1,14 +1,19 @@
 """Whole-process timings, as a user times them: start to exit, repeated, median and spread.
 
-    python bench/process.py [--mesh M] [--repeat 5] [--backend auto|onnx|torch] [--batch 20]
+    python bench/process.py [--mesh M] [--repeat 5] [--backend auto|onnx|torch] [--batch 20] [--jobs 2]
+                            [--checkout DIR]
 
 Times ``volskel --help``, one mesh to .txt, one mesh to .glb (skinned), and a batch of BATCH
 copies of the mesh to .glb (per mesh, with ``--jobs`` processes), each after one warm-up run;
 prints the median and the min–max of the runs, the stages of one prediction (``-v``), and the
-heaviest imports of the predict command (``python -X importtime``).
+heaviest imports of the predict command (``python -X importtime``). ``--checkout DIR`` times
+another checkout of volskel (e.g. ``git worktree add /tmp/before HEAD~1``) with this Python: its
+processes run in DIR with DIR first on the path, since ``python -m volskel`` finds the package in
+the working directory before the installed one.
 """
 
 import argparse
+import os
 import shutil
 import statistics
 import subprocess
@@ -20,12 +25,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def timed(cmd: list[str], repeat: int) -> list[float]:
-    subprocess.run(cmd, capture_output=True, check=True)  # warm-up (file cache, bytecode)
+def timed(cmd: list[str], repeat: int, **where) -> list[float]:
+    subprocess.run(cmd, capture_output=True, check=True, **where)  # warm-up (file cache, bytecode)
     out = []
     for _ in range(repeat):
         t0 = time.perf_counter()
-        subprocess.run(cmd, capture_output=True, check=True)
+        subprocess.run(cmd, capture_output=True, check=True, **where)
         out.append(time.perf_counter() - t0)
     return out
 
@@ -42,29 +47,35 @@ def main():
     ap.add_argument("--backend", default="auto")
     ap.add_argument("--batch", type=int, default=20)
     ap.add_argument("--jobs", type=int, default=1)
+    ap.add_argument("--checkout", default=str(ROOT), help="the volskel checkout to time (default: this one)")
     args = ap.parse_args()
     exe = [sys.executable, "-m", "volskel"]
+    checkout = Path(args.checkout).resolve()
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(checkout), os.environ.get("PYTHONPATH")])))
+    where = {"cwd": checkout, "env": env}
     tmp = Path(tempfile.mkdtemp())
-    mesh = Path(args.mesh)
-    report("volskel --help", timed(exe + ["--help"], args.repeat))
+    mesh = Path(args.mesh).resolve()
+    print(f"volskel in {checkout}")
+    report("volskel --help", timed(exe + ["--help"], args.repeat, **where))
     for ext in ("txt", "glb"):
         report(f"predict {mesh.name} -o X.{ext}",
-               timed(exe + ["predict", str(mesh), "-o", str(tmp / f"x.{ext}"), "--backend", args.backend], args.repeat))
+               timed(exe + ["predict", str(mesh), "-o", str(tmp / f"x.{ext}"), "--backend", args.backend], args.repeat,
+                     **where))
     if args.batch:
         folder = tmp / "batch"
         folder.mkdir()
         for i in range(args.batch):
             shutil.copy(mesh, folder / f"m{i:02d}{mesh.suffix}")
         jobs = ["--jobs", str(args.jobs)] if args.jobs > 1 else []
-        t = timed(exe + ["predict", str(folder), "-o", str(tmp / "out"), "--backend", args.backend] + jobs, 1)
+        t = timed(exe + ["predict", str(folder), "-o", str(tmp / "out"), "--backend", args.backend] + jobs, 1, **where)
         report(f"batch of {args.batch} -> .glb, per mesh" + (f" (--jobs {args.jobs})" if jobs else ""), t, per=args.batch)
     r = subprocess.run(exe + ["predict", str(mesh), "-o", str(tmp / "v.glb"), "--backend", args.backend, "-v"],
-                       capture_output=True, text=True)
+                       capture_output=True, text=True, **where)
     print("stages of one predict -o X.glb (-v):")
     for line in (r.stdout + r.stderr).splitlines()[1:]:
         print("  " + line.strip())
     r = subprocess.run([sys.executable, "-X", "importtime", "-c", "import volskel.commands.predict as p, "
-                        "volskel.pipeline, volskel.model.runtime, volskel.skin"], capture_output=True, text=True)
+                        "volskel.pipeline, volskel.model.runtime, volskel.skin"], capture_output=True, text=True, **where)
     rows = []
     for line in r.stderr.splitlines():
         parts = line.split("|")

@@ -57,8 +57,8 @@ def test_beside_runs_at_once_on_one_core_and_keeps_errors_for_result(monkeypatch
 
 
 def test_features_and_rig_do_not_depend_on_the_cores(monkeypatch):
-    """The features (helper threads for Embree's rays) and the skin weights (forked fast
-    marches) are bit-identical on one core and on two."""
+    """The features (a helper thread for Embree's rays and the symmetry search, a forked distance
+    march) and the skin weights (forked fast marches) are bit-identical on one core and on two."""
     from volskel.data.synth.generate import generate_character
     from volskel.features import compute_features
     from volskel.io.mesh import TriangleMesh
@@ -69,13 +69,15 @@ def test_features_and_rig_do_not_depend_on_the_cores(monkeypatch):
     mesh = TriangleMesh(V, F)
     bare = Skeleton(S.names, S.positions, S.parents)
     monkeypatch.setenv("OMP_NUM_THREADS", "2")
-    two = compute_features(mesh, grid=32)
+    two = compute_features(mesh, grid=32, symmetry=True)
     w_two = geodesic_weights(V, F, bare, processes=2).toarray()
     monkeypatch.setenv("OMP_NUM_THREADS", "1")
-    one = compute_features(mesh, grid=32)
+    one = compute_features(mesh, grid=32, symmetry=True)
     w_one = geodesic_weights(V, F, bare, processes=1).toarray()
     np.testing.assert_array_equal(one.channels, two.channels)
     np.testing.assert_array_equal(one.faces, two.faces)
+    np.testing.assert_array_equal(one.plane.normal, two.plane.normal)
+    assert (one.plane.offset, one.plane.score) == (two.plane.offset, two.plane.score) and one.plane.symmetric
     np.testing.assert_array_equal(w_one, w_two)
 
 

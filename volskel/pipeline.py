@@ -6,9 +6,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .features import Features, SymmetryPlane, compute_features, detect_symmetry
+from .features import Features, SymmetryPlane, compute_features
 from .io.mesh import TriangleMesh
-from .parallel import Beside
 from .rig import Skeleton
 from .skeleton import ExtractionSettings, extract_skeleton
 from .skeleton.shape import ShapeQuery
@@ -48,10 +47,8 @@ def analyse(mesh: TriangleMesh, grid: int, up: str = "+y", front: str = "+z", ti
     """Features and symmetry plane of a mesh (the part of prediction that does not depend on g)."""
     timer = timer or Timer()
     with timer("features"):
-        feats = compute_features(mesh, grid=grid, up=up, front=front)
-    with timer("symmetry"):
-        plane = detect_symmetry(feats.samples.points)
-    return feats, plane
+        feats = compute_features(mesh, grid=grid, up=up, front=front, symmetry=True)
+    return feats, feats.plane
 
 
 def run_network_and_extract(feats: Features, plane: SymmetryPlane, predictor, granularity: float = DEFAULT_GRANULARITY,
@@ -61,13 +58,6 @@ def run_network_and_extract(feats: Features, plane: SymmetryPlane, predictor, gr
     timer = timer or Timer()
     with timer("network"):
         jp, bp = predictor.predict(feats.channels, granularity, channel_index)
-    return extract(feats, plane, jp, bp, predictor, settings, timer)
-
-
-def extract(feats: Features, plane: SymmetryPlane, jp: np.ndarray, bp: np.ndarray, predictor,
-            settings: ExtractionSettings | None = None, timer: Timer | None = None) -> Prediction:
-    """The skeleton of (N,N,N) joint and bone maps ``jp``, ``bp`` of a mesh's features."""
-    timer = timer or Timer()
     with timer("extraction"):
         canon = extract_skeleton(jp, bp, feats.mask, feats.grid, plane, settings or settings_for(predictor),
                                  shape_query(feats), feats.surface)
@@ -78,17 +68,6 @@ def extract(feats: Features, plane: SymmetryPlane, jp: np.ndarray, bp: np.ndarra
 def predict_skeleton(mesh: TriangleMesh, predictor, granularity: float = DEFAULT_GRANULARITY,
                      settings: ExtractionSettings | None = None, up: str = "+y", front: str = "+z",
                      timer: Timer | None = None) -> Prediction:
-    """The skeleton of a mesh. The same as :func:`analyse` then :func:`run_network_and_extract`,
-    with the symmetry plane found while the network runs when this process has two cores or
-    more (:func:`volskel.parallel.cpu_budget`): the network does not need the plane, and
-    onnxruntime and torch release the GIL."""
     timer = timer or Timer()
-    with timer("features"):
-        feats = compute_features(mesh, grid=predictor.grid, up=up, front=front)
-
-    with Beside() as beside:
-        maps = beside.submit(timer.call, "network", predictor.predict, feats.channels, granularity)
-        with timer("symmetry", beside="network" if beside.pool else None):
-            plane = detect_symmetry(feats.samples.points)
-        jp, bp = maps.result()
-    return extract(feats, plane, jp, bp, predictor, settings, timer)
+    feats, plane = analyse(mesh, predictor.grid, up, front, timer)
+    return run_network_and_extract(feats, plane, predictor, granularity, settings, timer)

@@ -56,18 +56,13 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> None:
 
 
 class Timer:
-    """Collects wall-clock seconds per named stage; ``with timer('sdf'): ...``. A stage run
-    alongside another (``with timer('symmetry', beside='network')``) is reported as such and left
-    out of the total, which stays the wall time of the stages."""
+    """Collects wall-clock seconds per named stage; ``with timer('sdf'): ...``."""
 
     def __init__(self) -> None:
         self.seconds: dict[str, float] = {}
-        self.beside: dict[str, str] = {}
 
     @contextlib.contextmanager
-    def __call__(self, name: str, beside: str | None = None) -> Iterator[None]:
-        if beside:
-            self.beside[name] = beside
+    def __call__(self, name: str) -> Iterator[None]:
         t0 = time.perf_counter()
         try:
             yield
@@ -80,10 +75,9 @@ class Timer:
             return fn(*args, **kwargs)
 
     def report(self, stream=sys.stderr) -> None:
+        total = sum(self.seconds.values())
         for name, s in self.seconds.items():
-            note = f"   (beside the {self.beside[name]})" if name in self.beside else ""
-            print(f"  {name:<22s} {s:7.3f} s{note}", file=stream)
-        total = sum(s for name, s in self.seconds.items() if name not in self.beside)
+            print(f"  {name:<22s} {s:7.3f} s", file=stream)
         print(f"  {'total':<22s} {total:7.3f} s", file=stream)
 
 

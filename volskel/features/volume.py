@@ -17,6 +17,7 @@ from .density import mean_edge_length, vertex_density
 from .diameter import ray_scene, shape_diameter
 from .grid import Grid, grid_for_bounds
 from .sdf import WindingNumber, orient_faces, unsigned_distance, winding_occupancy
+from .symmetry import SymmetryPlane, detect_symmetry
 from .surface import SurfaceSamples, first_per_voxel, orient_normals, sample_surface
 
 CHANNELS = ("sdf", "k1", "k2", "diameter", "density")
@@ -45,6 +46,7 @@ class Features:
         source_vertex: (V,) int64 index of each of those vertices in the input mesh, so that
         ``source_vertex[faces]`` are the oriented faces in the input's indexing. None when loaded
         from an .npz.
+    plane: the mesh's symmetry plane (``symmetry.detect_symmetry`` of the samples), when asked for.
     """
 
     channels: np.ndarray
@@ -60,6 +62,7 @@ class Features:
     scene: object = field(default=None, repr=False)
     source_vertex: np.ndarray | None = field(default=None, repr=False)
     winding: object = field(default=None, repr=False)
+    plane: SymmetryPlane | None = None
 
     @property
     def surface(self) -> np.ndarray:
@@ -86,11 +89,12 @@ class Features:
 
 
 def compute_features(mesh: TriangleMesh, grid: int = 88, up: str = "+y", front: str = "+z",
-                     normalization: Normalization | None = None, seed: int = 0) -> Features:
+                     normalization: Normalization | None = None, seed: int = 0, symmetry: bool = False) -> Features:
     """Normalize a (possibly soup) mesh and compute its (5,N,N,N) features on an N³ grid.
 
     The grid is centred on the normalized bounding box, whose longest side spans N − 8 voxels
     (a margin of GRID_MARGIN = 4 empty voxels each side). Deterministic for a given ``seed``.
+    ``symmetry``: also find the symmetry plane (``Features.plane``), on the helper thread.
     """
     timer = Timer()
     with timer("normalize"):
@@ -110,6 +114,7 @@ def compute_features(mesh: TriangleMesh, grid: int = 88, up: str = "+y", front: 
             surface = np.zeros(g.shape, bool)
             surface.flat[samples.voxel] = True
             tree = cKDTree(samples.points)
+        plane = beside.submit(timer.call, "symmetry", detect_symmetry, samples.points) if symmetry else None
         # the march holds the GIL, and so does libigl's winding number: the march runs in a
         # forked process meanwhile
         distance = Forked(lambda: unsigned_distance(g, tree, surface), g.shape)
@@ -136,10 +141,11 @@ def compute_features(mesh: TriangleMesh, grid: int = 88, up: str = "+y", front: 
         with timer("density"):
             density = vertex_density(vertices, faces, g, edge_length)
         diam = diam.result()
+        plane = plane.result() if symmetry else None
     dsub = SurfaceSamples(samples.points[dpts], samples.normals[dpts], samples.voxel[dpts])
     diameter, _ = dsub.per_voxel_mean(diam, n_vox)
     # a surface voxel whose rays all missed (an open sheet) still marks the surface: use one voxel
     diameter[surface.ravel() & (diameter <= 0)] = g.voxel_size
     channels = np.stack([sdf, k1.reshape(g.shape), k2.reshape(g.shape), diameter.reshape(g.shape), density]).astype(np.float32)
     return Features(channels, inside | surface, g, norm, samples, samples.points[dpts], diam, timer.seconds,
-                    vertices, faces, scene, source_vertex, winding)
+                    vertices, faces, scene, source_vertex, winding, plane)
