@@ -93,3 +93,21 @@ def test_the_command_exits_at_once_with_mains_code_and_complete_files(tmp_path):
     r = subprocess.run([sys.executable, "-m", "volskel", "predict", str(tmp_path / "none.obj")],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and r.stderr.strip() == f"volskel: error: no such file or folder: {tmp_path / 'none.obj'}"
+
+
+@needs_fork
+def test_a_forked_value_is_computed_once_and_an_unread_child_is_reaped(monkeypatch):
+    from volskel.parallel import Forked
+
+    monkeypatch.setenv("OMP_NUM_THREADS", "2")
+    calls = []
+    later = Forked(lambda: np.arange(6.0).reshape(2, 3) + len(calls), (2, 3))
+    calls.append("parent")  # the child forked before this: its value does not see it
+    assert later.pid is not None
+    np.testing.assert_array_equal(later.result(), np.arange(6.0).reshape(2, 3))
+    assert later.result() is later.result()
+    unread = Forked(lambda: np.zeros(4), (4,))
+    pid = unread.pid
+    del unread
+    with pytest.raises(ChildProcessError):
+        os.waitpid(pid, 0)

@@ -70,7 +70,7 @@ class Forked:
     """
 
     def __init__(self, fn: Callable[[], np.ndarray], shape: tuple, dtype=np.float64):
-        self.fn, self.shape, self.dtype, self.pid = fn, tuple(shape), np.dtype(dtype), None
+        self.fn, self.shape, self.dtype, self.pid, self.value = fn, tuple(shape), np.dtype(dtype), None, None
         if not (can_fork() and cpu_budget() > 1):
             return
         self.shared = mmap.mmap(-1, max(1, int(np.prod(self.shape)) * self.dtype.itemsize))  # MAP_SHARED
@@ -93,13 +93,22 @@ class Forked:
         return np.frombuffer(self.shared, self.dtype, int(np.prod(self.shape))).reshape(self.shape)
 
     def result(self) -> np.ndarray:
-        if self.pid is None:
-            return np.asarray(self.fn(), self.dtype).reshape(self.shape)
-        _, status = os.waitpid(self.pid, 0)
-        self.pid = None
-        value = self._view().copy() if status == 0 else None
-        self.shared.close()
-        return value if value is not None else np.asarray(self.fn(), self.dtype).reshape(self.shape)
+        if self.value is None:
+            value = None
+            if self.pid is not None:
+                _, status = os.waitpid(self.pid, 0)
+                self.pid = None
+                value = self._view().copy() if status == 0 else None
+                self.shared.close()
+            self.value = value if value is not None else np.asarray(self.fn(), self.dtype).reshape(self.shape)
+        return self.value
+
+    def __del__(self):  # never asked for (an error came first): reap the child, leave no zombie
+        if self.pid is not None:
+            try:
+                os.waitpid(self.pid, 0)
+            except OSError:
+                pass
 
 
 def forked_rows(row: Callable[[int], np.ndarray], n: int, width: int, processes: int = 2) -> np.ndarray:
