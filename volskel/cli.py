@@ -77,8 +77,11 @@ def run() -> None:
     import threading
 
     code = main()
-    sys.stdout.flush()
-    sys.stderr.flush()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (`volskel ... | head -1`): nothing left to say
+            pass
     busy = any(t is not threading.main_thread() and not t.daemon for t in threading.enumerate())
     if not busy and "multiprocessing" in sys.modules:
         busy = bool(sys.modules["multiprocessing"].active_children())
