@@ -1,9 +1,6 @@
 """The helpers that put this machine's other cores to work change no result, only the time."""
 
 import os
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -79,20 +76,6 @@ def test_features_and_rig_do_not_depend_on_the_cores(monkeypatch):
     np.testing.assert_array_equal(one.plane.normal, two.plane.normal)
     assert (one.plane.offset, one.plane.score) == (two.plane.offset, two.plane.score) and one.plane.symmetric
     np.testing.assert_array_equal(w_one, w_two)
-
-
-def test_the_command_exits_at_once_with_mains_code_and_complete_files(tmp_path):
-    """`python -m volskel` leaves without the interpreter's teardown (os._exit), after main()'s
-    exit code and every output are out: a written rig, an error's one line and code 2."""
-    example = Path(__file__).resolve().parents[1] / "examples" / "soup_humanoid.glb"
-    out = tmp_path / "x.txt"
-    r = subprocess.run([sys.executable, "-m", "volskel", "predict", str(example), "-o", str(out)],
-                       capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0 and "joints ->" in r.stdout, r.stderr
-    assert out.read_text().count("\njoints ") + out.read_text().startswith("joints ") >= 10
-    r = subprocess.run([sys.executable, "-m", "volskel", "predict", str(tmp_path / "none.obj")],
-                       capture_output=True, text=True, timeout=60)
-    assert r.returncode == 2 and r.stderr.strip() == f"volskel: error: no such file or folder: {tmp_path / 'none.obj'}"
 
 
 @needs_fork

@@ -53,6 +53,12 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("volskel: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader left (`volskel score ... | head`): not an error of ours
+        try:  # later writes and the exit's flush go nowhere instead of failing again
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except (OSError, ValueError, AttributeError):  # stdout is not a file (a test's capture)
+            pass
+        return 141  # 128 + SIGPIPE, as a shell reports a pipeline's writer
     except MemoryError:
         print("volskel: error: out of memory (try a smaller --grid)", file=sys.stderr)
         return 2
