@@ -93,14 +93,14 @@ class Forked:
         return np.frombuffer(self.shared, self.dtype, int(np.prod(self.shape))).reshape(self.shape)
 
     def result(self) -> np.ndarray:
-        if self.value is None:
-            value = None
-            if self.pid is not None:
-                _, status = os.waitpid(self.pid, 0)
-                self.pid = None
-                value = self._view().copy() if status == 0 else None
-                self.shared.close()
-            self.value = value if value is not None else np.asarray(self.fn(), self.dtype).reshape(self.shape)
+        if self.value is None and self.pid is not None:
+            _, status = os.waitpid(self.pid, 0)
+            self.pid = None
+            if status == 0:
+                self.value = self._view().copy()
+            self.shared.close()
+        if self.value is None:  # no child, or it failed
+            self.value = np.asarray(self.fn(), self.dtype).reshape(self.shape)
         return self.value
 
     def __del__(self):  # never asked for (an error came first): reap the child, leave no zombie
