@@ -5,7 +5,7 @@ import os
 import numpy as np
 import pytest
 
-from volskel.parallel import Beside, can_fork, cpu_budget, forked_rows
+from volskel.parallel import Beside, can_fork, cores_per_job, cpu_budget, forked_rows
 
 needs_fork = pytest.mark.skipif(not can_fork(), reason="fork-based helpers run on Linux only")
 
@@ -17,6 +17,15 @@ def test_cpu_budget_is_a_jobs_workers_share_when_set(monkeypatch):
     assert cpu_budget() == len(os.sched_getaffinity(0))
     monkeypatch.delenv("OMP_NUM_THREADS")
     assert cpu_budget() == len(os.sched_getaffinity(0))
+
+
+def test_jobs_share_the_cpu_set_not_the_hosts_cores(monkeypatch):
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    monkeypatch.setattr(os, "cpu_count", lambda: 16)  # a container on a big host, limited to 2 CPUs
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    assert [cores_per_job(j) for j in (1, 2, 3)] == [2, 1, 1]
+    monkeypatch.setenv("OMP_NUM_THREADS", "8")
+    assert [cores_per_job(j) for j in (1, 2, 3)] == [8, 4, 2]
 
 
 @needs_fork

@@ -28,6 +28,12 @@ def cpu_budget() -> int:
         return os.cpu_count() or 1
 
 
+def cores_per_job(jobs: int) -> int:
+    """Threads for each of ``jobs`` worker processes: this process's budget shared out, at least 1
+    (the CPU set, not the host's cores: a container limited to 2 of 16 cores gets 1 each for 2)."""
+    return max(1, cpu_budget() // jobs)
+
+
 class Beside:
     """``with Beside() as beside: later = beside.submit(fn, *args)``: ``fn`` runs on one helper
     thread while this one goes on, when this process has a core to spare (:func:`cpu_budget`);

@@ -133,7 +133,9 @@ def _in_processes(work: list, args, jobs: int):
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
-    threads = max(1, (os.cpu_count() or 1) // jobs)
+    from ..parallel import cores_per_job
+
+    threads = cores_per_job(jobs)
     names = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
     saved = {k: os.environ.get(k) for k in names}
     os.environ.update({k: str(threads) for k in names})  # spawned workers read these at start
