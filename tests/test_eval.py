@@ -84,3 +84,21 @@ def test_tuning_never_picks_more_bad_bones_than_the_reference_rigs_have():
     assert pick_best(table) == table[0]
     assert pick_best(table, max_bad_bones=0.002) == table[1]
     assert pick_best(table, max_bad_bones=-1.0) == table[0]  # nothing qualifies: every row is considered
+
+
+def test_tuning_keeps_the_joint_count_near_the_references_on_every_dataset():
+    from volskel.eval.tune import joint_count_error, pick_best
+
+    def row(cd, iou, joints_a, joints_b):
+        return {"cd_j2j": cd, "iou": iou, "per_dataset": {"a": {"joints": joints_a, "ref_joints": 20.0},
+                                                          "b": {"joints": joints_b, "ref_joints": 10.0}}}
+
+    # the lowest CD comes with 2.5x the reference's joints on dataset b, as on STK's seated drivers
+    table = [row(2.0, 0.5, 22, 25), row(2.6, 0.6, 18, 11), row(2.7, 0.7, 24, 8.5), row(3.5, 0.9, 20, 10)]
+    assert joint_count_error(table[0]) == 2.5 and joint_count_error(table[2]) == 1.2
+    assert abs(joint_count_error(row(1, 1, 10, 10)) - 0.5) < 1e-12  # half as many on a
+    assert pick_best(table) == table[2]  # within 5% of 2.6, the better IoU
+    assert pick_best(table, joint_ratio=None) == table[0]
+    # none within 25%: the nearest count is kept
+    far = [row(2.0, 0.5, 60, 30), row(2.5, 0.4, 40, 20)]
+    assert pick_best(far) == far[1]

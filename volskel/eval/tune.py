@@ -6,6 +6,10 @@ mesh) is no higher than the reference rigs' own on the same characters, the lowe
 (the field's headline metric); among the settings within 5% of it, the one with the highest joint
 IoU — CD-J2J alone barely penalizes surplus joints, IoU does, so this picks the accurate setting
 with a sensible joint count, and never one whose fewer, longer bones cut through the air.
+Before all that, a setting must give each dataset a mean joint count within 25% of its reference
+rigs' (as the granularity goal asks of a rig at its own granularity): on the seated STK drivers
+CD-J2J keeps falling as joints multiply, and without the bound the pick had 2–5× the artists'
+joints there (docs/training.md).
 """
 
 from __future__ import annotations
@@ -48,7 +52,7 @@ def tune_extraction(datasets: list, split: str, predictor, granularity: float = 
             canon = extract_skeleton(pred.joint_prob, pred.bone_prob, f_.mask, f_.grid, pred.plane, s, shape_query(f_),
                                      f_.surface)
             skel = canon.with_positions(pred.features.normalization.to_input(canon.positions))
-            scores.append(score_rig(skel, ref, v, f, tol).to_dict() | {"joints": len(skel)})
+            scores.append(score_rig(skel, ref, v, f, tol).to_dict() | {"joints": len(skel), "ref_joints": len(ref)})
         which = [c[0] for c in cached]
         row = {"sigma": sigma, "threshold": t} | mean_over_datasets(scores, which)
         row["per_dataset"] = {str(datasets[d].root): mean_over_datasets([x for x, w in zip(scores, which) if w == d],
@@ -69,9 +73,26 @@ def mean_over_datasets(scores: list[dict], dataset: list[int]) -> dict:
             for k in scores[0]}
 
 
-def pick_best(table: list[dict], slack: float = 0.05, max_bad_bones: float | None = None) -> dict:
+JOINT_COUNT_RATIO = 1.25  # the most a setting's mean joint count may differ from the reference's, as a ratio
+
+
+def joint_count_error(row: dict) -> float:
+    """The worst factor, over the row's datasets, between its mean joint count and the reference
+    rigs' (1.0: equal; 2.0: twice or half as many). A row without per-dataset counts: 1.0."""
+    sets = [r for r in row.get("per_dataset", {}).values() if r.get("ref_joints")]
+    return max((max(r["joints"], 1.0) / r["ref_joints"] for r in sets), key=lambda x: abs(np.log(x)), default=1.0)
+
+
+def pick_best(table: list[dict], slack: float = 0.05, max_bad_bones: float | None = None,
+              joint_ratio: float | None = JOINT_COUNT_RATIO) -> dict:
     """The row of highest joint IoU among those whose CD-J2J is within ``slack`` of the lowest,
-    considering only rows with at most ``max_bad_bones`` bad bones (all rows if none has)."""
+    considering only rows whose mean joint count is within a factor ``joint_ratio`` of the
+    reference's on every dataset (if none is, the nearest row's count) and then only rows with at
+    most ``max_bad_bones`` bad bones (all rows if none has)."""
+    if joint_ratio is not None:
+        error = {id(r): abs(np.log(joint_count_error(r))) for r in table}
+        bound = max(np.log(joint_ratio), min(error.values()))
+        table = [r for r in table if error[id(r)] <= bound + 1e-12]
     if max_bad_bones is not None:
         ok = [r for r in table if r["bad_bones"] <= max_bad_bones + 1e-12]
         table = ok or table
@@ -87,6 +108,6 @@ def save_tuned(model_path: Path, result: dict) -> None:
     meta["extraction"] = {"sigma": result["best"]["sigma"], "threshold": result["best"]["threshold"]}
     meta["extraction_tuning"] = {k: result[k] for k in ("split", "models", "granularity", "reference_bad_bones")} | {
         k: result["best"][k] for k in ("cd_j2j", "mr_ref", "iou", "bad_bones")} | {
-        "per_dataset": {d: {k: r[k] for k in ("cd_j2j", "mr_ref", "iou", "bad_bones", "joints")}
+        "per_dataset": {d: {k: r[k] for k in ("cd_j2j", "mr_ref", "iou", "bad_bones", "joints", "ref_joints")}
                         for d, r in result["best"]["per_dataset"].items()}}
     write_text_atomic(meta_path, json.dumps(meta, indent=1))
