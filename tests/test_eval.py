@@ -86,17 +86,17 @@ def test_tuning_never_picks_more_bad_bones_than_the_reference_rigs_have():
     assert pick_best(table, max_bad_bones=-1.0) == table[0]  # nothing qualifies: every row is considered
 
 
-def test_tuning_keeps_the_joint_count_near_the_references_on_every_dataset():
-    from volskel.eval.tune import joint_count_error, pick_best
+def test_tuning_keeps_the_joint_count_near_the_references():
+    from volskel.eval.tune import joint_count_ratio, pick_best
 
     def row(cd, iou, joints_a, joints_b):
         return {"cd_j2j": cd, "iou": iou, "per_dataset": {"a": {"joints": joints_a, "ref_joints": 20.0},
                                                           "b": {"joints": joints_b, "ref_joints": 10.0}}}
 
-    # the lowest CD comes with 2.5x the reference's joints on dataset b, as on STK's seated drivers
-    table = [row(2.0, 0.5, 22, 25), row(2.6, 0.6, 18, 11), row(2.7, 0.7, 24, 8.5), row(3.5, 0.9, 20, 10)]
-    assert joint_count_error(table[0]) == 2.5 and joint_count_error(table[2]) == 1.2
-    assert abs(joint_count_error(row(1, 1, 10, 10)) - 0.5) < 1e-12  # half as many on a
+    # the lowest CD comes with 2.5x the reference's joints, as on STK's seated drivers at t 0.1
+    table = [row(2.0, 0.5, 50, 25), row(2.6, 0.6, 18, 11), row(2.7, 0.7, 24, 12), row(3.5, 0.9, 20, 10)]
+    assert abs(joint_count_ratio(table[0]) - 2.5) < 1e-12 and abs(joint_count_ratio(table[2]) - 1.2) < 1e-12
+    assert abs(joint_count_ratio(row(1, 1, 10, 20)) - 1.0) < 1e-12  # half on one, twice on the other: balanced
     assert pick_best(table) == table[2]  # within 5% of 2.6, the better IoU
     assert pick_best(table, joint_ratio=None) == table[0]
     # none within 25%: the nearest count is kept

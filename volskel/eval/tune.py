@@ -6,10 +6,12 @@ mesh) is no higher than the reference rigs' own on the same characters, the lowe
 (the field's headline metric); among the settings within 5% of it, the one with the highest joint
 IoU — CD-J2J alone barely penalizes surplus joints, IoU does, so this picks the accurate setting
 with a sensible joint count, and never one whose fewer, longer bones cut through the air.
-Before all that, a setting must give each dataset a mean joint count within 25% of its reference
-rigs' (as the granularity goal asks of a rig at its own granularity): on the seated STK drivers
+Before all that, a setting's joint count must be within 25% of the reference rigs', as the
+geometric mean over datasets of each one's ratio of mean joint counts: on the seated STK drivers
 CD-J2J keeps falling as joints multiply, and without the bound the pick had 2–5× the artists'
-joints there (docs/training.md).
+joints there (docs/training.md). Not on every dataset: at the one granularity tuned for, no setting
+is within 25% on both 0 A.D. and STK (STK's artists rig coarser at the same thickness, a
+difference g cannot express), so the bound balances the sources instead.
 """
 
 from __future__ import annotations
@@ -73,24 +75,24 @@ def mean_over_datasets(scores: list[dict], dataset: list[int]) -> dict:
             for k in scores[0]}
 
 
-JOINT_COUNT_RATIO = 1.25  # the most a setting's mean joint count may differ from the reference's, as a ratio
+JOINT_COUNT_RATIO = 1.25  # the most a setting's joint count may differ from the reference's, as a factor
 
 
-def joint_count_error(row: dict) -> float:
-    """The worst factor, over the row's datasets, between its mean joint count and the reference
-    rigs' (1.0: equal; 2.0: twice or half as many). A row without per-dataset counts: 1.0."""
+def joint_count_ratio(row: dict) -> float:
+    """The row's mean joint count over the reference rigs', per dataset, as the geometric mean
+    over its datasets (1.0: equal; 2.0: twice as many; 0.5: half). Without per-dataset counts: 1.0."""
     sets = [r for r in row.get("per_dataset", {}).values() if r.get("ref_joints")]
-    return max((max(r["joints"], 1.0) / r["ref_joints"] for r in sets), key=lambda x: abs(np.log(x)), default=1.0)
+    return float(np.exp(np.mean([np.log(max(r["joints"], 1.0) / r["ref_joints"]) for r in sets]))) if sets else 1.0
 
 
 def pick_best(table: list[dict], slack: float = 0.05, max_bad_bones: float | None = None,
               joint_ratio: float | None = JOINT_COUNT_RATIO) -> dict:
     """The row of highest joint IoU among those whose CD-J2J is within ``slack`` of the lowest,
-    considering only rows whose mean joint count is within a factor ``joint_ratio`` of the
-    reference's on every dataset (if none is, the nearest row's count) and then only rows with at
-    most ``max_bad_bones`` bad bones (all rows if none has)."""
+    considering only rows whose joint count is within a factor ``joint_ratio`` of the reference's
+    (``joint_count_ratio``; if none is, the nearest row's) and then only rows with at most
+    ``max_bad_bones`` bad bones (all rows if none has)."""
     if joint_ratio is not None:
-        error = {id(r): abs(np.log(joint_count_error(r))) for r in table}
+        error = {id(r): abs(np.log(joint_count_ratio(r))) for r in table}
         bound = max(np.log(joint_ratio), min(error.values()))
         table = [r for r in table if error[id(r)] <= bound + 1e-12]
     if max_bad_bones is not None:
