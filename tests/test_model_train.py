@@ -260,8 +260,9 @@ def test_shipped_configs_load(name):
     if name.startswith("cmp-grid-"):  # the equal-time pair: one recipe, two grids
         assert cfg.net.grid == int(name.rsplit("-", 1)[1]) and cfg.init.endswith("runs/model-v2.pt")
         assert all(f"-{cfg.net.grid}-" in d for d in cfg.train + cfg.val)
-    if name.startswith("cpu-64"):  # the chosen grid, continued from the end of its equal-time run, then long
-        start = {"cpu-64": "runs/cmp-grid-64-final.pt", "cpu-64-long": "runs/cpu-64-final.pt"}[name]
+    if name.startswith("cpu-64"):  # the chosen grid: continued from its equal-time run, then long; or from v2
+        start = {"cpu-64": "runs/cmp-grid-64-final.pt", "cpu-64-long": "runs/cpu-64-final.pt",
+                 "cpu-64-stk": "volskel/weights/model.pt"}[name]
         assert cfg.net.grid == 64 and cfg.init.endswith(start)
         assert all("-64-" in d for d in cfg.train + cfg.val)
     if name in expected:
