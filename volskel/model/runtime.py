@@ -51,20 +51,27 @@ def cpu_has_amx_bf16() -> bool:
 #: Measured on 2-core CPUs at 48³ (bench/backends.py, bench/process.py): importing torch costs
 #: ~1.6 s more than onnxruntime; with AMX-BF16, torch's bf16 forward pass saves ~0.29 s a mesh
 #: over onnxruntime's fp32 (0.077 s against 0.365 s); without AMX, bf16 torch is slower than
-#: onnxruntime, so onnxruntime is never worse.
+#: onnxruntime, so onnxruntime is never worse. A process with one core (a `--jobs 2` worker on 2
+#: cores) is slower with torch: 10 meshes to .glb took 1.90 and 2.34 s a mesh against
+#: onnxruntime's 1.12 and 1.19 (AMX-BF16 Xeon, 2026-12-18), so torch needs two cores or more.
 TORCH_IMPORT_EXTRA_S = 1.6
 TORCH_BF16_SAVING_S = 0.29
 #: What a dataset evaluation or the viewer's slider asks of one process: many forward passes.
 MANY_PASSES = 1000
 
 
-def auto_backend(meshes: int = 1, torch_installed: bool | None = None, amx: bool | None = None) -> str:
-    """The backend with the lower total cost for ``meshes`` meshes in one process: torch only
-    when it is installed, the CPU has AMX-BF16, and the forward passes it saves pay for its
-    import (meshes × 0.29 s > 1.6 s: from 6 meshes on); onnxruntime otherwise."""
+def auto_backend(meshes: int = 1, torch_installed: bool | None = None, amx: bool | None = None,
+                 cores: int | None = None) -> str:
+    """The backend with the lower total cost for ``meshes`` meshes in one process with ``cores``
+    threads (default: ``cpu_budget()``): torch only when it is installed, the CPU has AMX-BF16,
+    the process has 2 cores or more, and the forward passes it saves pay for its import
+    (meshes × 0.29 s > 1.6 s: from 6 meshes on); onnxruntime otherwise."""
+    from ..parallel import cpu_budget
+
     torch_installed = torch_available() if torch_installed is None else torch_installed
     amx = cpu_has_amx_bf16() if amx is None else amx
-    if torch_installed and amx and meshes * TORCH_BF16_SAVING_S > TORCH_IMPORT_EXTRA_S:
+    cores = cpu_budget() if cores is None else cores
+    if torch_installed and amx and cores >= 2 and meshes * TORCH_BF16_SAVING_S > TORCH_IMPORT_EXTRA_S:
         return "torch"
     return "onnx"
 
@@ -91,7 +98,7 @@ class Predictor:
             twin = path.with_suffix(".pt")
             if path.suffix in (".pt", ".pth"):
                 backend = "torch"
-            elif twin.is_file() and (auto_backend(meshes) == "torch" or (device == "cuda" and torch_available())):
+            elif twin.is_file() and (auto_backend(meshes, cores=threads) == "torch" or (device == "cuda" and torch_available())):
                 backend, path = "torch", twin
             else:
                 backend = "onnx"
