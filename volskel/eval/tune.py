@@ -92,9 +92,9 @@ def pick_best(table: list[dict], slack: float = 0.05, max_bad_bones: float | Non
     (``joint_count_ratio``; if none is, the nearest row's) and then only rows with at most
     ``max_bad_bones`` bad bones (all rows if none has)."""
     if joint_ratio is not None:
-        error = {id(r): abs(np.log(joint_count_ratio(r))) for r in table}
-        bound = max(np.log(joint_ratio), min(error.values()))
-        table = [r for r in table if error[id(r)] <= bound + 1e-12]
+        errors = [abs(np.log(joint_count_ratio(r))) for r in table]
+        bound = max(np.log(joint_ratio), min(errors))
+        table = [r for r, e in zip(table, errors) if e <= bound + 1e-12]
     if max_bad_bones is not None:
         ok = [r for r in table if r["bad_bones"] <= max_bad_bones + 1e-12]
         table = ok or table

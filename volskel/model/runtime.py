@@ -98,7 +98,8 @@ class Predictor:
             twin = path.with_suffix(".pt")
             if path.suffix in (".pt", ".pth"):
                 backend = "torch"
-            elif twin.is_file() and (auto_backend(meshes, cores=threads) == "torch" or (device == "cuda" and torch_available())):
+            elif twin.is_file() and (auto_backend(meshes, cores=threads) == "torch"
+                                     or (device == "cuda" and torch_available())):
                 backend, path = "torch", twin
             else:
                 backend = "onnx"
