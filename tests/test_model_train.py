@@ -213,13 +213,14 @@ def test_onnx_matches_torch(tiny_shards, tmp_path):
     assert Predictor(tmp_path / "m.onnx").backend == "onnx"
     auto = Predictor(tmp_path / "m.onnx", meshes=20, threads=2)
     assert (auto.backend, auto.path) == (("torch", ckpt) if cpu_has_amx_bf16() else ("onnx", tmp_path / "m.onnx"))
-    assert Predictor(tmp_path / "m.onnx", meshes=20, threads=1).backend == "onnx"
+    assert Predictor(tmp_path / "m.onnx", meshes=2, threads=1).backend == "onnx"
     j3, _ = Predictor(tmp_path / "m.onnx", backend="torch").predict(feats, 0.03)
     assert np.abs(j3 - j1).max() < 2e-2
     # the rule: torch only with AMX and enough meshes to pay for importing it
     assert [auto_backend(n, True, True, 2) for n in (1, 5, 6, 50)] == ["onnx", "onnx", "torch", "torch"]
     assert auto_backend(50, True, False, 2) == auto_backend(50, False, True, 2) == "onnx"
-    assert auto_backend(50, True, True, 1) == "onnx"  # a --jobs worker with one core
+    # a --jobs worker with one core saves twice as much a mesh: torch pays from 3 meshes
+    assert [auto_backend(n, True, True, 1) for n in (2, 3, 10)] == ["onnx", "torch", "torch"]
 
 
 def test_two_process_gloo_training(tiny_shards):

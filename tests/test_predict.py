@@ -126,6 +126,25 @@ def test_names_option_and_bones_of_the_shipped_models_rig(tmp_path, run_cli, cap
     assert stop.value.code == 2 and "--names" in err and len(err.strip().splitlines()) == 1
 
 
+def test_jobs_workers_take_their_share_of_the_cores(monkeypatch, tiny_model):
+    """Each of 2 workers gets half of a 4-core budget, in the variables its libraries read (not the
+    whole machine each, as when the share was set around the pool's creation, before
+    ProcessPoolExecutor had started its processes)."""
+    import argparse
+    import os
+
+    from volskel.commands.predict import worker_pool
+    from volskel.parallel import cpu_budget
+
+    monkeypatch.setenv("OMP_NUM_THREADS", "4")
+    args = argparse.Namespace(weights=str(tiny_model), backend="onnx", device="cpu")
+    with worker_pool(args, jobs=2, meshes=4) as pool:
+        seen = [pool.submit(os.getenv, "OMP_NUM_THREADS").result() for _ in range(4)]
+        budget = pool.submit(cpu_budget).result()
+        threads = pool.submit(torch.get_num_threads).result()  # torch's first import there
+    assert seen == ["2"] * 4 and budget == 2 and threads == 2
+
+
 def test_batch_in_processes_writes_the_same_files(tmp_path, run_cli, tiny_model, example):
     folder = tmp_path / "in"
     folder.mkdir()

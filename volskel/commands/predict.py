@@ -104,8 +104,17 @@ _PREDICTOR = None  # one per process: the batch's worker state
 _ARGS = None
 
 
+#: the thread-count settings a --jobs worker's libraries read at import (OpenMP, MKL, OpenBLAS)
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+
+
 def _start_worker(args, meshes: int, threads: int | None) -> None:
-    """Load the model once in this process (the batch, or one of its --jobs workers)."""
+    """Load the model once in this process (the batch, or one of its --jobs workers, which first
+    takes its share of the cores: ``threads``, before numpy, onnxruntime or torch is imported)."""
+    if threads is not None:
+        # set here, not in the parent around the pool's creation: ProcessPoolExecutor starts its
+        # processes at the first submit, when the parent's variables would be back as they were
+        os.environ.update({k: str(threads) for k in THREAD_VARIABLES})
     from ..model.runtime import Predictor
 
     global _PREDICTOR, _ARGS
@@ -127,28 +136,22 @@ def _rig_one(item) -> tuple[str, str | None]:
         return src.name, f"internal error: {type(exc).__name__}: {exc}"
 
 
-def _in_processes(work: list, args, jobs: int):
-    """Rig ``work`` in ``jobs`` processes, each with cores/jobs threads (numpy, onnxruntime,
-    torch), so a folder uses every core without oversubscribing them; results in input order."""
+def worker_pool(args, jobs: int, meshes: int):
+    """``jobs`` spawned processes that each load the model once, for ``meshes`` meshes in all,
+    with this process's cores shared out among them (numpy, onnxruntime and torch threads), so a
+    folder uses every core without oversubscribing them."""
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
     from ..parallel import cores_per_job
 
-    threads = cores_per_job(jobs)
-    names = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
-    saved = {k: os.environ.get(k) for k in names}
-    os.environ.update({k: str(threads) for k in names})  # spawned workers read these at start
-    try:
-        pool = ProcessPoolExecutor(jobs, mp_context=mp.get_context("spawn"), initializer=_start_worker,
-                                   initargs=(args, -(-len(work) // jobs), threads))
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-    with pool:
+    return ProcessPoolExecutor(jobs, mp_context=mp.get_context("spawn"), initializer=_start_worker,
+                               initargs=(args, -(-meshes // jobs), cores_per_job(jobs)))
+
+
+def _in_processes(work: list, args, jobs: int):
+    """Rig ``work`` in :func:`worker_pool`'s processes; results in input order."""
+    with worker_pool(args, jobs, len(work)) as pool:
         yield from pool.map(_rig_one, work)
 
 

@@ -48,14 +48,13 @@ def cpu_has_amx_bf16() -> bool:
     return False
 
 
-#: Measured on 2-core CPUs at 48³ (bench/backends.py, bench/process.py): importing torch costs
-#: ~1.6 s more than onnxruntime; with AMX-BF16, torch's bf16 forward pass saves ~0.29 s a mesh
-#: over onnxruntime's fp32 (0.077 s against 0.365 s); without AMX, bf16 torch is slower than
-#: onnxruntime, so onnxruntime is never worse. A process with one core (a `--jobs 2` worker on 2
-#: cores) is slower with torch: 10 meshes to .glb took 1.90 and 2.34 s a mesh against
-#: onnxruntime's 1.12 and 1.19 (AMX-BF16 Xeon, 2026-12-18), so torch needs two cores or more.
+#: Measured at 48³ (bench/backends.py, bench/process.py; AMX-BF16 Xeon, 2 cores, 2026-12-18):
+#: importing torch and loading its model costs ~1.6 s more than onnxruntime's; with AMX-BF16,
+#: torch's bf16 forward pass saves ~0.58 core-seconds a mesh over onnxruntime's fp32 (1 thread:
+#: 0.14 s against 0.71 s; 2 threads: 0.08 s against 0.37 s). Without AMX, bf16 torch is slower
+#: than onnxruntime, so onnxruntime is never worse.
 TORCH_IMPORT_EXTRA_S = 1.6
-TORCH_BF16_SAVING_S = 0.29
+TORCH_BF16_SAVING_CORE_S = 0.58
 #: What a dataset evaluation or the viewer's slider asks of one process: many forward passes.
 MANY_PASSES = 1000
 
@@ -64,14 +63,14 @@ def auto_backend(meshes: int = 1, torch_installed: bool | None = None, amx: bool
                  cores: int | None = None) -> str:
     """The backend with the lower total cost for ``meshes`` meshes in one process with ``cores``
     threads (default: ``cpu_budget()``): torch only when it is installed, the CPU has AMX-BF16,
-    the process has 2 cores or more, and the forward passes it saves pay for its import
-    (meshes × 0.29 s > 1.6 s: from 6 meshes on); onnxruntime otherwise."""
+    and the forward passes it saves pay for its import (meshes × 0.58 s / cores > 1.6 s: from 3
+    meshes on with one core, 6 with two); onnxruntime otherwise."""
     from ..parallel import cpu_budget
 
     torch_installed = torch_available() if torch_installed is None else torch_installed
     amx = cpu_has_amx_bf16() if amx is None else amx
     cores = cpu_budget() if cores is None else cores
-    if torch_installed and amx and cores >= 2 and meshes * TORCH_BF16_SAVING_S > TORCH_IMPORT_EXTRA_S:
+    if torch_installed and amx and meshes * TORCH_BF16_SAVING_CORE_S / max(cores, 1) > TORCH_IMPORT_EXTRA_S:
         return "torch"
     return "onnx"
 
@@ -150,6 +149,8 @@ class Predictor:
                 raise MissingDependencyError("the torch backend needs PyTorch: pip install 'volskel[train]'") from exc
             from ..train.loop import load_model
 
+            if threads:
+                torch.set_num_threads(threads)
             self.torch = torch
             self.model = load_model(path, device).to(memory_format=torch.channels_last_3d)
             self.grid = self.model.cfg.grid
