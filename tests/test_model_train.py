@@ -258,7 +258,7 @@ def test_shipped_configs_load(name):
                 "ablation-sdf-only": (4, [0], True), "ablation-no-granularity": (4, None, False)}
     # the granularity fine-tune and the runs from model v2 read log2(g / 0.02); the recipes that
     # reproduce model v1 read raw g
-    from_v2 = name == "cpu-48-thickness" or name.startswith(("cmp-grid-", "cpu-64"))
+    from_v2 = name in ("cpu-48-thickness", "cpu-48-stk") or name.startswith(("cmp-grid-", "cpu-64"))
     assert cfg.net.granularity_encoding == ("log" if from_v2 else "raw")
     if name.startswith("cmp-grid-"):  # the equal-time pair: one recipe, two grids
         assert cfg.net.grid == int(name.rsplit("-", 1)[1]) and cfg.init.endswith("runs/model-v2.pt")
@@ -268,6 +268,9 @@ def test_shipped_configs_load(name):
                  "cpu-64-stk": "volskel/weights/model.pt"}[name]
         assert cfg.net.grid == 64 and cfg.init.endswith(start)
         assert all("-64-" in d for d in cfg.train + cfg.val)
+    if name == "cpu-48-stk":  # the shipped model at its own grid, STK rigs in the mix
+        assert cfg.net.grid == 48 and cfg.init.endswith("volskel/weights/model.pt")
+        assert all("-48-" in d for d in cfg.train + cfg.val) and any("stk" in d for d in cfg.train)
     if name in expected:
         assert (cfg.net.modules, cfg.channels, cfg.net.use_granularity) == expected[name]
 
