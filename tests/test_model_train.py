@@ -256,10 +256,15 @@ def test_shipped_configs_load(name):
     assert cfg.net.grid in (48, 64, 88) and cfg.train and cfg.val
     expected = {"ablation-1-module": (1, None, True), "ablation-2-modules": (2, None, True),
                 "ablation-sdf-only": (4, [0], True), "ablation-no-granularity": (4, None, False)}
-    # the granularity fine-tune and the runs from model v2 read log2(g / 0.02); the recipes that
-    # reproduce model v1 read raw g
-    from_v2 = name in ("cpu-48-thickness", "cpu-48-stk") or name.startswith(("cmp-grid-", "cpu-64"))
-    assert cfg.net.granularity_encoding == ("log" if from_v2 else "raw")
+    # the granularity fine-tune, the runs from model v2 and the width pair read log2(g / 0.02);
+    # the recipes that reproduce model v1 read raw g
+    log_g = name in ("cpu-48-thickness", "cpu-48-stk") or name.startswith(("cmp-", "cpu-64"))
+    assert cfg.net.granularity_encoding == ("log" if log_g else "raw")
+    if name == "cmp-width-12":  # the equal-time pair: the same recipe, wider, fewer steps
+        narrow = load_config("cmp-width-8")
+        assert (narrow.net.widths, cfg.net.widths) == ([8, 16, 24, 36], [12, 24, 36, 54])
+        assert (narrow.train, narrow.repeat, narrow.val, narrow.init) == (cfg.train, cfg.repeat, cfg.val, cfg.init)
+        assert cfg.init is None and 1.4 < narrow.steps / cfg.steps < 1.6
     if name.startswith("cmp-grid-"):  # the equal-time pair: one recipe, two grids
         assert cfg.net.grid == int(name.rsplit("-", 1)[1]) and cfg.init.endswith("runs/model-v2.pt")
         assert all(f"-{cfg.net.grid}-" in d for d in cfg.train + cfg.val)
