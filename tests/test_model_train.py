@@ -264,7 +264,7 @@ def test_shipped_configs_load(name):
         narrow = load_config("cmp-width-8")
         assert (narrow.net.widths, cfg.net.widths) == ([8, 16, 24, 36], [12, 24, 36, 54])
         assert (narrow.train, narrow.repeat, narrow.val, narrow.init) == (cfg.train, cfg.repeat, cfg.val, cfg.init)
-        assert cfg.init is None and 1.4 < narrow.steps / cfg.steps < 1.6
+        assert cfg.init is None and 1.2 < narrow.steps / cfg.steps < 1.6  # their measured step-time ratio
     if name.startswith("cmp-grid-"):  # the equal-time pair: one recipe, two grids
         assert cfg.net.grid == int(name.rsplit("-", 1)[1]) and cfg.init.endswith("runs/model-v2.pt")
         assert all(f"-{cfg.net.grid}-" in d for d in cfg.train + cfg.val)
