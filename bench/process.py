@@ -1,7 +1,7 @@
 """Whole-process timings, as a user times them: start to exit, repeated, median and spread.
 
     python bench/process.py [--mesh M] [--repeat 5] [--backend auto|onnx|torch] [--batch 20] [--jobs 2]
-                            [--checkout DIR]
+                            [--checkout DIR] [--subdivide F]
 
 Times ``volskel --help``, one mesh to .txt, one mesh to .glb (skinned), and a batch of BATCH
 copies of the mesh to .glb (per mesh, with ``--jobs`` processes), each after one warm-up run;
@@ -9,7 +9,9 @@ prints the median and the min–max of the runs, the stages of one prediction (`
 heaviest imports of the predict command (``python -X importtime``). ``--checkout DIR`` times
 another checkout of volskel (e.g. ``git worktree add /tmp/before HEAD~1``) with this Python: its
 processes run in DIR with DIR first on the path, since ``python -m volskel`` finds the package in
-the working directory before the installed one.
+the working directory before the installed one. ``--subdivide F`` times a denser copy of the mesh:
+the first fraction F of its faces split in four (trimesh), e.g. a 20k-vertex character from a
+smaller one.
 """
 
 import argparse
@@ -48,6 +50,7 @@ def main():
     ap.add_argument("--batch", type=int, default=20)
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--checkout", default=str(ROOT), help="the volskel checkout to time (default: this one)")
+    ap.add_argument("--subdivide", type=float, default=0.0, help="split the first fraction F of the faces in four")
     args = ap.parse_args()
     exe = [sys.executable, "-m", "volskel"]
     checkout = Path(args.checkout).resolve()
@@ -55,6 +58,15 @@ def main():
     where = {"cwd": checkout, "env": env}
     tmp = Path(tempfile.mkdtemp())
     mesh = Path(args.mesh).resolve()
+    if args.subdivide > 0:
+        import numpy as np
+        import trimesh
+
+        m = trimesh.load(mesh, force="mesh", process=False)
+        m = m.subdivide(face_index=np.arange(int(args.subdivide * len(m.faces))))
+        mesh = tmp / f"{mesh.stem}_dense.obj"
+        m.export(mesh)
+        print(f"{mesh.name}: {len(m.vertices)} vertices, {len(m.faces)} faces")
     print(f"volskel in {checkout}")
     report("volskel --help", timed(exe + ["--help"], args.repeat, **where))
     for ext in ("txt", "glb"):
