@@ -1,13 +1,14 @@
-"""The network's forward pass under onnxruntime's thread settings: intra-op threads × spinning.
+"""The network's forward pass per backend and thread count: onnxruntime (spinning on, as the
+runtime runs it, and off), OpenVINO when installed, torch with ``--torch``.
 
-    python bench/network.py [--weights model.onnx] [--mesh M] [--repeat 7] [--threads 1 2]
+    python bench/network.py [--weights model.onnx] [--mesh M] [--repeat 7] [--threads 1 2] [--torch]
 
 Prints the median (min–max) seconds of one forward pass on the mesh's features for each
-setting, and whether the maps are bit-identical to the first setting's (they should be: the
-settings change the schedule, not the arithmetic). The runtime keeps onnxruntime's spinning
-and sets the intra-op threads to this process's cores (``volskel/model/runtime.py``). On a
-shared 2-core VM the spinning setting won or lost by up to 0.2 s from one minute to the next,
-so compare settings within one run of this script, never across runs.
+variant, and the largest difference of its maps from onnxruntime's first (0 for the thread and
+spinning settings, which change the schedule, not the arithmetic; rounding for OpenVINO, bf16
+rounding for torch on an AMX CPU). The variants run interleaved, one pass of each in turn: on a
+shared 2-core VM the speed drifts by 20% or more within minutes, so only passes timed side by
+side compare.
 """
 
 import argparse
@@ -22,7 +23,7 @@ import onnxruntime as ort
 from volskel.features import compute_features
 from volskel.io.mesh import load_mesh
 from volskel.model.inputs import network_input
-from volskel.model.runtime import shipped_model_path
+from volskel.model.runtime import Predictor, openvino_available, shipped_model_path
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -33,31 +34,42 @@ def main():
     ap.add_argument("--mesh", default=str(ROOT / "examples" / "soup_humanoid.glb"))
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--threads", type=int, nargs="+", default=sorted({1, os.cpu_count() or 1}))
+    ap.add_argument("--torch", action="store_true", help="also time the torch backend (its .pt twin)")
     args = ap.parse_args()
-    probe = ort.InferenceSession(args.weights, providers=["CPUExecutionProvider"])
-    grid = int(probe.get_inputs()[0].shape[2])
-    feats = compute_features(load_mesh(args.mesh), grid=grid)
+    probe = Predictor(args.weights, backend="onnx")
+    feats = compute_features(load_mesh(args.mesh), grid=probe.grid)
     feed = {"features": network_input(feats.channels)[None].astype(np.float32),
             "granularity": np.array([0.02], np.float32)}
-    print(f"{Path(args.weights).name} at {grid}³ on {Path(args.mesh).name}, {os.cpu_count()} CPUs, "
+    print(f"{Path(args.weights).name} at {probe.grid}³ on {Path(args.mesh).name}, {os.cpu_count()} CPUs, "
           f"onnxruntime {ort.__version__}")
-    reference = None
+    variants = {}
     for threads in args.threads:
         for spinning in (True, False):
             opts = ort.SessionOptions()
             opts.intra_op_num_threads = threads
             opts.add_session_config_entry("session.intra_op.allow_spinning", "1" if spinning else "0")
             session = ort.InferenceSession(args.weights, opts, providers=["CPUExecutionProvider"])
-            maps = session.run(None, feed)  # warm-up
-            seconds = []
-            for _ in range(args.repeat):
-                t0 = time.perf_counter()
-                session.run(None, feed)
-                seconds.append(time.perf_counter() - t0)
-            reference = maps if reference is None else reference
-            same = all(np.array_equal(a, b) for a, b in zip(reference, maps))
-            print(f"  threads {threads}  spinning {'on ' if spinning else 'off'}  median {statistics.median(seconds):.3f} s"
-                  f"  (min {min(seconds):.3f}, max {max(seconds):.3f}, n={len(seconds)})  same maps: {same}")
+            variants[f"onnxruntime  threads {threads}  spinning {'on ' if spinning else 'off'}"] = (
+                lambda s=session: s.run(None, feed))
+        if openvino_available():
+            p = Predictor(args.weights, backend="openvino", threads=threads)
+            variants[f"openvino     threads {threads}"] = lambda p=p: p.predict(feats.channels)
+        if args.torch:
+            p = Predictor(args.weights, backend="torch", threads=threads)
+            variants[f"torch        threads {threads}"] = lambda p=p: p.predict(feats.channels)
+    maps = {name: run() for name, run in variants.items()}  # warm-up, and the maps compared
+    seconds = {name: [] for name in variants}
+    for _ in range(args.repeat):
+        for name, run in variants.items():
+            t0 = time.perf_counter()
+            run()
+            seconds[name].append(time.perf_counter() - t0)
+    reference = next(iter(maps.values()))
+    for name, s in seconds.items():
+        diff = max(float(np.abs(np.asarray(a, np.float32).squeeze() - np.asarray(b).squeeze()).max())
+                   for a, b in zip(maps[name], reference))
+        print(f"  {name:38s} median {statistics.median(s):.3f} s  (min {min(s):.3f}, max {max(s):.3f}, n={len(s)})"
+              f"  max |Δ| from onnxruntime {diff:.1e}")
 
 
 if __name__ == "__main__":

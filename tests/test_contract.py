@@ -11,6 +11,8 @@ import numpy as np
 import pytest
 import trimesh
 
+from volskel.model.runtime import openvino_available
+
 torch = pytest.importorskip("torch")
 
 
@@ -235,6 +237,11 @@ def test_bad_models_devices_and_ports(tmp_path):
     assert_one_line_error(code, err, "cannot load the model")
     code, _, err = volskel("predict", tri, "--device", "cuda", "--backend", "onnx")
     assert_one_line_error(code, err, "cuda")
+    if openvino_available():
+        code, _, err = volskel("predict", tri, "--weights", tmp_path / "garbage.onnx", "--backend", "openvino")
+        assert_one_line_error(code, err, "cannot load the model")
+        code, _, err = volskel("predict", tri, "--device", "cuda", "--backend", "openvino")
+        assert_one_line_error(code, err, "cpu")
     code, _, err = volskel("serve", "--port", "99999", "--no-browser")
     assert_one_line_error(code, err, "--port")
     with socket.socket() as busy:
@@ -251,9 +258,10 @@ def test_export_onnx_without_torch_says_what_to_install(run_cli, monkeypatch, tm
     assert code == 2 and "pip install 'volskel[train]'" in err
 
 
-def test_the_same_input_gives_the_same_rig_and_both_backends_agree(tmp_path):
+def test_the_same_input_gives_the_same_rig_and_the_backends_agree(tmp_path):
     """Two runs write identical files (before: 38, 38 and 36 joints); the shipped model on torch
-    and on onnxruntime gives the same tree, joints within a tenth of a voxel."""
+    and on onnxruntime gives the same tree, joints within a tenth of a voxel; on OpenVINO (fp32
+    like onnxruntime) within a thousandth."""
     from volskel.io.rignet import read_rignet
 
     example = Path(__file__).resolve().parents[1] / "examples" / "soup_humanoid.glb"
@@ -271,6 +279,12 @@ def test_the_same_input_gives_the_same_rig_and_both_backends_agree(tmp_path):
     grid = model_meta()["net"]["grid"]
     voxel = np.ptp(a.positions, axis=0).max() / (grid - 2 * GRID_MARGIN)  # the model spans this many voxels
     assert np.abs(a.positions - b.positions).max() < 0.1 * voxel
+    if openvino_available():
+        code, _, err = volskel("predict", example, "-o", tmp_path / "v.txt", "--backend", "openvino")
+        assert code == 0, err
+        c = read_rignet(tmp_path / "v.txt")
+        assert c.names == b.names and list(c.parents) == list(b.parents)
+        assert np.abs(c.positions - b.positions).max() < 1e-3 * voxel
 
 
 def test_help_and_argument_errors_load_no_heavy_library():

@@ -222,7 +222,8 @@ def register(sub, common) -> None:
                    help=f"skeleton detail, 0..1: smaller gives more joints in thin parts (default {DEFAULT_GRANULARITY})")
     p.add_argument("--preview", action="store_true", help="also write a PNG of the rig (front and side)")
     p.add_argument("--weights", help="a model (.onnx, or .pt with torch); default: the shipped model")
-    p.add_argument("--backend", choices=["auto", "onnx", "torch"], default="auto")
+    p.add_argument("--backend", choices=["auto", "onnx", "openvino", "torch"], default="auto",
+                   help="the network's runtime (default auto: the one of lower total cost; see the README)")
     p.add_argument("--device", choices=["cpu", "cuda"], default="cpu")
     p.add_argument("--no-skin", dest="skin", action="store_false", help="write the GLB without skin weights")
     p.add_argument("--jobs", type=int_at_least(1), default=1,

@@ -52,7 +52,9 @@ def detect_symmetry(points: np.ndarray, tolerance: float = MATCH_TOLERANCE, iter
     tree = cKDTree(p)
     plane = SymmetryPlane(np.array([1.0, 0.0, 0.0]), 0.0, 0.0, False)
     for _ in range(iterations):
-        dist, idx = tree.query(plane.reflect(p), workers=-1)
+        # only matches within 4 × tolerance count: the bound lets the tree give up on far points
+        # (a mirror image off the surface), the same matches in a fraction of the time
+        dist, idx = tree.query(plane.reflect(p), distance_upper_bound=4 * tolerance, workers=-1)
         ok = (dist < 4 * tolerance) & (np.abs(plane.side(p)) > tolerance)
         if ok.sum() < 50:
             break
@@ -65,6 +67,6 @@ def detect_symmetry(points: np.ndarray, tolerance: float = MATCH_TOLERANCE, iter
             break
         offset = float(np.median(0.5 * (a + b) @ normal))
         plane = SymmetryPlane(normal, offset, 0.0, False)
-    dist, _ = tree.query(plane.reflect(p), workers=-1)
+    dist, _ = tree.query(plane.reflect(p), distance_upper_bound=tolerance, workers=-1)
     score = float(np.mean(dist < tolerance))
     return SymmetryPlane(plane.normal, plane.offset, score, score >= SYMMETRIC_SCORE)

@@ -1,4 +1,5 @@
-"""Run the network on CPU (or CUDA): onnxruntime by default (no torch needed), torch optionally."""
+"""Run the network on CPU (or CUDA): onnxruntime by default (no torch needed), OpenVINO or torch
+when installed."""
 
 from __future__ import annotations
 
@@ -35,6 +36,13 @@ def torch_available() -> bool:
     return importlib.util.find_spec("torch") is not None
 
 
+def openvino_available() -> bool:
+    """Whether OpenVINO is installed (``pip install 'volskel[openvino]'``), without importing it."""
+    import importlib.util
+
+    return importlib.util.find_spec("openvino") is not None
+
+
 @functools.cache  # the CPU does not change; the training loop asks every step
 def cpu_has_amx_bf16() -> bool:
     """Whether this CPU multiplies bf16 in hardware (Linux /proc/cpuinfo flag ``amx_bf16``)."""
@@ -52,19 +60,24 @@ def cpu_has_amx_bf16() -> bool:
 #: importing torch and loading its model costs ~1.6 s more than onnxruntime's; with AMX-BF16,
 #: torch's bf16 forward pass saves ~0.58 core-seconds a mesh over onnxruntime's fp32 (1 thread:
 #: 0.14 s against 0.71 s; 2 threads: 0.08 s against 0.37 s). Without AMX, bf16 torch is slower
-#: than onnxruntime, so onnxruntime is never worse.
+#: than onnxruntime (35 s against 0.5 s on an AVX2 EPYC), so it is never chosen there.
 TORCH_IMPORT_EXTRA_S = 1.6
 TORCH_BF16_SAVING_CORE_S = 0.58
+#: OpenVINO's fp32 forward pass takes half of onnxruntime's on an AVX2 AMD EPYC (bench/network.py,
+#: interleaved: 0.38 against 0.77 s on one thread, 0.24 against 0.47 s on two), and its import and
+#: compilation (~0.35 s against onnxruntime's ~0.08 s) run while the mesh is read and its features
+#: computed: a single mesh was 0.07-0.10 s faster start to exit, a batch or the viewer's slider
+#: saves ~0.4 core-seconds a pass. So when installed it is the default fp32 CPU backend.
 #: What a dataset evaluation or the viewer's slider asks of one process: many forward passes.
 MANY_PASSES = 1000
 
 
 def auto_backend(meshes: int = 1, torch_installed: bool | None = None, amx: bool | None = None,
-                 cores: int | None = None) -> str:
+                 cores: int | None = None, openvino_installed: bool | None = None) -> str:
     """The backend with the lower total cost for ``meshes`` meshes in one process with ``cores``
     threads (default: ``cpu_budget()``): torch only when it is installed, the CPU has AMX-BF16,
     and the forward passes it saves pay for its import (meshes × 0.58 s / cores > 1.6 s: from 3
-    meshes on with one core, 6 with two); onnxruntime otherwise."""
+    meshes on with one core, 6 with two); else OpenVINO when installed; else onnxruntime."""
     from ..parallel import cpu_budget
 
     torch_installed = torch_available() if torch_installed is None else torch_installed
@@ -72,18 +85,19 @@ def auto_backend(meshes: int = 1, torch_installed: bool | None = None, amx: bool
     cores = cpu_budget() if cores is None else cores
     if torch_installed and amx and meshes * TORCH_BF16_SAVING_CORE_S / max(cores, 1) > TORCH_IMPORT_EXTRA_S:
         return "torch"
-    return "onnx"
+    openvino_installed = openvino_available() if openvino_installed is None else openvino_installed
+    return "openvino" if openvino_installed else "onnx"
 
 
 class Predictor:
     """predict(channels (5,N,N,N), granularity) -> joint (N,N,N), bone (N,N,N) float32 probabilities.
 
-    ``weights``: an .onnx file (onnxruntime) or a .pt checkpoint (torch); None = the shipped model.
-    ``backend``: 'onnx' | 'torch' | 'auto'. With 'auto', a .pt runs on torch, and an .onnx with a
-    .pt twin beside it runs on the backend of lower total cost for ``meshes`` meshes
-    (:func:`auto_backend`): onnxruntime for a single mesh, torch for a batch on a CPU with
-    AMX-BF16. The base install (no torch) predicts with onnxruntime alone. ``device``: 'cpu' |
-    'cuda' (torch when installed: onnxruntime builds rarely have CUDA).
+    ``weights``: an .onnx file (onnxruntime or OpenVINO) or a .pt checkpoint (torch); None = the
+    shipped model. ``backend``: 'onnx' | 'openvino' | 'torch' | 'auto'. With 'auto', a .pt runs on
+    torch, and an .onnx runs on the backend of lower total cost for ``meshes`` meshes
+    (:func:`auto_backend`): torch (its .pt twin beside it) for a batch on a CPU with AMX-BF16,
+    else OpenVINO when installed, else onnxruntime (the base install). ``device``: 'cpu' | 'cuda'
+    (torch when installed: onnxruntime builds rarely have CUDA; OpenVINO runs on the CPU here).
     """
 
     def __init__(self, weights: str | os.PathLike | None = None, backend: str = "auto", device: str = "cpu",
@@ -101,7 +115,14 @@ class Predictor:
                                      or (device == "cuda" and torch_available())):
                 backend, path = "torch", twin
             else:
-                backend = "onnx"
+                backend = "openvino" if device == "cpu" and openvino_available() else "onnx"
+        elif backend == "openvino":
+            if not openvino_available():
+                raise MissingDependencyError("the openvino backend needs OpenVINO: pip install 'volskel[openvino]'")
+            if device != "cpu":
+                raise InputError("--backend openvino runs on the CPU here (use --device cpu)")
+            if path.suffix != ".onnx":
+                raise InputError(f"--backend openvino reads .onnx models, not {path.name}")
         elif backend == "torch" and path.suffix == ".onnx":
             if not path.with_suffix(".pt").is_file():
                 raise InputError(f"{path.name} has no torch twin ({path.with_suffix('.pt').name}); use --backend onnx")
@@ -124,7 +145,30 @@ class Predictor:
 
             if not torch.cuda.is_available():
                 raise InputError("--device cuda: no CUDA GPU is available to torch (use --device cpu)")
-        if self.backend == "onnx":
+        if self.backend == "openvino":
+            import openvino as ov
+            from openvino.frontend import FrontEndManager
+
+            from ..parallel import cpu_budget
+
+            # the ONNX reader alone: given a path, OpenVINO tries every format's reader on a broken
+            # file, and TensorFlow's logs pages to stderr
+            onnx_reader = FrontEndManager().load_by_framework("onnx")
+            model = onnx_reader.convert(onnx_reader.load(str(path)))
+            # no CPU pinning: two --jobs workers would pin their threads to the same cores, and the
+            # features' helper thread and forked marches share them; fp32 like onnxruntime (the
+            # default hint would take bf16 on a CPU that has it, and other maps)
+            self.compiled = ov.Core().compile_model(model, "CPU", {
+                "INFERENCE_NUM_THREADS": threads or cpu_budget(), "INFERENCE_PRECISION_HINT": "f32",
+                "PERFORMANCE_HINT": "LATENCY", "ENABLE_CPU_PINNING": False})
+            self.request = self.compiled.create_infer_request()
+            meta = model_meta(path)
+            self.net = meta.get("net", {})
+            self.extraction = meta.get("extraction")
+            shape = self.compiled.input("features").get_partial_shape()
+            self.grid = int(shape[2].get_length())
+            self.in_channels = int(shape[1].get_length())
+        elif self.backend == "onnx":
             import onnxruntime as ort
 
             from ..parallel import cpu_budget
@@ -168,11 +212,17 @@ class Predictor:
             x = x[channel_index if channel_index is not None else slice(0, self.in_channels)]
         x = x[None].astype(np.float32)
         g = np.array([granularity], dtype=np.float32)
+        if self.backend == "openvino":
+            out = self.request.infer({"features": x, "granularity": g})
+            return (np.array(out[self.compiled.output("joints")][0, 0]),
+                    np.array(out[self.compiled.output("bones")][0, 0]))
         if self.backend == "onnx":
             j, b = self.session.run(["joints", "bones"], {"features": x, "granularity": g})
             return j[0, 0], b[0, 0]
         torch = self.torch
-        with torch.no_grad(), torch.autocast(self.device, dtype=torch.bfloat16, enabled=self.device == "cpu"):
+        # bf16 only where the CPU multiplies it in hardware: elsewhere it is emulated, ~8x slower than fp32
+        bf16 = self.device == "cpu" and cpu_has_amx_bf16()
+        with torch.no_grad(), torch.autocast(self.device, dtype=torch.bfloat16, enabled=bf16):
             xt = torch.from_numpy(x).to(self.device).contiguous(memory_format=torch.channels_last_3d)
             j, b = self.model.predict(xt, torch.from_numpy(g).to(self.device))
         return j[0, 0].float().cpu().numpy(), b[0, 0].float().cpu().numpy()
