@@ -1,7 +1,7 @@
 """Whole-process timings, as a user times them: start to exit, repeated, median and spread.
 
-    python bench/process.py [--mesh M] [--repeat 5] [--backend auto|onnx|torch] [--batch 20] [--jobs 2]
-                            [--checkout DIR] [--subdivide F]
+    python bench/process.py [--mesh M] [--repeat 5] [--backend auto|onnx|openvino|torch] [--batch 20] [--jobs 2]
+                            [--checkout DIR] [--against DIR] [--subdivide F]
 
 Times ``volskel --help``, one mesh to .txt, one mesh to .glb (skinned), and a batch of BATCH
 copies of the mesh to .glb (per mesh, with ``--jobs`` processes), each after one warm-up run;
@@ -9,7 +9,9 @@ prints the median and the min–max of the runs, the stages of one prediction (`
 heaviest imports of the predict command (``python -X importtime``). ``--checkout DIR`` times
 another checkout of volskel (e.g. ``git worktree add /tmp/before HEAD~1``) with this Python: its
 processes run in DIR with DIR first on the path, since ``python -m volskel`` finds the package in
-the working directory before the installed one. ``--subdivide F`` times a denser copy of the mesh:
+the working directory before the installed one. ``--against DIR`` times a second checkout in the
+same runs, alternating: each repeat runs one command of each checkout in turn, so a drift of the
+VM's speed (20% and more within minutes on a shared 2-core VM) falls on both alike. ``--subdivide F`` times a denser copy of the mesh:
 the first fraction F of its faces split in four (trimesh), e.g. a 20k-vertex character from a
 smaller one.
 """
@@ -27,19 +29,25 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def timed(cmd: list[str], repeat: int, **where) -> list[float]:
-    subprocess.run(cmd, capture_output=True, check=True, **where)  # warm-up (file cache, bytecode)
-    out = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
+def timed(cmd: list[str], repeat: int, wheres: list[dict]) -> list[list[float]]:
+    """Seconds of ``repeat`` runs of ``cmd`` in each of ``wheres`` (subprocess keywords), alternating,
+    after one warm-up run in each (file cache, bytecode)."""
+    for where in wheres:
         subprocess.run(cmd, capture_output=True, check=True, **where)
-        out.append(time.perf_counter() - t0)
+    out = [[] for _ in wheres]
+    for _ in range(repeat):
+        for seconds, where in zip(out, wheres):
+            t0 = time.perf_counter()
+            subprocess.run(cmd, capture_output=True, check=True, **where)
+            seconds.append(time.perf_counter() - t0)
     return out
 
 
-def report(label: str, seconds: list[float], per: int = 1) -> None:
-    s = [x / per for x in seconds]
-    print(f"{label:<34s} median {statistics.median(s):6.2f} s   (min {min(s):.2f}, max {max(s):.2f}, n={len(s)})")
+def report(label: str, runs: list[list[float]], names: list[str], per: int = 1) -> None:
+    for seconds, name in zip(runs, names):
+        s = [x / per for x in seconds]
+        tag = f" [{name}]" if len(names) > 1 else ""
+        print(f"{label + tag:<44s} median {statistics.median(s):6.2f} s   (min {min(s):.2f}, max {max(s):.2f}, n={len(s)})")
 
 
 def main():
@@ -50,12 +58,15 @@ def main():
     ap.add_argument("--batch", type=int, default=20)
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--checkout", default=str(ROOT), help="the volskel checkout to time (default: this one)")
+    ap.add_argument("--against", help="a second checkout, timed in the same runs, alternating with the first")
     ap.add_argument("--subdivide", type=float, default=0.0, help="split the first fraction F of the faces in four")
     args = ap.parse_args()
     exe = [sys.executable, "-m", "volskel"]
-    checkout = Path(args.checkout).resolve()
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(checkout), os.environ.get("PYTHONPATH")])))
-    where = {"cwd": checkout, "env": env}
+    checkouts = [Path(c).resolve() for c in filter(None, [args.checkout, args.against])]
+    names = [c.name for c in checkouts] if len({c.name for c in checkouts}) == len(checkouts) else [str(c) for c in checkouts]
+    wheres = [{"cwd": c, "env": dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(c), os.environ.get("PYTHONPATH")])))}
+              for c in checkouts]
+    where = wheres[0]
     tmp = Path(tempfile.mkdtemp())
     mesh = Path(args.mesh).resolve()
     if args.subdivide > 0:
@@ -67,20 +78,21 @@ def main():
         mesh = tmp / f"{mesh.stem}_dense.obj"
         m.export(mesh)
         print(f"{mesh.name}: {len(m.vertices)} vertices, {len(m.faces)} faces")
-    print(f"volskel in {checkout}")
-    report("volskel --help", timed(exe + ["--help"], args.repeat, **where))
+    print("volskel in " + " and ".join(map(str, checkouts)) + (", alternating" if len(checkouts) > 1 else ""))
+    report("volskel --help", timed(exe + ["--help"], args.repeat, wheres), names)
     for ext in ("txt", "glb"):
         report(f"predict {mesh.name} -o X.{ext}",
                timed(exe + ["predict", str(mesh), "-o", str(tmp / f"x.{ext}"), "--backend", args.backend], args.repeat,
-                     **where))
+                     wheres), names)
     if args.batch:
         folder = tmp / "batch"
         folder.mkdir()
         for i in range(args.batch):
             shutil.copy(mesh, folder / f"m{i:02d}{mesh.suffix}")
         jobs = ["--jobs", str(args.jobs)] if args.jobs > 1 else []
-        t = timed(exe + ["predict", str(folder), "-o", str(tmp / "out"), "--backend", args.backend] + jobs, 1, **where)
-        report(f"batch of {args.batch} -> .glb, per mesh" + (f" (--jobs {args.jobs})" if jobs else ""), t, per=args.batch)
+        t = timed(exe + ["predict", str(folder), "-o", str(tmp / "out"), "--backend", args.backend] + jobs, 1, wheres)
+        report(f"batch of {args.batch} -> .glb, per mesh" + (f" (--jobs {args.jobs})" if jobs else ""), t, names,
+               per=args.batch)
     r = subprocess.run(exe + ["predict", str(mesh), "-o", str(tmp / "v.glb"), "--backend", args.backend, "-v"],
                        capture_output=True, text=True, **where)
     print("stages of one predict -o X.glb (-v):")

@@ -206,28 +206,34 @@ def test_onnx_matches_torch(tiny_shards, tmp_path):
     with torch.no_grad():
         j2, b2 = net.predict(torch.from_numpy(network_input(feats))[None], torch.tensor([0.03]))
     assert np.abs(j1 - j2[0, 0].numpy()).max() < 1e-3 and np.abs(b1 - b2[0, 0].numpy()).max() < 1e-3
-    # the bf16 torch runtime stays within bf16 rounding of fp32; 'auto' takes the .pt twin for a
-    # batch on an AMX-BF16 CPU (here: whenever this machine has one), else OpenVINO when installed
-    # (fp32 like onnxruntime: the same maps to rounding), else onnxruntime
+    # the bf16 torch runtime stays within bf16 rounding of fp32; 'auto' takes onnxruntime for one
+    # mesh, the .pt twin for a batch on an AMX-BF16 CPU (here: whenever this machine has one), else
+    # OpenVINO for a batch when installed (fp32 like onnxruntime: the same maps to rounding)
     from volskel.model.runtime import auto_backend, cpu_has_amx_bf16, openvino_available
 
-    fp32 = "openvino" if openvino_available() else "onnx"
-    assert Predictor(tmp_path / "m.onnx").backend == fp32
+    batch_fp32 = "openvino" if openvino_available() else "onnx"
+    assert Predictor(tmp_path / "m.onnx").backend == "onnx"
     auto = Predictor(tmp_path / "m.onnx", meshes=20, threads=2)
-    assert (auto.backend, auto.path) == (("torch", ckpt) if cpu_has_amx_bf16() else (fp32, tmp_path / "m.onnx"))
-    assert Predictor(tmp_path / "m.onnx", meshes=2, threads=1).backend == fp32
+    assert (auto.backend, auto.path) == (("torch", ckpt) if cpu_has_amx_bf16() else (batch_fp32, tmp_path / "m.onnx"))
+    assert Predictor(tmp_path / "m.onnx", meshes=2, threads=1).backend == batch_fp32
+    ckpt.rename(tmp_path / "away.pt")  # no torch twin: a batch on an AMX CPU takes OpenVINO or onnxruntime
+    assert Predictor(tmp_path / "m.onnx", meshes=20, threads=2).backend == batch_fp32
+    (tmp_path / "away.pt").rename(ckpt)
     j3, _ = Predictor(tmp_path / "m.onnx", backend="torch").predict(feats, 0.03)
     assert np.abs(j3 - j1).max() < 2e-2
     if openvino_available():
         j4, b4 = Predictor(tmp_path / "m.onnx", backend="openvino").predict(feats, 0.03)
         assert np.abs(j4 - j1).max() < 1e-5 and np.abs(b4 - b1).max() < 1e-5
-    # the rule: torch only with AMX and enough meshes to pay for importing it; else OpenVINO if installed
+    # the rule: torch only with AMX and enough meshes to pay for importing it; OpenVINO, if
+    # installed, once its faster passes pay for its slower start; else onnxruntime
     assert [auto_backend(n, True, True, 2, False) for n in (1, 5, 6, 50)] == ["onnx", "onnx", "torch", "torch"]
-    assert [auto_backend(n, True, True, 2, True) for n in (1, 5, 6)] == ["openvino", "openvino", "torch"]
+    assert [auto_backend(n, True, True, 2, True) for n in (1, 2, 3, 5, 6)] == ["onnx", "onnx", "openvino", "openvino",
+                                                                            "torch"]
     assert auto_backend(50, True, False, 2, False) == auto_backend(50, False, True, 2, False) == "onnx"
     assert auto_backend(50, True, False, 2, True) == "openvino"
-    # a --jobs worker with one core saves twice as much a mesh: torch pays from 3 meshes
+    # a --jobs worker with one core saves twice as much a mesh: torch pays from 3 meshes, OpenVINO from 2
     assert [auto_backend(n, True, True, 1, False) for n in (2, 3, 10)] == ["onnx", "torch", "torch"]
+    assert [auto_backend(n, False, False, 1, True) for n in (1, 2)] == ["onnx", "openvino"]
 
 
 def test_two_process_gloo_training(tiny_shards):

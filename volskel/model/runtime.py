@@ -64,20 +64,25 @@ def cpu_has_amx_bf16() -> bool:
 TORCH_IMPORT_EXTRA_S = 1.6
 TORCH_BF16_SAVING_CORE_S = 0.58
 #: OpenVINO's fp32 forward pass takes half of onnxruntime's on an AVX2 AMD EPYC (bench/network.py,
-#: interleaved: 0.38 against 0.77 s on one thread, 0.24 against 0.47 s on two), and its import and
-#: compilation (~0.35 s against onnxruntime's ~0.08 s) run while the mesh is read and its features
-#: computed: a single mesh was 0.07-0.10 s faster start to exit, a batch or the viewer's slider
-#: saves ~0.4 core-seconds a pass. So when installed it is the default fp32 CPU backend.
+#: interleaved: 0.37 against 0.77 s on one thread, 0.20 against 0.45 s on two: it saves 0.4-0.5
+#: core-seconds a pass), but importing it, reading the model and compiling it take 0.36-0.65 s
+#: against onnxruntime's 0.07-0.12 s: a single mesh was no faster start to exit (1.94 against
+#: 1.79 s to .txt, 2.06 against 2.02 s to .glb, alternating runs), a folder of 12 with --jobs 2
+#: was (1.08 against 1.18 s a mesh).
+OPENVINO_LOAD_EXTRA_S = 0.45
+OPENVINO_SAVING_CORE_S = 0.40
 #: What a dataset evaluation or the viewer's slider asks of one process: many forward passes.
 MANY_PASSES = 1000
 
 
 def auto_backend(meshes: int = 1, torch_installed: bool | None = None, amx: bool | None = None,
                  cores: int | None = None, openvino_installed: bool | None = None) -> str:
-    """The backend with the lower total cost for ``meshes`` meshes in one process with ``cores``
-    threads (default: ``cpu_budget()``): torch only when it is installed, the CPU has AMX-BF16,
-    and the forward passes it saves pay for its import (meshes × 0.58 s / cores > 1.6 s: from 3
-    meshes on with one core, 6 with two); else OpenVINO when installed; else onnxruntime."""
+    """The backend with the lower total cost for ``meshes`` meshes (forward passes) in one process
+    with ``cores`` threads (default: ``cpu_budget()``): torch only when it is installed, the CPU
+    has AMX-BF16, and the forward passes it saves pay for its import (meshes × 0.58 s / cores >
+    1.6 s: from 3 meshes on with one core, 6 with two); else OpenVINO when it is installed and
+    its faster passes pay for its slower start (meshes × 0.40 s / cores > 0.45 s: from 2 meshes
+    with one core, 3 with two); else onnxruntime."""
     from ..parallel import cpu_budget
 
     torch_installed = torch_available() if torch_installed is None else torch_installed
@@ -86,7 +91,9 @@ def auto_backend(meshes: int = 1, torch_installed: bool | None = None, amx: bool
     if torch_installed and amx and meshes * TORCH_BF16_SAVING_CORE_S / max(cores, 1) > TORCH_IMPORT_EXTRA_S:
         return "torch"
     openvino_installed = openvino_available() if openvino_installed is None else openvino_installed
-    return "openvino" if openvino_installed else "onnx"
+    if openvino_installed and meshes * OPENVINO_SAVING_CORE_S / max(cores, 1) > OPENVINO_LOAD_EXTRA_S:
+        return "openvino"
+    return "onnx"
 
 
 class Predictor:
@@ -96,7 +103,8 @@ class Predictor:
     shipped model. ``backend``: 'onnx' | 'openvino' | 'torch' | 'auto'. With 'auto', a .pt runs on
     torch, and an .onnx runs on the backend of lower total cost for ``meshes`` meshes
     (:func:`auto_backend`): torch (its .pt twin beside it) for a batch on a CPU with AMX-BF16,
-    else OpenVINO when installed, else onnxruntime (the base install). ``device``: 'cpu' | 'cuda'
+    OpenVINO, when installed, for a batch or the viewer, onnxruntime (the base install) for a
+    single mesh. ``device``: 'cpu' | 'cuda'
     (torch when installed: onnxruntime builds rarely have CUDA; OpenVINO runs on the CPU here).
     """
 
@@ -114,8 +122,10 @@ class Predictor:
             elif twin.is_file() and (auto_backend(meshes, cores=threads) == "torch"
                                      or (device == "cuda" and torch_available())):
                 backend, path = "torch", twin
+            elif device == "cpu" and auto_backend(meshes, torch_installed=False, cores=threads) == "openvino":
+                backend = "openvino"
             else:
-                backend = "openvino" if device == "cpu" and openvino_available() else "onnx"
+                backend = "onnx"
         elif backend == "openvino":
             if not openvino_available():
                 raise MissingDependencyError("the openvino backend needs OpenVINO: pip install 'volskel[openvino]'")
