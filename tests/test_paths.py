@@ -43,6 +43,28 @@ def test_missing_inputs_name_the_command_that_makes_them(run_cli, tmp_path, monk
     assert code == 2 and "volskel train" in err
 
 
+def test_an_exported_model_lands_where_tune_and_eval_look_for_it(run_cli, tmp_path, monkeypatch):
+    """`export-onnx runs/X/best.pt -o runs/X/model.onnx` writes under $VOLSKEL_HOME, like the
+    checkpoint it reads (before: into the working directory, where `--weights runs/X/model.onnx`
+    of tune and eval did not look)."""
+    import pytest
+
+    torch = pytest.importorskip("torch")
+    pytest.importorskip("onnx")
+    from volskel.model.hourglass import NetConfig, SkeletonNet
+
+    monkeypatch.setenv("VOLSKEL_HOME", str(tmp_path / "home"))
+    monkeypatch.chdir(tmp_path)
+    run = tmp_path / "home" / "runs" / "x"
+    run.mkdir(parents=True)
+    net = SkeletonNet(NetConfig(grid=16, modules=1))
+    torch.save({"model": net.state_dict(), "net": net.cfg.to_dict()}, run / "best.pt")
+    code, _, err = run_cli("export-onnx", "runs/x/best.pt", "-o", "runs/x/model.onnx")
+    assert code == 0, err
+    assert (run / "model.onnx").is_file() and (run / "model.json").is_file()
+    assert not (tmp_path / "runs").exists()
+
+
 def test_train_without_shards_names_the_build_command(run_cli, tmp_path, monkeypatch):
     monkeypatch.setenv("VOLSKEL_HOME", str(tmp_path))
     code, _, err = run_cli("train", "cpu-48", "--steps", "1")

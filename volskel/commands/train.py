@@ -52,9 +52,10 @@ def cmd_export(args) -> int:
     except Exception as exc:  # not a checkpoint of ours: one line naming the file
         detail = str(exc).strip().splitlines()[0][:160] if str(exc).strip() else type(exc).__name__
         raise InputError(f"cannot load the checkpoint {ckpt}: {detail}") from None
-    export_onnx(model, args.output, meta={"step": state.get("step"), "val_loss": state.get("val_loss"),
-                                          "config": state.get("config"), "channels": state.get("channels")})
-    print(f"wrote {args.output} and {Path(args.output).with_suffix('.json')}")
+    output = resolve(args.output)  # runs/... under $VOLSKEL_HOME, where tune and eval will look for it
+    export_onnx(model, output, meta={"step": state.get("step"), "val_loss": state.get("val_loss"),
+                                     "config": state.get("config"), "channels": state.get("channels")})
+    print(f"wrote {output} and {output.with_suffix('.json')}")
     return 0
 
 
