@@ -98,8 +98,9 @@ def main(score_json: Path, eval_json: Path, runs: list[Path]) -> None:
     stages = "\n".join(stage_text(r, i == len(runs) - 1, meta["step"]) for i, r in enumerate(runs))
     text = f"""# The shipped model
 
-`model.onnx` (onnxruntime, the base install, or OpenVINO, `volskel[openvino]`) and `model.pt` (its PyTorch twin, used when torch is
-installed and pays for its import), with `model.json` (network and extraction settings).
+`model.onnx` (onnxruntime, the base install, or OpenVINO, `volskel[openvino]`) and `model.pt` (its
+PyTorch twin, used when torch is installed and pays for its import), with `model.json` (network
+and extraction settings).
 
 | | |
 |---|---|

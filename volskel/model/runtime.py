@@ -67,8 +67,8 @@ TORCH_BF16_SAVING_CORE_S = 0.58
 #: interleaved: 0.37 against 0.77 s on one thread, 0.20 against 0.45 s on two: it saves 0.4-0.5
 #: core-seconds a pass), but importing it, reading the model and compiling it take 0.36-0.65 s
 #: against onnxruntime's 0.07-0.12 s: a single mesh was no faster start to exit (1.94 against
-#: 1.79 s to .txt, 2.06 against 2.02 s to .glb, alternating runs), a folder of 12 with --jobs 2
-#: was (1.08 against 1.18 s a mesh).
+#: 1.79 s to .txt, 2.06 against 2.02 s to .glb, alternating runs); a folder of 12 with --jobs 2
+#: was (1.42 against 1.78 s a mesh, and 1.08 against 1.18 s in another sitting).
 OPENVINO_LOAD_EXTRA_S = 0.45
 OPENVINO_SAVING_CORE_S = 0.40
 #: What a dataset evaluation or the viewer's slider asks of one process: many forward passes.
@@ -104,8 +104,8 @@ class Predictor:
     torch, and an .onnx runs on the backend of lower total cost for ``meshes`` meshes
     (:func:`auto_backend`): torch (its .pt twin beside it) for a batch on a CPU with AMX-BF16,
     OpenVINO, when installed, for a batch or the viewer, onnxruntime (the base install) for a
-    single mesh. ``device``: 'cpu' | 'cuda'
-    (torch when installed: onnxruntime builds rarely have CUDA; OpenVINO runs on the CPU here).
+    single mesh. ``device``: 'cpu' | 'cuda' (torch when installed: onnxruntime builds rarely have
+    CUDA; OpenVINO runs on the CPU here).
     """
 
     def __init__(self, weights: str | os.PathLike | None = None, backend: str = "auto", device: str = "cpu",
