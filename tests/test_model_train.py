@@ -247,6 +247,48 @@ def test_two_process_gloo_training(tiny_shards):
     assert (tiny_shards / "ddp" / "checkpoint.pt").is_file()
 
 
+def test_inference_forward_gives_one_sample_what_forward_gives_it():
+    """A single CPU sample runs as a batch of two (torch's slow batch-1 3D convolutions): the same
+    maps as forward's, one sample back, each module's; a batch of two runs as it is."""
+    torch.manual_seed(0)
+    net = SkeletonNet(NetConfig(grid=16, modules=2)).eval()
+    x, g = torch.randn(1, 5, 16, 16, 16), torch.tensor([0.03])
+    with torch.no_grad():
+        want, got = net(x, g), net.inference_forward(x, g)
+        assert len(got) == len(want) == 2
+        for (jw, bw), (jg, bg) in zip(want, got):
+            assert jg.shape == jw.shape == (1, 1, 16, 16, 16)
+            assert torch.allclose(jg, jw, atol=1e-5) and torch.allclose(bg, bw, atol=1e-5)
+        x2, g2 = torch.randn(2, 5, 16, 16, 16), torch.tensor([0.01, 0.05])
+        both = net.inference_forward(x2, g2)[-1][0]
+        assert both.shape[0] == 2
+        assert torch.allclose(both[1:], net(x2[1:], g2[1:])[-1][0], atol=1e-5)  # the second is its own
+
+
+def test_validation_loss_in_batches_is_the_mean_over_samples(tiny_shards):
+    """validate() runs the val set in batches (an odd last one included); its loss is the mean of
+    each sample's own loss, as one at a time gave."""
+    from volskel.train.config import load_config
+    from volskel.train.loop import Trainer
+
+    cfg = load_config(str(write_config(tiny_shards, modules=2, amp="off", batch_size=2, val_limit=3)))
+    cfg.out = str(tiny_shards / "val-batches")
+    t = Trainer(cfg, quiet=True)
+    n = min(len(t.val_set), 3)
+    assert n == 3  # two batches: of 2 and of 1
+    losses, modules = [], []
+    with torch.no_grad():
+        t.model.eval()
+        for i in range(n):
+            x, g, m, j, bo = t._batch_to({k: v[None] for k, v in t.val_set[i].items()})
+            loss, per = masked_bce(t.model(x, g), j, bo, m)
+            losses.append(float(loss))
+            modules.append(per)
+    total, per = t.validate()
+    assert abs(total - np.mean(losses)) < 1e-5 * max(1.0, abs(total))
+    assert np.allclose(per, np.mean(modules, axis=0), rtol=1e-5)
+
+
 def test_log_encoding_gives_each_doubling_of_granularity_one_unit():
     from volskel.model.hourglass import encode_granularity
 

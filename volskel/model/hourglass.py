@@ -159,9 +159,20 @@ class SkeletonNet(nn.Module):
             outs.append(hg(h, g))
         return outs
 
+    def inference_forward(self, x, g):
+        """``forward(x, g)`` for inference (no gradients asked). A single fp32 sample on the CPU runs
+        as a batch of two, itself twice: torch's convolution heuristic sends a batch-1 3D
+        convolution with few channels to its reference kernel (``aten::slow_conv3d``) and a batch
+        of two to oneDNN, which was 15× faster on an AVX2 EPYC at 48³ (4.2 s against 0.27 s a
+        sample). bf16 (autocast) and GPU convolutions take oneDNN or cuDNN at any batch."""
+        if x.shape[0] == 1 and x.device.type == "cpu" and not torch.is_autocast_enabled("cpu"):
+            outs = self.forward(torch.cat([x, x]), torch.cat([g, g]))
+            return [(j[:1], b[:1]) for j, b in outs]
+        return self.forward(x, g)
+
     @torch.no_grad()
     def predict(self, x, g):
-        j, b = self.forward(x, g)[-1]
+        j, b = self.inference_forward(x, g)[-1]
         return torch.sigmoid(j.float()), torch.sigmoid(b.float())
 
 

@@ -179,16 +179,20 @@ class Trainer:
 
     @torch.no_grad()
     def validate(self) -> tuple[float, list[float]]:
+        """Mean validation loss (and per module) over the first ``val_limit`` samples, in batches of
+        the training batch size (at least 2: see ``SkeletonNet.inference_forward``)."""
         self.model.eval()
         n = min(len(self.val_set), self.cfg.val_limit)
+        size = max(2, self.cfg.batch_size)
         totals, per = 0.0, None
-        for i in range(n):
-            b = {k: v[None] for k, v in self.val_set[i].items()}
-            x, g, m, j, bo = self._batch_to(b)
+        for start in range(0, n, size):
+            items = [self.val_set[i] for i in range(start, min(start + size, n))]
+            x, g, m, j, bo = self._batch_to({k: torch.stack([it[k] for it in items]) for k in items[0]})
             with _autocast(self.device, self.cfg.amp):
-                outs = self.model(x, g)
-            loss, p = masked_bce(outs, j, bo, m)
-            totals += float(loss)
+                outs = self.model.inference_forward(x, g)
+            loss, p = masked_bce(outs, j, bo, m)  # the batch's mean: weighted by its size
+            totals += float(loss) * len(items)
+            p = [v * len(items) for v in p]
             per = p if per is None else [a + c for a, c in zip(per, p)]
         self.model.train()
         return totals / max(n, 1), [v / max(n, 1) for v in (per or [])]
