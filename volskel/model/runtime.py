@@ -29,18 +29,21 @@ def model_meta(path: str | os.PathLike | None = None) -> dict:
     return json.loads(meta_path.read_text()) if meta_path.is_file() else {}
 
 
-def torch_available() -> bool:
-    """Whether torch is installed, without importing it (importing costs ~1.6 s)."""
+def _installed(module: str) -> bool:
+    """Whether a top-level module is installed, without importing it."""
     import importlib.util
 
-    return importlib.util.find_spec("torch") is not None
+    return importlib.util.find_spec(module) is not None
+
+
+def torch_available() -> bool:
+    """Whether torch is installed, without importing it (importing costs ~1.6 s)."""
+    return _installed("torch")
 
 
 def openvino_available() -> bool:
     """Whether OpenVINO is installed (``pip install 'volskel[openvino]'``), without importing it."""
-    import importlib.util
-
-    return importlib.util.find_spec("openvino") is not None
+    return _installed("openvino")
 
 
 @functools.cache  # the CPU does not change; the training loop asks every step
@@ -117,12 +120,13 @@ class Predictor:
             raise InputError(f"no such model: {path}" + ("" if weights else " (the package ships without weights)"))
         if backend == "auto":
             twin = path.with_suffix(".pt")
+            # torch counts only with a twin to load
+            choice = auto_backend(meshes, torch_installed=twin.is_file() and torch_available(), cores=threads)
             if path.suffix in (".pt", ".pth"):
                 backend = "torch"
-            elif twin.is_file() and (auto_backend(meshes, cores=threads) == "torch"
-                                     or (device == "cuda" and torch_available())):
+            elif choice == "torch" or (device == "cuda" and twin.is_file() and torch_available()):
                 backend, path = "torch", twin
-            elif device == "cpu" and auto_backend(meshes, torch_installed=False, cores=threads) == "openvino":
+            elif device == "cpu" and choice == "openvino":
                 backend = "openvino"
             else:
                 backend = "onnx"
@@ -172,9 +176,6 @@ class Predictor:
                 "INFERENCE_NUM_THREADS": threads or cpu_budget(), "INFERENCE_PRECISION_HINT": "f32",
                 "PERFORMANCE_HINT": "LATENCY", "ENABLE_CPU_PINNING": False})
             self.request = self.compiled.create_infer_request()
-            meta = model_meta(path)
-            self.net = meta.get("net", {})
-            self.extraction = meta.get("extraction")
             shape = self.compiled.input("features").get_partial_shape()
             self.grid = int(shape[2].get_length())
             self.in_channels = int(shape[1].get_length())
@@ -191,9 +192,6 @@ class Predictor:
                 raise InputError("--device cuda: this onnxruntime has no CUDA provider (use --device cpu)")
             providers = ["CUDAExecutionProvider", "CPUExecutionProvider"] if device == "cuda" else ["CPUExecutionProvider"]
             self.session = ort.InferenceSession(str(path), opts, providers=providers)
-            meta = model_meta(path)
-            self.net = meta.get("net", {})
-            self.extraction = meta.get("extraction")
             self.grid = int(self.session.get_inputs()[0].shape[2])
             self.in_channels = int(self.session.get_inputs()[0].shape[1])
         else:
@@ -213,6 +211,10 @@ class Predictor:
             # the tuned extraction settings live in the .json beside the model (or in the checkpoint)
             self.extraction = (model_meta(path).get("extraction") if path.with_suffix(".json").is_file()
                                else torch.load(path, map_location="cpu", weights_only=False).get("extraction"))
+        if self.backend != "torch":  # the ONNX runtimes: network and extraction settings from the .json
+            meta = model_meta(path)
+            self.net = meta.get("net", {})
+            self.extraction = meta.get("extraction")
 
     def predict(self, channels: np.ndarray, granularity: float = 0.02, channel_index=None) -> tuple[np.ndarray, np.ndarray]:
         if channels.shape[1] != self.grid:
