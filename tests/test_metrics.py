@@ -5,9 +5,9 @@ import pytest
 import trimesh
 
 from rigs_util import biped, chain_skeleton
-from volskel.eval.metrics import (bone_directions, bones_outside, cd_b2b, cd_j2b, cd_j2j, chamfer, detour_rate,
-                                  hungarian_match, joint_tolerances, local_shape_diameter, match_rates, sample_bones,
-                                  score_rig)
+from volskel.eval.metrics import (bone_directions, bones_outside, cd_b2b, cd_j2b, cd_j2j, chamfer, detour_bones,
+                                  detour_rate, hungarian_match, joint_tolerances, local_shape_diameter, match_rates,
+                                  sample_bones, score_rig)
 from volskel.rig import Skeleton
 
 
@@ -152,7 +152,11 @@ def test_detour_flags_a_foot_to_foot_bone():
     # the right foot hangs from the left foot: the reference joins them by 2 x 1.044 > 2 x 0.6 + 0.05
     bad = Skeleton(["hips", "l_foot", "r_foot"], [[0, 1, 0], [0.3, 0, 0], [-0.3, 0, 0]], [-1, 0, 1])
     assert detour_rate(bad, ref) == 0.5
+    # which bone: (hips, l_foot) is no detour, (l_foot, r_foot) is
+    np.testing.assert_array_equal(bad.bones, [[0, 1], [1, 2]])
+    np.testing.assert_array_equal(detour_bones(bad, ref), [False, True])
     assert detour_rate(ref, ref) == 0.0
+    assert detour_bones(Skeleton(["a"], [[0, 0, 0]], [-1]), ref).shape == (0,)
 
 
 def test_detour_takes_the_shortest_of_ambiguous_projections():

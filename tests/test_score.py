@@ -1,6 +1,7 @@
 import json
 
 import numpy as np
+import pytest
 import trimesh
 
 from rigs_util import biped
@@ -75,3 +76,36 @@ def test_tune_searches_the_given_grid_and_saves_its_best(tmp_path, run_cli):
     saved = json.loads(model.with_suffix(".json").read_text())
     assert saved["extraction"] == {"sigma": 2.5, "threshold": best}
     assert saved["extraction_tuning"]["models"] == 2 and saved["net"]  # the network's settings are kept
+
+
+def test_score_bones_lists_each_bad_bone_and_detour_by_name(tmp_path, run_cli):
+    from volskel.rig import Skeleton
+
+    scale = make_dataset(tmp_path / "data", n=2)
+    pred = tmp_path / "pred"
+    pred.mkdir()
+    ref = biped()
+    write_rignet(ref, pred / "m0.txt")
+    # the right foot hangs from the left foot (a detour) and a joint far outside hangs from the head
+    parents = list(ref.parents)
+    parents[ref.names.index("r_foot")] = ref.names.index("l_foot")
+    bad = Skeleton(ref.names + ["hat"], np.vstack([ref.positions, [[1.5, 2.0, 0.0]]]),
+                   parents + [ref.names.index("head")])
+    write_rignet(bad, pred / "m1.txt")
+    out = tmp_path / "s.json"
+    code, stdout, _ = run_cli("score", tmp_path / "data", pred, "--bones", "--json", out)
+    assert code == 0
+    rows = json.loads(out.read_text())["per_model"]
+    assert rows["m0"]["bones"] == []
+    flagged = {(f["parent"], f["child"]): f for f in rows["m1"]["bones"]}
+    assert set(flagged) == {("l_foot", "r_foot"), ("head", "hat")}
+    foot, hat = flagged["l_foot", "r_foot"], flagged["head", "hat"]
+    # the feet sit on the capsule's tip: the bone between them is outside as well as a detour
+    assert foot["detour"] and foot["bad"] and foot["near"] == ["l_foot", "r_foot"]
+    # the reference joins the feet through the hips: each leg 0.5385 + 0.5099 long
+    assert foot["reference_path"] == pytest.approx(2 * (np.hypot(0.2, 0.5) + np.hypot(0.5, 0.1)) / scale)
+    assert foot["length"] == pytest.approx(0.4 / scale)
+    assert hat["bad"] and not hat["detour"] and hat["outside"] > 0.5
+    assert "l_foot -> r_foot" in stdout and "head -> hat" in stdout
+    code, stdout, _ = run_cli("score", tmp_path / "data", pred)
+    assert "detours (the reference tree" not in stdout  # only with --bones

@@ -6,13 +6,14 @@ import json
 from pathlib import Path
 
 
-def score_predictions(data, pred_dir: Path, split: str | None = None, progress=True) -> dict:
+def score_predictions(data, pred_dir: Path, split: str | None = None, progress=True, bones: bool = False) -> dict:
     """Score ``pred_dir/<id>.txt`` for every model of the RigDataset ``data`` (or one split).
 
     Returns {"mean": {metric: value}, "per_category": {category: {metric: value, "count"}},
     "per_model": {id: {...}}, "failures": [{"id", "reason"}], "reference": {"bone_out", "bad_bones"}
     (the reference rigs' own means)}; a missing or unreadable prediction is a failure scored with
-    the worst values.
+    the worst values. With ``bones``, each model's row also lists its bad bones and detours
+    (:func:`flagged_bones`) under "bones".
     """
     import numpy as np
 
@@ -35,6 +36,8 @@ def score_predictions(data, pred_dir: Path, split: str | None = None, progress=T
             pred = read_rignet(p)
             s = score_rig(pred, ref, mesh.vertices, mesh.faces)
             row = s.to_dict() | {"joints_pred": len(pred), "joints_ref": len(ref)}
+            if bones:
+                row["bones"] = flagged_bones(pred, ref, mesh.vertices, mesh.faces)
         except VolskelError as exc:
             failures.append({"id": model_id, "reason": str(exc)})
             row = RigScore.worst().to_dict() | {"joints_pred": 0, "joints_ref": len(ref), "failed": True}
@@ -50,6 +53,50 @@ def score_predictions(data, pred_dir: Path, split: str | None = None, progress=T
             "reference": {k: v for k, v in zip(("bone_out", "bad_bones"),
                                                 mean(rows, ("ref_bone_out", "ref_bad_bones")).values())},
             "per_model": per_model, "failures": failures, "broken_references": broken, "count": len(per_model)}
+
+
+def flagged_bones(pred, ref, vertices, faces) -> list[dict]:
+    """The bad bones and detours of ``pred`` (both rigs in the mesh's frame), by joint names: each
+    {"parent", "child", "length" (/ the longest bbox side), "outside" (share of its samples),
+    "bad", "detour", "reference_path" (/ the same side), "near" (the reference joints nearest its
+    two ends)}, bad or detour ones only."""
+    import numpy as np
+
+    from ..eval.metrics import BAD_BONE_OUTSIDE, bone_outside_fractions, detour_bones, reference_paths
+
+    v = np.asarray(vertices, dtype=np.float64)
+    scale = float(np.ptp(v[np.unique(faces)], axis=0).max())
+    b = pred.bones
+    if not len(b):
+        return []
+    outside = bone_outside_fractions(pred, v, faces)
+    detour = detour_bones(pred, ref, scale)
+    path = reference_paths(pred, ref, scale)
+    length = np.linalg.norm(pred.positions[b[:, 0]] - pred.positions[b[:, 1]], axis=1)
+    nearest = np.argmin(np.linalg.norm(pred.positions[:, None] - ref.positions[None], axis=-1), axis=1)
+    return [{"parent": pred.names[p], "child": pred.names[c], "length": float(length[k] / scale),
+             "outside": float(outside[k]), "bad": bool(outside[k] > BAD_BONE_OUTSIDE), "detour": bool(detour[k]),
+             "reference_path": float(path[k] / scale), "near": [ref.names[nearest[p]], ref.names[nearest[c]]]}
+            for k, (p, c) in enumerate(b) if outside[k] > BAD_BONE_OUTSIDE or detour[k]]
+
+
+def format_bones(result: dict) -> str:
+    """Each model's flagged bones, one line each (models without any are left out)."""
+    lines = ["bad bones (more than 25% outside the mesh) and detours (the reference tree joins the ends "
+             "by a path longer than 2 x the bone + 5%); lengths in % of the longest bbox side:"]
+    for mid, r in result["per_model"].items():
+        flagged = r.get("bones") or []
+        if not flagged:
+            continue
+        lines.append(f"  {mid}")
+        for f in flagged:
+            kind = "+".join(k for k in ("bad", "detour") if f[k])
+            lines.append(f"    {kind:<10s} {f['parent']} -> {f['child']}: {100 * f['length']:.1f}% long, "
+                         f"{100 * f['outside']:.0f}% outside, reference path {100 * f['reference_path']:.1f}% "
+                         f"({f['near'][0]} .. {f['near'][1]})")
+    if len(lines) == 1:
+        lines.append("  none")
+    return "\n".join(lines)
 
 
 def format_table(result: dict, per_model: bool = True) -> str:
@@ -89,8 +136,10 @@ def cmd_score(args) -> int:
     pred_dir = resolve(args.pred_dir)
     if not pred_dir.is_dir():
         raise InputError(f"no such folder: {pred_dir}")
-    result = score_predictions(data, pred_dir, args.split)
+    result = score_predictions(data, pred_dir, args.split, bones=args.bones)
     print(format_table(result, per_model=not args.quiet))
+    if args.bones:
+        print(format_bones(result))
     if args.json:
         write_text_atomic(args.json, json.dumps(result, indent=1))
     return 0
@@ -110,4 +159,6 @@ def register(sub, common) -> None:
     p.add_argument("--split", help="score only this split (split.json or <split>_final.txt)")
     p.add_argument("--json", help="write the scores as JSON (mean, per_model, failures)")
     p.add_argument("-q", "--quiet", action="store_true", help="print only the mean row")
+    p.add_argument("--bones", action="store_true",
+                   help="also list each model's bad bones and detours by joint names (and in --json)")
     p.set_defaults(func=cmd_score)

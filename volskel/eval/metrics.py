@@ -171,23 +171,31 @@ def hungarian_match(pred: np.ndarray, ref: np.ndarray, tolerance: np.ndarray) ->
 
 def bones_outside(skel: Skeleton, vertices: np.ndarray, faces: np.ndarray,
                   samples: int = BONE_OUT_SAMPLES) -> tuple[float, float]:
-    """(bone_out, bad_bones) of a rig in its mesh's frame.
+    """(bone_out, bad_bones) of a rig in its mesh's frame, from :func:`bone_outside_fractions`.
 
-    Each bone is sampled at ``samples`` evenly spaced points, joints included; a point is outside
-    when :func:`inside_mesh` is false. bone_out: the outside share of the total bone length
-    (each bone's outside fraction weighted by its length); bad_bones: the share of bones with
-    more than BAD_BONE_OUTSIDE of their samples outside. A rig without bones scores (0, 0).
+    bone_out: the outside share of the total bone length (each bone's outside fraction weighted
+    by its length); bad_bones: the share of bones with more than BAD_BONE_OUTSIDE of their samples
+    outside. A rig without bones scores (0, 0).
     """
     if len(skel) < 2:
         return 0.0, 0.0
+    frac = bone_outside_fractions(skel, vertices, faces, samples)
     a, b = segments(skel)
-    t = np.linspace(0.0, 1.0, samples)
-    pts = a[:, None] + t[None, :, None] * (b - a)[:, None]
-    outside = ~inside_mesh(pts.reshape(-1, 3), vertices, faces).reshape(len(a), samples)
-    frac = outside.mean(axis=1)
     length = np.linalg.norm(b - a, axis=1)
     bone_out = float((frac * length).sum() / length.sum()) if length.sum() > 0 else float(frac.mean())
     return bone_out, float(np.mean(frac > BAD_BONE_OUTSIDE))
+
+
+def bone_outside_fractions(skel: Skeleton, vertices: np.ndarray, faces: np.ndarray,
+                           samples: int = BONE_OUT_SAMPLES) -> np.ndarray:
+    """(B,) over ``skel.bones``: the share of each bone's ``samples`` evenly spaced points (joints
+    included) outside the mesh (:func:`inside_mesh` false)."""
+    if len(skel) < 2:
+        return np.zeros(0)
+    a, b = segments(skel)
+    t = np.linspace(0.0, 1.0, samples)
+    pts = a[:, None] + t[None, :, None] * (b - a)[:, None]
+    return (~inside_mesh(pts.reshape(-1, 3), vertices, faces).reshape(len(a), samples)).mean(axis=1)
 
 
 def nearest_on_bones(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -211,14 +219,28 @@ def tree_distances(skel: Skeleton) -> np.ndarray:
 
 
 def detour_rate(pred: Skeleton, ref: Skeleton, scale: float = 1.0, ambiguity: float = DETOUR_AMBIGUITY) -> float:
-    """``detour``: the share of predicted bones whose two joints, each projected onto its nearest
-    reference bone, are joined along the reference tree by a path longer than
-    DETOUR_FACTOR × the predicted bone's length + DETOUR_SLACK × scale (a foot-to-foot or
-    hand-to-hip bone). A joint may project onto any reference bone within ``ambiguity`` × scale
-    of its nearest one; the shortest of those paths counts (``ambiguity`` 0: the nearest only).
-    0 when either rig has no bones."""
+    """``detour``: the share of predicted bones that are detours (:func:`detour_bones`); 0 when
+    either rig has no bones."""
+    flags = detour_bones(pred, ref, scale, ambiguity)
+    return float(flags.mean()) if len(flags) else 0.0
+
+
+def detour_bones(pred: Skeleton, ref: Skeleton, scale: float = 1.0, ambiguity: float = DETOUR_AMBIGUITY) -> np.ndarray:
+    """(B,) bool over ``pred.bones``: the bones whose :func:`reference_paths` is longer than
+    DETOUR_FACTOR × the bone's length + DETOUR_SLACK × scale (a foot-to-foot or hand-to-hip bone)."""
+    path = reference_paths(pred, ref, scale, ambiguity)
+    length = np.linalg.norm(pred.positions[pred.bones[:, 0]] - pred.positions[pred.bones[:, 1]], axis=1)
+    return path > DETOUR_FACTOR * length + DETOUR_SLACK * scale
+
+
+def reference_paths(pred: Skeleton, ref: Skeleton, scale: float = 1.0,
+                    ambiguity: float = DETOUR_AMBIGUITY) -> np.ndarray:
+    """(B,) over ``pred.bones``: the length of the path along the reference tree between the
+    projections of each bone's two joints onto their nearest reference bones. A joint may project
+    onto any reference bone within ``ambiguity`` × scale of its nearest one; the shortest of those
+    paths counts (``ambiguity`` 0: the nearest only). 0 where the reference has no bones."""
     if len(pred) < 2 or len(ref) < 2:
-        return 0.0
+        return np.zeros(len(pred.bones))
     ra, rb = segments(ref)
     t, dist = _closest_on_segments(pred.positions, ra, rb)  # (P,S)
     near = dist <= dist.min(axis=1, keepdims=True) + ambiguity * scale  # (P,S) the candidate projections
@@ -235,8 +257,7 @@ def detour_rate(pred: Skeleton, ref: Skeleton, scale: float = 1.0, ambiguity: fl
         via[:, np.arange(S), np.arange(S)] = np.abs(t[i] - t[j]) * L  # both on one bone: along it
         via[~(near[i][:, :, None] & near[j][:, None, :])] = np.inf
         path[k:k + 32] = via.min(axis=(1, 2))
-    length = np.linalg.norm(pred.positions[pred.bones[:, 0]] - pred.positions[pred.bones[:, 1]], axis=1)
-    return float(np.mean(path > DETOUR_FACTOR * length + DETOUR_SLACK * scale))
+    return path
 
 
 @dataclass
