@@ -148,6 +148,26 @@ def test_init_starts_from_other_weights_not_their_optimizer(tiny_shards):
         load_config(str(write_config(tiny_shards, inits="shipped")))
 
 
+def test_train_init_option_overrides_the_configs_starting_weights(tiny_shards, run_cli):
+    from volskel.train.loop import load_model, save_checkpoint
+
+    cfg = write_config(tiny_shards, steps=1, modules=1, amp="off", val_every=1000)
+    torch.manual_seed(7)
+    other = SkeletonNet(NetConfig(grid=16, modules=1))
+    save_checkpoint(tiny_shards / "start.pt", model=other.state_dict(), net=other.cfg.to_dict())
+    code, out, err = run_cli("train", cfg, "--init", tiny_shards / "start.pt", "--out", tiny_shards / "from-start")
+    assert code == 0, err
+    trained = load_model(tiny_shards / "from-start" / "checkpoint.pt").state_dict()
+    # one step of Adam at lr 0.003 from those weights: every tensor within a few lr of its start
+    assert max((trained[k] - v).abs().max().item() for k, v in other.state_dict().items()) < 0.02
+    code, _, err = run_cli("train", cfg, "--out", tiny_shards / "from-config")  # the config's own start
+    assert code == 0, err
+    fresh = load_model(tiny_shards / "from-config" / "checkpoint.pt").state_dict()
+    assert max((fresh[k] - v).abs().max().item() for k, v in other.state_dict().items()) > 0.1
+    code, _, err = run_cli("train", cfg, "--init", "runs/no-such-run/best.pt", "--out", tiny_shards / "none")
+    assert code == 2 and "no such model to start from" in err and len(err.strip().splitlines()) == 1
+
+
 def test_skeleton_scores_of_perfect_maps_are_perfect(tiny_shards):
     """The validation scorer on a stand-in model that returns the targets: the reference comes back."""
     import torch

@@ -16,6 +16,10 @@ def cmd_train(args) -> int:
     from ..train.loop import Trainer
 
     cfg = load_config(args.config)
+    if args.init:
+        from ..train.config import init_path
+
+        cfg.init = init_path(args.init)
     if args.steps:
         cfg.steps = args.steps
     if args.out:
@@ -69,6 +73,9 @@ def register(sub, common) -> None:
     p.add_argument("--stop-at", type=int, metavar="STEP",
                    help="stop at this step, keeping the schedule of the full run (for ablations at equal steps)")
     p.add_argument("--out", help="override the run folder")
+    p.add_argument("--init", metavar="WEIGHTS",
+                   help="start from these weights instead of the config's init ('shipped': the packaged model; "
+                        "a checkpoint or best.pt); --resume continues from the run's checkpoint instead")
     p.add_argument("--device", choices=["cpu", "cuda"], help="default: cuda when available")
     p.set_defaults(func=cmd_train)
     e = sub.add_parser("export-onnx", parents=[common], help="export a checkpoint to ONNX",

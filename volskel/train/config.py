@@ -72,10 +72,12 @@ def load_config(path_or_name: str) -> TrainConfig:
                        train=[str(resolve(d)) for d in data["train"]], val=[str(resolve(d)) for d in data["val"]],
                        repeat=data.get("repeat"),
                        channels=data.get("channels"), net=net,
-                       **train | ({"init": _init_path(train["init"])} if train.get("init") else {}))
+                       **train | ({"init": init_path(train["init"])} if train.get("init") else {}))
 
 
-def _init_path(init: str) -> str:
+def init_path(init: str) -> str:
+    """The file of a config's ``init``: "shipped" is the packaged model, any other path resolves like
+    every path volskel takes (runs/... under $VOLSKEL_HOME)."""
     from ..paths import resolve
 
     if init == "shipped":
