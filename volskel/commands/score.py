@@ -62,7 +62,7 @@ def flagged_bones(pred, ref, vertices, faces) -> list[dict]:
     two ends)}, bad or detour ones only."""
     import numpy as np
 
-    from ..eval.metrics import BAD_BONE_OUTSIDE, bone_outside_fractions, detour_bones, reference_paths
+    from ..eval.metrics import BAD_BONE_OUTSIDE, bone_outside_fractions, detour_limit, reference_paths
 
     v = np.asarray(vertices, dtype=np.float64)
     scale = float(np.ptp(v[np.unique(faces)], axis=0).max())
@@ -70,9 +70,9 @@ def flagged_bones(pred, ref, vertices, faces) -> list[dict]:
     if not len(b):
         return []
     outside = bone_outside_fractions(pred, v, faces)
-    detour = detour_bones(pred, ref, scale)
-    path = reference_paths(pred, ref, scale)
     length = np.linalg.norm(pred.positions[b[:, 0]] - pred.positions[b[:, 1]], axis=1)
+    path = reference_paths(pred, ref, scale)
+    detour = path > detour_limit(length, scale)
     nearest = np.argmin(np.linalg.norm(pred.positions[:, None] - ref.positions[None], axis=-1), axis=1)
     return [{"parent": pred.names[p], "child": pred.names[c], "length": float(length[k] / scale),
              "outside": float(outside[k]), "bad": bool(outside[k] > BAD_BONE_OUTSIDE), "detour": bool(detour[k]),

@@ -226,11 +226,16 @@ def detour_rate(pred: Skeleton, ref: Skeleton, scale: float = 1.0, ambiguity: fl
 
 
 def detour_bones(pred: Skeleton, ref: Skeleton, scale: float = 1.0, ambiguity: float = DETOUR_AMBIGUITY) -> np.ndarray:
-    """(B,) bool over ``pred.bones``: the bones whose :func:`reference_paths` is longer than
-    DETOUR_FACTOR × the bone's length + DETOUR_SLACK × scale (a foot-to-foot or hand-to-hip bone)."""
-    path = reference_paths(pred, ref, scale, ambiguity)
+    """(B,) bool over ``pred.bones``: the bones whose :func:`reference_paths` is longer than their
+    :func:`detour_limit` (a foot-to-foot or hand-to-hip bone)."""
     length = np.linalg.norm(pred.positions[pred.bones[:, 0]] - pred.positions[pred.bones[:, 1]], axis=1)
-    return path > DETOUR_FACTOR * length + DETOUR_SLACK * scale
+    return reference_paths(pred, ref, scale, ambiguity) > detour_limit(length, scale)
+
+
+def detour_limit(length: np.ndarray, scale: float = 1.0) -> np.ndarray:
+    """The longest reference path a bone of ``length`` may stand for: DETOUR_FACTOR × its length +
+    DETOUR_SLACK × scale."""
+    return DETOUR_FACTOR * np.asarray(length) + DETOUR_SLACK * scale
 
 
 def reference_paths(pred: Skeleton, ref: Skeleton, scale: float = 1.0,
