@@ -62,10 +62,10 @@ def flagged_bones(pred, ref, vertices, faces) -> list[dict]:
     two ends)}, bad or detour ones only."""
     import numpy as np
 
-    from ..eval.metrics import BAD_BONE_OUTSIDE, bone_outside_fractions, detour_limit, reference_paths
+    from ..eval.metrics import BAD_BONE_OUTSIDE, bone_outside_fractions, detour_limit, model_scale, reference_paths
 
     v = np.asarray(vertices, dtype=np.float64)
-    scale = float(np.ptp(v[np.unique(faces)], axis=0).max())
+    scale = model_scale(v, faces)
     b = pred.bones
     if not len(b):
         return []

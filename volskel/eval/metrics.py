@@ -289,12 +289,17 @@ class RigScore:
         return cls(**WORST)
 
 
+def model_scale(vertices: np.ndarray, faces: np.ndarray) -> float:
+    """The longest bounding-box side of the mesh's used vertices: what distances are divided by."""
+    return float(np.ptp(np.asarray(vertices)[np.unique(faces)], axis=0).max())
+
+
 def score_rig(pred: Skeleton, ref: Skeleton, ref_vertices: np.ndarray, ref_faces: np.ndarray,
               tolerance: np.ndarray | None = None) -> RigScore:
     """Score ``pred`` against ``ref``, both in the reference mesh's frame. ``tolerance`` (R,)
     may be passed to reuse :func:`joint_tolerances` across predictions of the same model."""
     v = np.asarray(ref_vertices, dtype=np.float64)
-    scale = float(np.ptp(v[np.unique(ref_faces)], axis=0).max())
+    scale = model_scale(v, ref_faces)
     tol = joint_tolerances(ref, v, ref_faces) if tolerance is None else tolerance
     mr_pred, mr_ref = match_rates(pred.positions, ref.positions, tol)
     _, prec, rec, iou = hungarian_match(pred.positions, ref.positions, tol)
