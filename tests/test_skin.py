@@ -101,3 +101,66 @@ def test_features_lend_their_orientation_to_skinning(humanoid):
     # and with the winding wrong on purpose the weights do change: the orientation is used
     W_wrong = geodesic_weights(V, F_soup, bare, outward_faces=F_soup).toarray()
     assert np.abs(W_wrong - W_lent).max() > 0.05
+
+
+def test_the_marches_on_their_box_give_the_whole_grids_weights(monkeypatch):
+    """Each fast march runs on the box the band can reach (the solid voxels and the seeds, plus
+    the empty voxels the band crosses), not the whole grid: the weights are the same bit for bit,
+    also with a bone through the air beyond the body, and the box is smaller than the grid."""
+    import volskel.skin.geodesic as geodesic
+
+    V, F, S, _ = generate_character(5, 0, plan="humanoid")
+    # a chain far above the head: its seeds lie in empty space, outside the body's box
+    top = S.positions[S.index("head")]
+    names = S.names + ["antenna", "antenna_tip"]
+    positions = np.vstack([S.positions, top + [0.0, 0.4, 0.0], top + [0.0, 0.6, 0.1]])
+    parents = np.r_[S.parents, S.index("head"), len(S.names)]
+    bare = Skeleton(names, positions, parents)
+    boxes = []
+    march_box = geodesic.march_box
+
+    def spy(shape, *args):
+        boxes.append((shape, march_box(shape, *args)))
+        return boxes[-1][1]
+
+    monkeypatch.setattr(geodesic, "march_box", spy)
+    on_boxes = geodesic_weights(V, F, bare, processes=1).toarray()
+    monkeypatch.setattr(geodesic, "march_box", lambda shape, *args: tuple(slice(0, n) for n in shape))
+    whole = geodesic_weights(V, F, bare, processes=1).toarray()
+    np.testing.assert_array_equal(on_boxes, whole)
+    voxels = [np.prod([b.stop - b.start for b in box]) / np.prod(shape) for shape, box in boxes]
+    assert len(voxels) == len(np.unique(parents[parents >= 0]))  # one box per march
+    # the antenna's box reaches up to its seeds, the others end a few voxels above the head
+    assert max(voxels) < 0.9 and min(voxels) < max(voxels) - 0.05
+
+
+def test_a_march_on_its_box_gives_the_whole_grids_travel_times():
+    """march_box's bound is exact and nearly tight: on a ball of speed 1 in empty space of speed
+    0.1, with seeds inside and in the air beside it, the times on the box equal the whole grid's
+    bit for bit; a box 3 voxels narrower loses times the band reached (the bound is 2 voxels
+    loose at most: half a voxel's start at the seeds, and a ring of points touched, not reached)."""
+    import skfmm
+
+    from volskel.skin.geodesic import march_box
+
+    n, band, air = 48, 30.0, 0.1
+    x = np.indices((n, n, n)).transpose(1, 2, 3, 0) - [20, 24, 24]
+    solid = np.linalg.norm(x, axis=-1) < 9
+    speed = np.where(solid, 1.0, air)
+    seeds = np.array([[20, 24, 24], [21, 24, 25], [20, 36, 24], [20, 37, 24]])  # centre, air 3 voxels off
+    phi = np.ones((n, n, n))
+    phi[tuple(seeds.T)] = -1
+    idx = np.argwhere(solid)
+
+    def times(box):
+        t = np.full(phi.shape, np.inf)
+        tb = skfmm.travel_time(np.ascontiguousarray(phi[box]), np.ascontiguousarray(speed[box]), order=1, narrow=band)
+        t[box] = np.ma.filled(tb, np.inf)
+        return t
+
+    whole = times(tuple(slice(0, n) for _ in range(3)))
+    box = march_box(phi.shape, seeds, np.stack([idx.min(0), idx.max(0)]), band, air)
+    assert np.prod([b.stop - b.start for b in box]) < 0.2 * n**3
+    np.testing.assert_array_equal(times(box), whole)
+    narrower = tuple(slice(b.start + 3, b.stop - 3) for b in box)
+    assert np.isfinite(whole).sum() > np.isfinite(times(narrower)).sum()

@@ -97,6 +97,9 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
         return sp.csr_matrix((np.ones(len(v)), (np.arange(len(v)), np.full(len(v), skel.root))), shape=(len(v), J))
     dist = np.full((len(v), J), np.inf)
     vox_v = grid.to_voxel(v)
+    band = 0.8 * s.grid
+    solid_box = np.argwhere(solid)
+    solid_box = np.stack([solid_box.min(0), solid_box.max(0)]) if len(solid_box) else None
 
     def travel_time(m: int) -> np.ndarray:
         """(V,) travel time in voxels from mover ``movers[m]``'s bones to every vertex."""
@@ -107,13 +110,16 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
         seeds = unique_rows(grid.voxel_index(sample_bones(seg, 0.5 * grid.voxel_size)))
         phi = np.ones(grid.shape)
         phi[tuple(seeds.T)] = -1.0
+        box = march_box(grid.shape, seeds, solid_box, band, s.outside_speed)
+        t = np.full(grid.shape, np.inf)
         try:
             # a band of 0.8 × the grid: weights further away are negligible, and the band makes
             # scikit-fmm ~3.5x faster here (identical weights on the test characters)
-            t = skfmm.travel_time(phi, speed, dx=1.0, order=1, narrow=0.8 * s.grid)
-        except ValueError:  # the seeds cover the whole grid
-            t = np.zeros(grid.shape)
-        t = np.ma.filled(t, np.inf) if np.ma.isMaskedArray(t) else np.asarray(t)
+            tb = skfmm.travel_time(np.ascontiguousarray(phi[box]), np.ascontiguousarray(speed[box]), dx=1.0, order=1,
+                                   narrow=band)
+            t[box] = np.ma.filled(tb, np.inf) if np.ma.isMaskedArray(tb) else tb
+        except ValueError:  # the seeds cover the whole box
+            t[box] = 0.0
         t = np.where(phi < 0, 0.0, t)
         return trilinear(np.minimum(t, 1e6), vox_v)
 
@@ -139,6 +145,28 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
         u = (1 - s.smooth_amount) * u + s.smooth_amount * (A @ u)
     w = limit_influences(P @ u, s.max_influences, s.min_weight)
     return sp.csr_matrix(w)
+
+
+def march_box(shape: tuple, seeds: np.ndarray, solid_box: np.ndarray | None, band: float, outside_speed: float
+              ) -> tuple[slice, ...]:
+    """The part of a grid of ``shape`` that a first-order fast march from ``seeds`` ((S,3) voxel
+    indices) within a travel-time ``band`` can touch, as slices: the box around the solid voxels
+    (``solid_box``: (2,3) first and last solid index, or None) and the seeds, widened by the most
+    voxels of empty space (speed ``outside_speed`` < 1, in voxels per unit time) the band crosses.
+
+    scikit-fmm's time grows with the whole grid, whatever the band (~60 ns a voxel here), so the
+    march runs on this box alone, with the same values bit for bit. Beyond the box's face on any
+    side there is only empty space, where the planar field u = (distance past the face) /
+    outside_speed solves the upwind scheme exactly and lies below the march's values at the face;
+    by the scheme's comparison principle the march's times there are ≥ u, so it accepts no point
+    more than ``band · outside_speed`` voxels past the face and touches one more. The face lies one
+    voxel beyond the seeds (their neighbours start at half a voxel's time). Points never touched
+    do not change the march, which visits the others in the same order (tests/test_skin.py)."""
+    lo, hi = seeds.min(axis=0) - 1, seeds.max(axis=0) + 1
+    if solid_box is not None:
+        lo, hi = np.minimum(lo, solid_box[0]), np.maximum(hi, solid_box[1])
+    margin = int(np.floor(band * outside_speed)) + 1 if outside_speed < 1 else max(shape)
+    return tuple(slice(max(int(a) - margin, 0), min(int(b) + margin + 1, n)) for a, b, n in zip(lo, hi, shape))
 
 
 def limit_influences(w: np.ndarray, k: int = 4, min_weight: float = 0.01) -> np.ndarray:
