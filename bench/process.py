@@ -64,7 +64,11 @@ def main():
     exe = [sys.executable, "-m", "volskel"]
     checkouts = [Path(c).resolve() for c in filter(None, [args.checkout, args.against])]
     names = [c.name for c in checkouts] if len({c.name for c in checkouts}) == len(checkouts) else [str(c) for c in checkouts]
-    wheres = [{"cwd": c, "env": dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(c), os.environ.get("PYTHONPATH")])))}
+    # as a user runs it: Python writes bytecode on the warm-up run and reads it after (with
+    # PYTHONDONTWRITEBYTECODE set, as in some CI and sandbox shells, every run compiles volskel's
+    # ~50 modules again: 0.07 s more)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    wheres = [{"cwd": c, "env": dict(env, PYTHONPATH=os.pathsep.join(filter(None, [str(c), os.environ.get("PYTHONPATH")])))}
               for c in checkouts]
     where = wheres[0]
     tmp = Path(tempfile.mkdtemp())
