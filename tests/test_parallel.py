@@ -103,3 +103,28 @@ def test_a_forked_value_is_computed_once_and_an_unread_child_is_reaped(monkeypat
     del unread
     with pytest.raises(ChildProcessError):
         os.waitpid(pid, 0)
+
+
+def test_a_workers_tree_queries_keep_to_its_share_of_the_cores(monkeypatch):
+    """scipy's workers=-1 means every CPU of the machine: a --jobs worker (OMP_NUM_THREADS=1)
+    must query its trees on one thread, or two workers run four threads on two cores."""
+    import scipy.spatial
+
+    from volskel.data.synth.generate import generate_character
+    from volskel.features import compute_features
+    from volskel.features import symmetry, volume
+    from volskel.io.mesh import TriangleMesh
+
+    asked = []
+
+    class Tree(scipy.spatial.cKDTree):
+        def query(self, *args, **kwargs):
+            asked.append(kwargs.get("workers", 1))
+            return super().query(*args, **kwargs)
+
+    monkeypatch.setattr(volume, "cKDTree", Tree)
+    monkeypatch.setattr(symmetry, "cKDTree", Tree)
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")
+    V, F, _, _ = generate_character(3, 0, plan="humanoid")
+    compute_features(TriangleMesh(V, F), grid=32, symmetry=True)
+    assert len(asked) >= 10 and set(asked) == {1}

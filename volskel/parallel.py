@@ -15,7 +15,8 @@ import numpy as np
 
 def cpu_budget() -> int:
     """Cores this process may use: ``OMP_NUM_THREADS`` when set (a ``predict --jobs`` worker's
-    share of the machine), else the CPUs it may run on."""
+    share of the machine), else the CPUs it may run on. Also what scipy's tree queries get as
+    ``workers``: their -1 means every CPU of the machine, whatever a worker's share."""
     try:
         share = int(os.environ.get("OMP_NUM_THREADS", ""))
         if share >= 1:

@@ -7,6 +7,7 @@ from scipy.spatial import cKDTree
 
 from ..eval.metrics import sample_bones
 from ..features.grid import Grid
+from ..parallel import cpu_budget
 from ..rig import Skeleton
 
 #: Gaussian width of the target maps, in voxels.
@@ -24,7 +25,7 @@ def _gaussian_of_distance(grid: Grid, points: np.ndarray, sigma_vox: float) -> n
     hi = np.minimum(np.ceil(coords.max(axis=0) + reach).astype(int) + 1, grid.size)
     axes = [np.arange(lo[d], hi[d]) for d in range(3)]
     ijk = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-    d, _ = cKDTree(coords).query(ijk, distance_upper_bound=reach, workers=-1)
+    d, _ = cKDTree(coords).query(ijk, distance_upper_bound=reach, workers=cpu_budget())
     near = np.isfinite(d)
     flat = np.ravel_multi_index(ijk[near].T, grid.shape)
     out[flat] = np.exp(-0.5 * (d[near] / sigma_vox) ** 2)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ..parallel import cpu_budget
 from .surface import local_frames
 
 #: Points fitted per patch.
@@ -38,7 +39,7 @@ def principal_curvatures(centers: np.ndarray, center_normals: np.ndarray, points
     rng = np.random.default_rng(seed)
     if len(points) > 4 * k:
         probe = rng.choice(len(points), min(len(points), 2000), replace=False)
-        r_k = float(np.median(tree.query(points[probe], k=k, workers=-1)[0][:, -1]))
+        r_k = float(np.median(tree.query(points[probe], k=k, workers=cpu_budget())[0][:, -1]))
         keep = min(1.0, (r_k / radius) ** 2)
         if keep < 0.999:
             sel = rng.random(len(points)) < keep
@@ -53,7 +54,7 @@ def principal_curvatures(centers: np.ndarray, center_normals: np.ndarray, points
 
 
 def _fit_chunk(c, n, points, normals, tree, k):
-    dist, idx = tree.query(c, k=list(range(1, k + 1)), workers=-1)  # a list keeps (C,k) even for k = 1
+    dist, idx = tree.query(c, k=list(range(1, k + 1)), workers=cpu_budget())  # a list keeps (C,k) even for k = 1
     t1, t2 = local_frames(n)
     # fit in units of the patch radius so that every column of the system is O(1)
     radius = np.maximum(dist[:, -1:], 1e-12)

@@ -9,6 +9,7 @@ from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from ..arrays import unique_rows
+from ..parallel import cpu_budget
 from .grid import Grid
 
 #: Voxels sampled per connected region before trusting that the whole region has one sign.
@@ -169,7 +170,7 @@ def unsigned_distance(grid: Grid, surface_tree: cKDTree, surface_voxels: np.ndar
     """
     near = ndimage.binary_dilation(surface_voxels, structure=np.ones((3, 3, 3), bool), iterations=2)
     near_flat = np.flatnonzero(near)
-    exact, _ = surface_tree.query(grid.centers(near_flat), workers=-1)
+    exact, _ = surface_tree.query(grid.centers(near_flat), workers=cpu_budget())
     exact /= grid.voxel_size
     phi = np.full(grid.shape, 3.0)
     phi.flat[near_flat] = exact - _SEED_OFFSET

@@ -7,6 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ..parallel import cpu_budget
+
 #: Reflected samples must land this close (canonical units, ~1 voxel at 88³) to count as matched.
 MATCH_TOLERANCE = 0.012
 #: Fraction of matched samples above which a mesh is called symmetric.
@@ -54,7 +56,7 @@ def detect_symmetry(points: np.ndarray, tolerance: float = MATCH_TOLERANCE, iter
     for _ in range(iterations):
         # only matches within 4 × tolerance count: the bound lets the tree give up on far points
         # (a mirror image off the surface), the same matches in a fraction of the time
-        dist, idx = tree.query(plane.reflect(p), distance_upper_bound=4 * tolerance, workers=-1)
+        dist, idx = tree.query(plane.reflect(p), distance_upper_bound=4 * tolerance, workers=cpu_budget())
         ok = (dist < 4 * tolerance) & (np.abs(plane.side(p)) > tolerance)
         if ok.sum() < 50:
             break
@@ -67,6 +69,6 @@ def detect_symmetry(points: np.ndarray, tolerance: float = MATCH_TOLERANCE, iter
             break
         offset = float(np.median(0.5 * (a + b) @ normal))
         plane = SymmetryPlane(normal, offset, 0.0, False)
-    dist, _ = tree.query(plane.reflect(p), distance_upper_bound=tolerance, workers=-1)
+    dist, _ = tree.query(plane.reflect(p), distance_upper_bound=tolerance, workers=cpu_budget())
     score = float(np.mean(dist < tolerance))
     return SymmetryPlane(plane.normal, plane.offset, score, score >= SYMMETRIC_SCORE)
