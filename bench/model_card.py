@@ -106,7 +106,7 @@ and extraction settings).
 |---|---|
 | network | the paper's stacked hourglass: {net['modules']} modules, widths {net['widths']}, grid {net['grid']}³, norm `{net['norm']}`, granularity encoding `{net.get('granularity_encoding', 'raw')}`, {last['params']:,} parameters |
 | config | `volskel/train/configs/{meta['config']}.toml` (step {meta['step']:,}), the last of the stages below |
-| hardware | {platform.machine()} CPUs, 2 cores, no GPU; bf16 autocast where the CPU has AMX-BF16, fp32 where it does not (`amp = "auto"`) |
+| hardware | {platform.machine()} CPUs, 2 cores, no GPU; bf16 autocast where the CPU has AMX-BF16 or AVX512-BF16, fp32 where it does not (`amp = "auto"`) |
 | validation loss | {meta['val_loss']:.3f} (sum over the {net['modules']} modules of the masked BCE, joints + bones) |
 | extraction | σ = {meta['extraction']['sigma']} voxels, threshold {meta['extraction']['threshold']} ({meta.get('extraction_tuning', {}).get('note', '`volskel tune` on the validation splits')}) |
 

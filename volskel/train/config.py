@@ -36,7 +36,7 @@ class TrainConfig:
     val_metrics_limit: int = 8  # per val folder: characters whose extracted skeleton is scored (0: none)
     seed: int = 0
     workers: int = 1
-    amp: str = "auto"       # auto: bf16 on a CPU with AMX-BF16 (fp32 without), fp16/bf16 AMP on CUDA; "bf16"; "off": fp32
+    amp: str = "auto"       # auto: bf16 on a CPU with AMX-BF16 or AVX512-BF16 (fp32 without), fp16/bf16 AMP on CUDA; "bf16"; "off": fp32
     compile: bool = False
     channels_last: bool = True
     init: str | None = None  # weights to start from (a best.pt, a checkpoint, "shipped": the packaged model)

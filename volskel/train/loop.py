@@ -51,10 +51,12 @@ def _autocast(device: torch.device, amp: str):
         return torch.autocast(device.type, enabled=False)
     if device.type == "cpu":
         # bf16 pays only where the CPU multiplies it in hardware: with AMX-BF16 a 48³ step is 3-5×
-        # faster than fp32; on an AVX2-only CPU (measured: AMD EPYC, 2 cores) over 5× slower
-        from ..model.runtime import cpu_has_amx_bf16
+        # faster than fp32, with AVX512-BF16 1.4-1.8× (a 2-core AMD EPYC, batch 2: 48³ 1.44 against
+        # 2.60 s, 64³ 3.80 against 6.08 s; 1.4× at both in a sitting where the VM ran at half
+        # speed, steps interleaved); on an AVX2-only CPU (an AMD EPYC) over 5× slower
+        from ..model.runtime import cpu_has_bf16
 
-        return torch.autocast("cpu", dtype=torch.bfloat16, enabled=amp == "bf16" or cpu_has_amx_bf16())
+        return torch.autocast("cpu", dtype=torch.bfloat16, enabled=amp == "bf16" or cpu_has_bf16())
     dtype = torch.bfloat16 if torch.cuda.is_bf16_supported() else torch.float16
     return torch.autocast("cuda", dtype=dtype)
 
