@@ -1,21 +1,27 @@
 """Extraction rules, measured: each variant of the extraction settings on the validation sets.
 
     python bench/extraction.py data/zeroad data/synth [--split val] [--limit 40] [--oracle] [--sigma S --threshold T]
+                               [--variants NAME,...] [--rigs DIR]
 
 The network runs once per character (or, with --oracle, the maps are rendered from the reference
 rig: what the extraction can reach); every variant then re-runs only the extraction and the
 scoring. Prints, per dataset, the mean and spread (standard deviation over characters) of the
 joint and topology metrics, the mean joint count against the reference's and the extraction time.
+``--rigs DIR`` also writes every rig (RigNet text, the input's frame) to DIR/<dataset>/<variant>/<id>.txt,
+for ``volskel score DATA DIR/<dataset>/<variant> --split S --bones`` to list its bad bones and detours.
 """
 
 import argparse
+import re
 import time
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
 from volskel.eval.metrics import joint_tolerances, score_rig
 from volskel.io.dataset import RigDataset
+from volskel.io.rignet import write_rignet
 from volskel.model.runtime import Predictor
 from volskel.pipeline import DEFAULT_GRANULARITY, predict_skeleton, settings_for, shape_query
 from volskel.skeleton import extract_skeleton
@@ -48,6 +54,7 @@ def main():
     ap.add_argument("--variants", help="comma list of variant names (default: all)")
     ap.add_argument("--sigma", type=float, help="soft-NMS width instead of the model's tuned one")
     ap.add_argument("--threshold", type=float, help="soft-NMS threshold instead of the model's tuned one")
+    ap.add_argument("--rigs", help="write every variant's rigs under this folder")
     args = ap.parse_args()
     predictor = Predictor(args.weights)
     base = settings_for(predictor, sigma=args.sigma, threshold=args.threshold)
@@ -74,13 +81,18 @@ def main():
         for name, (over, use_mesh) in variants.items():
             s = replace(base, **over)
             rows, joints, secs = [], [], []
-            for pred, jp, bp, ref, v, fa, tol in cached:
+            out = Path(args.rigs) / Path(root).name / re.sub(r"[^a-z0-9]+", "-", name.lower()).strip("-") if args.rigs else None
+            if out:
+                out.mkdir(parents=True, exist_ok=True)
+            for mid, (pred, jp, bp, ref, v, fa, tol) in zip(ids, cached):
                 f = pred.features
                 t0 = time.perf_counter()
                 canon = extract_skeleton(jp, bp, f.mask, f.grid, pred.plane, s,
                                          shape_query(f) if use_mesh else None, f.surface if use_mesh else None)
                 secs.append(time.perf_counter() - t0)
                 skel = canon.with_positions(f.normalization.to_input(canon.positions))
+                if out:
+                    write_rignet(skel, out / f"{mid}.txt")
                 rows.append(score_rig(skel, ref, v, fa, tol).to_dict())
                 joints.append((len(skel), len(ref)))
             cells = []
