@@ -40,9 +40,10 @@ bench: $(VENV)/.installed-dev
 	$(BIN)/python bench/features.py
 	$(BIN)/python bench/predict.py
 
-# docs/results.md: volskel and the baselines on the 0 A.D. test split (needs data/zeroad: volskel data zeroad)
+# docs/results.md: volskel and the baselines on the 0 A.D. test split (needs data/zeroad: volskel data zeroad);
+# onnxruntime's fp32 on every CPU, so the figures do not depend on whether the CPU has bf16
 results: $(VENV)/.installed-dev
-	$(BIN)/volskel eval data/zeroad --split test --method all --out $(OUT)/eval-zeroad-test
+	$(BIN)/volskel eval data/zeroad --split test --method all --backend onnx --out $(OUT)/eval-zeroad-test
 	$(BIN)/python bench/results_doc.py $(OUT)/eval-zeroad-test docs
 
 clean:

@@ -6,7 +6,7 @@ runtime runs it, and off), OpenVINO when installed, torch with ``--torch``.
 Prints the median (min–max) seconds of one forward pass on the mesh's features for each
 variant, and the largest difference of its maps from onnxruntime's first (0 for the thread and
 spinning settings, which change the schedule, not the arithmetic; rounding for OpenVINO, bf16
-rounding for torch on a CPU with AMX-BF16 or AVX512-BF16). The variants run interleaved, one pass of each in turn: on a
+rounding for torch on an AMX CPU). The variants run interleaved, one pass of each in turn: on a
 shared 2-core VM the speed drifts by 20% or more within minutes, so only passes timed side by
 side compare.
 """

@@ -102,3 +102,29 @@ def test_tuning_keeps_the_joint_count_near_the_references():
     # none within 25%: the nearest count is kept
     far = [row(2.0, 0.5, 60, 30), row(2.5, 0.4, 40, 20)]
     assert pick_best(far) == far[1]
+
+
+def test_eval_and_tune_run_the_backend_asked_for(tmp_path, run_cli, monkeypatch):
+    """--backend reaches the predictor (so figures can be reproduced across CPUs: `auto` may pick
+    torch's bf16 on one and an fp32 runtime on another); a bad one is an argument error."""
+    from test_score import make_dataset
+
+    import volskel.model.runtime as runtime
+    from volskel.errors import InputError
+
+    make_dataset(tmp_path / "data", n=2)
+    asked = []
+
+    def predictor(weights=None, backend="auto", **kwargs):
+        asked.append(backend)
+        raise InputError("stop here")
+
+    monkeypatch.setattr(runtime, "Predictor", predictor)
+    for command in (["eval", tmp_path / "data", "--out", tmp_path / "ev"], ["tune", tmp_path / "data"]):
+        for backend in ("onnx", "openvino"):
+            code, _, err = run_cli(*command, "--split", "test", "--backend", backend)
+            assert code == 2 and "stop here" in err
+        with pytest.raises(SystemExit) as stop:  # argparse's exit, as a process gets it
+            run_cli(*command, "--backend", "tensorflow")
+        assert stop.value.code == 2
+    assert asked == ["onnx", "openvino"] * 2

@@ -229,12 +229,12 @@ def test_onnx_matches_torch(tiny_shards, tmp_path):
     # the bf16 torch runtime stays within bf16 rounding of fp32; 'auto' takes onnxruntime for one
     # mesh, the .pt twin for a batch on an AMX-BF16 CPU (here: whenever this machine has one), else
     # OpenVINO for a batch when installed (fp32 like onnxruntime: the same maps to rounding)
-    from volskel.model.runtime import auto_backend, cpu_has_bf16, openvino_available
+    from volskel.model.runtime import auto_backend, cpu_has_amx_bf16, openvino_available
 
     batch_fp32 = "openvino" if openvino_available() else "onnx"
     assert Predictor(tmp_path / "m.onnx").backend == "onnx"
     auto = Predictor(tmp_path / "m.onnx", meshes=20, threads=2)
-    assert (auto.backend, auto.path) == (("torch", ckpt) if cpu_has_bf16() else (batch_fp32, tmp_path / "m.onnx"))
+    assert (auto.backend, auto.path) == (("torch", ckpt) if cpu_has_amx_bf16() else (batch_fp32, tmp_path / "m.onnx"))
     assert Predictor(tmp_path / "m.onnx", meshes=2, threads=1).backend == batch_fp32
     ckpt.rename(tmp_path / "away.pt")  # no torch twin: a batch on an AMX CPU takes OpenVINO or onnxruntime
     assert Predictor(tmp_path / "m.onnx", meshes=20, threads=2).backend == batch_fp32
@@ -244,7 +244,7 @@ def test_onnx_matches_torch(tiny_shards, tmp_path):
     if openvino_available():
         j4, b4 = Predictor(tmp_path / "m.onnx", backend="openvino").predict(feats, 0.03)
         assert np.abs(j4 - j1).max() < 1e-5 and np.abs(b4 - b1).max() < 1e-5
-    # the rule: torch only with bf16 hardware and enough meshes to pay for importing it; OpenVINO, if
+    # the rule: torch only with AMX and enough meshes to pay for importing it; OpenVINO, if
     # installed, once its faster passes pay for its slower start; else onnxruntime
     assert [auto_backend(n, True, True, 2, False) for n in (1, 5, 6, 50)] == ["onnx", "onnx", "torch", "torch"]
     assert [auto_backend(n, True, True, 2, True) for n in (1, 2, 3, 5, 6)] == ["onnx", "onnx", "openvino", "openvino",
@@ -368,15 +368,17 @@ def test_bad_config_is_a_clean_error(tmp_path):
 
 
 def test_bf16_hardware_is_read_from_the_cpu_flags(tmp_path):
-    """AMX-BF16 (Intel) and AVX512-BF16 (AMD Zen 4, Intel Cooper Lake) multiply bf16 in hardware;
-    an AVX2 or plain AVX-512 CPU does not, and a flag that only starts with the name is not it."""
-    from volskel.model.runtime import cpu_has_bf16
+    """AMX-BF16 (Intel) and AVX512-BF16 (AMD Zen 4, Intel Cooper Lake) multiply bf16 in hardware:
+    training's amp "auto" takes bf16 on both, prediction on torch only with AMX; an AVX2 or plain
+    AVX-512 CPU has neither, and a flag that only starts with the name is not it."""
+    from volskel.model.runtime import cpu_has_amx_bf16, cpu_has_bf16
 
-    def cpu(flags: str) -> bool:
+    def cpu(flags: str) -> tuple[bool, bool]:
         path = tmp_path / f"cpuinfo-{len(list(tmp_path.iterdir()))}"
         path.write_text(f"processor\t: 0\nmodel name\t: x\nflags\t\t: fpu sse2 {flags}\n\n")
-        return cpu_has_bf16(str(path))
+        return cpu_has_bf16(str(path)), cpu_has_amx_bf16(str(path))
 
-    assert cpu("avx2 avx512f avx512_bf16 avx512_vnni") and cpu("avx2 amx_tile amx_bf16 amx_int8")
-    assert not cpu("avx2 fma") and not cpu("avx2 avx512f avx512_vnni avx512_fp16") and not cpu("avx512_bf16x")
+    assert cpu("avx2 avx512f avx512_bf16 avx512_vnni") == (True, False)
+    assert cpu("avx2 amx_tile amx_bf16 amx_int8") == (True, True)
+    assert cpu("avx2 fma") == cpu("avx2 avx512f avx512_vnni avx512_fp16") == cpu("avx512_bf16x") == (False, False)
     assert not cpu_has_bf16(str(tmp_path / "missing"))

@@ -8,3 +8,8 @@ DEFAULT_GRANULARITY = 0.02
 DEFAULT_MAX_FACES = 5_000_000
 #: Axis names for ``--up`` / ``--front``: (coordinate index, sign).
 AXES = {"+x": (0, 1.0), "-x": (0, -1.0), "+y": (1, 1.0), "-y": (1, -1.0), "+z": (2, 1.0), "-z": (2, -1.0)}
+
+#: ``--backend`` choices; 'auto': ``volskel.model.runtime.auto_backend``.
+BACKENDS = ("auto", "onnx", "openvino", "torch")
+BACKEND_HELP = ("the network's runtime (default auto: the one of lower total cost, see the README); pin one where "
+                "figures or files must match another machine's: torch runs bf16 on CPUs that have it")

@@ -24,7 +24,7 @@ def cmd_eval(args) -> int:
     if any(m.startswith("volskel") for m in methods):
         from ..model.runtime import MANY_PASSES, Predictor
 
-        predictor = Predictor(args.weights, meshes=MANY_PASSES)
+        predictor = Predictor(args.weights, backend=args.backend, meshes=MANY_PASSES)
     names = {"volskel": args.name} if args.name else {}
     out = Path(args.out)
     results = evaluate(data, args.split, methods, out, predictor, args.granularity, args.timeout,
@@ -36,7 +36,7 @@ def cmd_eval(args) -> int:
 
 
 def register(sub, common) -> None:
-    from ..defaults import DEFAULT_GRANULARITY
+    from ..defaults import BACKEND_HELP, BACKENDS, DEFAULT_GRANULARITY
     from ..util import number_in
 
     p = sub.add_parser("eval", parents=[common], help="evaluate volskel and baselines on a dataset",
@@ -50,6 +50,7 @@ def register(sub, common) -> None:
                         "bone out and bad bones), a comma list, or all")
     p.add_argument("--out", default="eval_out", help="output folder")
     p.add_argument("--weights", help="model for the volskel methods (default: the shipped one)")
+    p.add_argument("--backend", choices=BACKENDS, default="auto", help=BACKEND_HELP)
     p.add_argument("--name", help="report the volskel method under this name (e.g. an ablation)")
     p.add_argument("--granularity", type=number_in(0.0, 1.0, lo_open=False), default=DEFAULT_GRANULARITY)
     p.add_argument("--timeout", type=float, default=300.0, help="seconds per model and method")

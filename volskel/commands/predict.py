@@ -208,7 +208,7 @@ def cmd_predict(args) -> int:
 
 
 def register(sub, common) -> None:
-    from ..defaults import DEFAULT_GRANULARITY
+    from ..defaults import BACKEND_HELP, BACKENDS, DEFAULT_GRANULARITY
     from ..util import int_at_least, number_in
     from .features import add_mesh_options
 
@@ -222,8 +222,7 @@ def register(sub, common) -> None:
                    help=f"skeleton detail, 0..1: smaller gives more joints in thin parts (default {DEFAULT_GRANULARITY})")
     p.add_argument("--preview", action="store_true", help="also write a PNG of the rig (front and side)")
     p.add_argument("--weights", help="a model (.onnx, or .pt with torch); default: the shipped model")
-    p.add_argument("--backend", choices=["auto", "onnx", "openvino", "torch"], default="auto",
-                   help="the network's runtime (default auto: the one of lower total cost; see the README)")
+    p.add_argument("--backend", choices=BACKENDS, default="auto", help=BACKEND_HELP)
     p.add_argument("--device", choices=["cpu", "cuda"], default="cpu")
     p.add_argument("--no-skin", dest="skin", action="store_false", help="write the GLB without skin weights")
     p.add_argument("--jobs", type=int_at_least(1), default=1,

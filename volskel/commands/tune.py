@@ -10,7 +10,7 @@ def cmd_tune(args) -> int:
     from ..io.dataset import RigDataset
     from ..model.runtime import MANY_PASSES, Predictor
 
-    predictor = Predictor(args.weights, meshes=MANY_PASSES)
+    predictor = Predictor(args.weights, backend=args.backend, meshes=MANY_PASSES)
     result = tune_extraction([RigDataset(d) for d in args.data], args.split, predictor, args.granularity, args.limit,
                              sigmas=args.sigmas or SIGMAS, thresholds=args.thresholds or THRESHOLDS)
     table, best = result["table"], result["best"]
@@ -34,7 +34,7 @@ def cmd_tune(args) -> int:
 
 
 def register(sub, common) -> None:
-    from ..defaults import DEFAULT_GRANULARITY
+    from ..defaults import BACKEND_HELP, BACKENDS, DEFAULT_GRANULARITY
     from ..util import number_in
 
     p = sub.add_parser("tune", parents=[common], help="tune the extraction settings of a model on validation data",
@@ -46,6 +46,7 @@ def register(sub, common) -> None:
     p.add_argument("data", nargs="+", help="RigNet-layout dataset folder(s)")
     p.add_argument("--split", default="val")
     p.add_argument("--weights", help="model (.onnx with a .json beside it); default: the shipped one")
+    p.add_argument("--backend", choices=BACKENDS, default="auto", help=BACKEND_HELP)
     p.add_argument("--granularity", type=number_in(0.0, 1.0, lo_open=False), default=DEFAULT_GRANULARITY)
     p.add_argument("--limit", type=int, help="at most N models per dataset")
     p.add_argument("--sigmas", nargs="+", type=number_in(0.0, 100.0), metavar="S",

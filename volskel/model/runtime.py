@@ -47,26 +47,39 @@ def openvino_available() -> bool:
 
 
 @functools.cache  # the CPU does not change; the training loop asks every step
-def cpu_has_bf16(cpuinfo: str = "/proc/cpuinfo") -> bool:
-    """Whether this CPU multiplies bf16 in hardware: Linux ``cpuinfo`` flag ``amx_bf16`` (Intel's
-    AMX tiles) or ``avx512_bf16`` (AVX-512 dot products: AMD Zen 4, Intel Cooper Lake on)."""
+def cpu_flags(cpuinfo: str = "/proc/cpuinfo") -> frozenset:
+    """The CPU's feature flags (Linux ``cpuinfo``; empty elsewhere)."""
     try:
         with open(cpuinfo) as fh:
             for line in fh:
                 if line.startswith("flags"):
-                    return bool({"amx_bf16", "avx512_bf16"} & set(line.split()))
+                    return frozenset(line.split(":", 1)[-1].split())
     except OSError:
         pass
-    return False
+    return frozenset()
+
+
+def cpu_has_bf16(cpuinfo: str = "/proc/cpuinfo") -> bool:
+    """Whether this CPU multiplies bf16 in hardware: flag ``amx_bf16`` (Intel's AMX tiles) or
+    ``avx512_bf16`` (AVX-512 dot products: AMD Zen 4, Intel Cooper Lake on). Training's
+    ``amp = "auto"`` takes bf16 there."""
+    return bool({"amx_bf16", "avx512_bf16"} & cpu_flags(cpuinfo))
+
+
+def cpu_has_amx_bf16(cpuinfo: str = "/proc/cpuinfo") -> bool:
+    """Whether this CPU has AMX-BF16, where prediction on torch runs in bf16. Not AVX512-BF16:
+    there torch's bf16 pass is 2.3× faster than onnxruntime's fp32 (0.32 against 0.73 s, a 2-core
+    AMD EPYC) but its maps give the example a joint more than the fp32 runtimes (a peak either
+    side of the soft-NMS threshold), where AMX's give the same tree (tests/test_contract.py)."""
+    return "amx_bf16" in cpu_flags(cpuinfo)
 
 
 #: Measured at 48³ (bench/backends.py, bench/process.py; AMX-BF16 Xeon, 2 cores, 2026-12-18):
 #: importing torch and loading its model costs ~1.6 s more than onnxruntime's; with AMX-BF16,
 #: torch's bf16 forward pass saves ~0.58 core-seconds a mesh over onnxruntime's fp32 (1 thread:
-#: 0.14 s against 0.71 s; 2 threads: 0.08 s against 0.37 s). With AVX512-BF16 (a 2-core AMD EPYC,
-#: 2026-12-20, passes interleaved) it saves more: 0.32 s against 0.73 s on two threads (OpenVINO
-#: 0.51 s, torch fp32 0.99 s). Without either, bf16 torch is slower than onnxruntime (35 s against
-#: 0.5 s on an AVX2 EPYC), so it is never chosen there.
+#: 0.14 s against 0.71 s; 2 threads: 0.08 s against 0.37 s). Without AMX, torch runs fp32
+#: (:func:`cpu_has_amx_bf16`), slower than onnxruntime (0.99 s against 0.73 s on an AVX512-BF16
+#: EPYC; bf16 emulated on an AVX2 EPYC: 35 s against 0.5 s), so it is never chosen there.
 TORCH_IMPORT_EXTRA_S = 1.6
 TORCH_BF16_SAVING_CORE_S = 0.58
 #: OpenVINO's fp32 forward pass takes half of onnxruntime's on an AVX2 AMD EPYC (bench/network.py,
@@ -81,20 +94,20 @@ OPENVINO_SAVING_CORE_S = 0.40
 MANY_PASSES = 1000
 
 
-def auto_backend(meshes: int = 1, torch_installed: bool | None = None, bf16: bool | None = None,
+def auto_backend(meshes: int = 1, torch_installed: bool | None = None, amx: bool | None = None,
                  cores: int | None = None, openvino_installed: bool | None = None) -> str:
     """The backend with the lower total cost for ``meshes`` meshes (forward passes) in one process
     with ``cores`` threads (default: ``cpu_budget()``): torch only when it is installed, the CPU
-    multiplies bf16 in hardware (AMX-BF16 or AVX512-BF16: :func:`cpu_has_bf16`), and the forward passes it saves pay for its import (meshes × 0.58 s / cores >
+    has AMX-BF16 (:func:`cpu_has_amx_bf16`), and the forward passes it saves pay for its import (meshes × 0.58 s / cores >
     1.6 s: from 3 meshes on with one core, 6 with two); else OpenVINO when it is installed and
     its faster passes pay for its slower start (meshes × 0.40 s / cores > 0.45 s: from 2 meshes
     with one core, 3 with two); else onnxruntime."""
     from ..parallel import cpu_budget
 
     torch_installed = torch_available() if torch_installed is None else torch_installed
-    bf16 = cpu_has_bf16() if bf16 is None else bf16
+    amx = cpu_has_amx_bf16() if amx is None else amx
     cores = cpu_budget() if cores is None else cores
-    if torch_installed and bf16 and meshes * TORCH_BF16_SAVING_CORE_S / max(cores, 1) > TORCH_IMPORT_EXTRA_S:
+    if torch_installed and amx and meshes * TORCH_BF16_SAVING_CORE_S / max(cores, 1) > TORCH_IMPORT_EXTRA_S:
         return "torch"
     openvino_installed = openvino_available() if openvino_installed is None else openvino_installed
     if openvino_installed and meshes * OPENVINO_SAVING_CORE_S / max(cores, 1) > OPENVINO_LOAD_EXTRA_S:
@@ -108,7 +121,7 @@ class Predictor:
     ``weights``: an .onnx file (onnxruntime or OpenVINO) or a .pt checkpoint (torch); None = the
     shipped model. ``backend``: 'onnx' | 'openvino' | 'torch' | 'auto'. With 'auto', a .pt runs on
     torch, and an .onnx runs on the backend of lower total cost for ``meshes`` meshes
-    (:func:`auto_backend`): torch (its .pt twin beside it) for a batch on a CPU with bf16 hardware,
+    (:func:`auto_backend`): torch (its .pt twin beside it) for a batch on a CPU with AMX-BF16,
     OpenVINO, when installed, for a batch or the viewer, onnxruntime (the base install) for a
     single mesh. ``device``: 'cpu' | 'cuda' (torch when installed: onnxruntime builds rarely have
     CUDA; OpenVINO runs on the CPU here).
@@ -236,7 +249,7 @@ class Predictor:
             return j[0, 0], b[0, 0]
         torch = self.torch
         # bf16 only where the CPU multiplies it in hardware: elsewhere it is emulated, ~8x slower than fp32
-        bf16 = self.device == "cpu" and cpu_has_bf16()
+        bf16 = self.device == "cpu" and cpu_has_amx_bf16()
         with torch.no_grad(), torch.autocast(self.device, dtype=torch.bfloat16, enabled=bf16):
             xt = torch.from_numpy(x).to(self.device).contiguous(memory_format=torch.channels_last_3d)
             j, b = self.model.predict(xt, torch.from_numpy(g).to(self.device))
