@@ -111,8 +111,7 @@ def test_a_workers_tree_queries_keep_to_its_share_of_the_cores(monkeypatch):
     import scipy.spatial
 
     from volskel.data.synth.generate import generate_character
-    from volskel.features import compute_features
-    from volskel.features import symmetry, volume
+    from volskel.features import compute_features, symmetry, volume
     from volskel.io.mesh import TriangleMesh
 
     asked = []

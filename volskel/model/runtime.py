@@ -99,9 +99,9 @@ def auto_backend(meshes: int = 1, torch_installed: bool | None = None, amx: bool
     """The backend with the lower total cost for ``meshes`` meshes (forward passes) in one process
     with ``cores`` threads (default: ``cpu_budget()``): torch only when it is installed, the CPU
     has AMX-BF16 (:func:`cpu_has_amx_bf16`), and the forward passes it saves pay for its import
-    (meshes × 0.58 s / cores > 1.6 s: from 3 meshes on with one core, 6 with two); else OpenVINO when it is installed and
-    its faster passes pay for its slower start (meshes × 0.40 s / cores > 0.45 s: from 2 meshes
-    with one core, 3 with two); else onnxruntime."""
+    (meshes × 0.58 s / cores > 1.6 s: from 3 meshes on with one core, 6 with two); else OpenVINO
+    when it is installed and its faster passes pay for its slower start (meshes × 0.40 s / cores >
+    0.45 s: from 2 meshes with one core, 3 with two); else onnxruntime."""
     from ..parallel import cpu_budget
 
     torch_installed = torch_available() if torch_installed is None else torch_installed

@@ -98,8 +98,8 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
     dist = np.full((len(v), J), np.inf)
     vox_v = grid.to_voxel(v)
     band = 0.8 * s.grid
-    solid_box = np.argwhere(solid)
-    solid_box = np.stack([solid_box.min(0), solid_box.max(0)]) if len(solid_box) else None
+    solid_idx = np.argwhere(solid)
+    solid_box = np.stack([solid_idx.min(0), solid_idx.max(0)]) if len(solid_idx) else None
 
     def travel_time(m: int) -> np.ndarray:
         """(V,) travel time in voxels from mover ``movers[m]``'s bones to every vertex."""
@@ -114,7 +114,8 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
         t = np.full(grid.shape, np.inf)
         try:
             # a band of 0.8 × the grid: weights further away are negligible, and the band makes
-            # scikit-fmm ~3.5x faster here (identical weights on the test characters)
+            # scikit-fmm ~3.5x faster here (identical weights on the test characters); the box as
+            # C-contiguous copies: scikit-fmm gave other times on the strided views of the slices
             tb = skfmm.travel_time(np.ascontiguousarray(phi[box]), np.ascontiguousarray(speed[box]), dx=1.0, order=1,
                                    narrow=band)
             t[box] = np.ma.filled(tb, np.inf) if np.ma.isMaskedArray(tb) else tb
