@@ -144,6 +144,36 @@ def test_soft_nms_finds_separated_peaks_subvoxel():
     assert d.max() < 0.5
 
 
+def test_symmetric_soft_nms_finds_no_midline_joint_between_close_twins():
+    """Two mirrored joints 3.8 voxels apart at 48³ (a quadruped's front-leg tops) and a joint on
+    the plane, which passes between voxel centres. The twins' maps meet on the plane at 0.45: the
+    plain soft-NMS of the half map, which finds one twin only, leaves a midline joint there, and
+    a second joint a voxel beside the plane joint."""
+    from volskel.data.targets import _gaussian_of_distance
+    from volskel.features.symmetry import SymmetryPlane
+    from volskel.skeleton.symmetry import symmetric_soft_nms, valley_across_plane
+
+    g = grid_for_bounds(np.array([[0, 0, 0], [1, 1, 1.0]]), 48)
+    v, c = g.voxel_size, g.to_canonical(np.array([[24.5, 24.0, 24.0]]))[0]
+    plane = SymmetryPlane(np.array([1.0, 0, 0]), float(c[0]), 1.0, True)
+    pts = c + v * np.array([[1.9, 0, 0], [-1.9, 0, 0], [0, 0, 10]])  # the twins, a joint on the plane
+    vol = _gaussian_of_distance(g, pts, 1.5)
+    sigma, snap = 2.5 * 48 / 88, 1.0  # the shipped settings at 48³
+
+    def near(found, p):  # joints within 1.5 voxels of p
+        return int(np.sum(np.linalg.norm(g.to_canonical(found) - p, axis=1) < 1.5 * v))
+
+    half = np.where(plane.side(g.centers()).reshape(g.shape) >= -0.75 * v, vol, 0.0)
+    old = soft_nms(half, sigma, 0.35)
+    assert near(old, c) == 1 and near(old, pts[2]) == 2
+    got = symmetric_soft_nms(vol, g, plane, sigma, 0.35, 100, snap)
+    assert near(got, c) == 0 and near(got, pts[2]) == 1
+    d = np.linalg.norm(g.to_canonical(got)[:, None] - pts[None, [0, 2]], axis=-1).min(axis=0) / v
+    assert d.max() < 0.75  # the twin on the searched side and the plane joint are found
+    valley = valley_across_plane(vol, g, plane, snap * v)
+    assert valley[24, 24, 24] and valley[25, 24, 24] and not valley[24, 24, 34] and not valley[26, 24, 24]
+
+
 def test_euclidean_mst_ablation(humanoid):
     feats, ref = humanoid
     got = extract_skeleton(joint_map(feats.grid, ref), bone_map(feats.grid, ref), feats.mask, feats.grid, None,

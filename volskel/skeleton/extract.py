@@ -16,7 +16,7 @@ from .nms import soft_nms
 from .refine import centre_joints, in_gaps
 from .reroute import bend_outside_bones
 from .shape import ShapeQuery
-from .symmetry import mirror_joints, symmetrize_volume
+from .symmetry import mirror_joints, symmetric_soft_nms, symmetrize_volume
 
 
 @dataclass
@@ -71,12 +71,9 @@ def extract_skeleton(joint_prob: np.ndarray, bone_prob: np.ndarray, mask: np.nda
         jp = symmetrize_volume(jp, grid, plane)
         bp = symmetrize_volume(bp, grid, plane)
     sigma = s.sigma * grid.size / 88.0
+    snap = max(0.5 * sigma, 1.0)  # voxels: a joint this near the plane is one joint on it
     if symmetric:
-        # joints are found on one half (the plane's voxels included) and mirrored, so pairs are
-        # exact and a peak on the plane gives one joint, not two half a voxel either side
-        side = plane.side(grid.centers()).reshape(grid.shape)
-        half = np.where(side >= -0.75 * grid.voxel_size, jp, 0.0)
-        vox = soft_nms(half, sigma, s.threshold, (s.max_joints + 1) // 2)
+        vox = symmetric_soft_nms(jp, grid, plane, sigma, s.threshold, (s.max_joints + 1) // 2, snap)
     else:
         vox = soft_nms(jp, sigma, s.threshold, s.max_joints)
     if len(vox) == 0:  # nothing above threshold: one joint at the most probable voxel
@@ -85,7 +82,7 @@ def extract_skeleton(joint_prob: np.ndarray, bone_prob: np.ndarray, mask: np.nda
     pos = grid.to_canonical(vox)
     mirror = np.arange(len(pos))
     if symmetric:
-        pos, mirror = mirror_joints(pos, plane, tolerance=max(0.5 * sigma, 1.0) * grid.voxel_size)
+        pos, mirror = mirror_joints(pos, plane, tolerance=snap * grid.voxel_size)
         vox = grid.to_voxel(pos)
     side = plane.side(pos) if symmetric else np.zeros(len(pos))
     if shape is not None and s.drop_outside != "none" and len(pos) > 1:

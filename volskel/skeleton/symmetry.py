@@ -7,6 +7,7 @@ from scipy.ndimage import map_coordinates
 
 from ..features.grid import Grid
 from ..features.symmetry import SymmetryPlane
+from .nms import soft_nms
 
 
 def reflect_volume(volume: np.ndarray, grid: Grid, plane: SymmetryPlane) -> np.ndarray:
@@ -40,3 +41,32 @@ def mirror_joints(half: np.ndarray, plane: SymmetryPlane, tolerance: float) -> t
     mirror[off] = len(p) + np.arange(len(off))
     mirror[len(p):] = off
     return positions, mirror
+
+
+def valley_across_plane(volume: np.ndarray, grid: Grid, plane: SymmetryPlane, band: float) -> np.ndarray:
+    """(N,N,N) bool: the voxels within ``band`` (canonical units) of the plane where a symmetric
+    ``volume`` rises one voxel away from the plane, both measured on the normal through the
+    voxel's projection onto it: the plane runs between two mirrored peaks there, not through one."""
+    centres = grid.centers()
+    near = np.flatnonzero(np.abs(plane.side(centres)) < band)
+    on = centres[near] - plane.side(centres[near])[:, None] * plane.normal
+    at = map_coordinates(volume, grid.to_voxel(on).T, order=1)
+    off = map_coordinates(volume, grid.to_voxel(on + grid.voxel_size * plane.normal).T, order=1)
+    out = np.zeros(volume.size, bool)
+    out[near] = off > at
+    return out.reshape(volume.shape)
+
+
+def symmetric_soft_nms(prob: np.ndarray, grid: Grid, plane: SymmetryPlane, sigma: float, threshold: float,
+                       max_joints: int, on_plane: float) -> np.ndarray:
+    """(K,3) joints (continuous voxel coordinates) on the positive half of a symmetric (N,N,N)
+    ``prob`` and within ``on_plane`` voxels of the plane (the joints :func:`mirror_joints` snaps
+    onto it), to be mirrored: soft-NMS (``sigma`` voxels) of the half map, the plane's voxels
+    included, so that pairs are exact and a peak on the plane gives one joint, not two half a
+    voxel either side. A voxel near the plane where the map rises away from it is no joint: the
+    two peaks of a close mirrored pair (a quadruped's front-leg tops, 4 voxels apart at 48³) meet
+    there, and the half search, which finds one of them only, decayed it too little."""
+    half = np.where(plane.side(grid.centers()).reshape(grid.shape) >= -0.75 * grid.voxel_size, prob, 0.0)
+    return soft_nms(half, sigma, threshold, max_joints,
+                    allowed=~valley_across_plane(prob, grid, plane, on_plane * grid.voxel_size),
+                    mirror=lambda v: grid.to_voxel(plane.reflect(grid.to_canonical(v))), on_plane=on_plane)
