@@ -59,12 +59,13 @@ def main(src: str, docs: str) -> None:
              "model of its nearest one, the shortest path counting: with the nearest bone only, bones running side "
              "by side (chest to neck and chest to shoulder, a spine and a belly or jaw-from-pelvis helper) made a "
              "clavicle or a spine bone a detour, and maps rendered from the reference rigs themselves (the oracle) "
-             "scored 13.6% on the validation split (0.9% now; 2.1% on the test split, where a joint appears on "
-             "the midline between the cattle's close front-leg tops and the elephants' belly helper is joined to "
-             "the lumbar joint: `python bench/extraction.py data/zeroad --split test --oracle --rigs DIR`). "
+             "scored 13.6% on the validation split (0.7% now; 1.2% on the test split, where the elephants' belly "
+             "helper is joined to the lumbar joint; a joint on the midline between the cattle's close front-leg "
+             "tops made it 2.1% until the symmetric soft-NMS no longer took such a joint: "
+             "`python bench/extraction.py data/zeroad --split test --oracle --rigs DIR`). "
              "The *reference* row scores the artists' own rigs: "
              "game meshes are open and layered, so even their bones leave the surface.", "",
-             "## Means", "", markdown_table(r), "", "## Medians", "", markdown_table(r, "median"), "",
+             "## Means", "", "The shipped model (`volskel/weights/MODEL.md`), onnxruntime.", "", markdown_table(r), "", "## Medians", "", markdown_table(r, "median"), "",
              "## Per category", "", "CD-J2J:", "", category_table(r, "cd_j2j"), "", "MR-ref:", "",
              category_table(r, "mr_ref"), "", "Bad bones:", "", category_table(r, "bad_bones"), "", "## Pictures", "",
              "Reference green, prediction blue, mesh grey; front and side views; best, median and worst volskel "
