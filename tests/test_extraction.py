@@ -199,25 +199,28 @@ def test_symmetric_tree_is_its_own_mirror_image():
     from volskel.skeleton.bones import symmetric_tree
 
     rng = np.random.default_rng(4)
-    for _ in range(20):
-        centre = np.c_[np.zeros(4), rng.random((4, 2))]
+    for trial in range(40):
+        nc = 4 if trial < 20 else 0  # then no joint on the plane: the root is a side joint
+        centre = np.c_[np.zeros(nc), rng.random((nc, 2))]
         left = np.c_[rng.uniform(0.05, 1, 6), rng.random((6, 2))]
         pos = np.concatenate([centre, left, left * [-1, 1, 1]])
-        mirror = np.r_[np.arange(4), np.arange(10, 16), np.arange(4, 10)]
-        noise = rng.random((16, 16))
+        J = len(pos)
+        mirror = np.r_[np.arange(nc), np.arange(nc + 6, J), np.arange(nc, nc + 6)]
+        noise = rng.random((J, J))
         noise = noise + noise.T + (noise + noise.T)[np.ix_(mirror, mirror)]  # symmetric under the mirror
         w = np.linalg.norm(pos[:, None] - pos[None], axis=-1) + 0.3 * noise
-        parents = symmetric_tree(w, 0, mirror, pos[:, 0])
-        assert (parents < 0).sum() == 1 and parents[0] == -1
+        root = 0 if nc else nc + 6 + int(rng.integers(6))  # a right-side root without plane joints
+        parents = symmetric_tree(w, root, mirror, pos[:, 0])
+        assert (parents < 0).sum() == 1 and parents[root] == -1
         bones = {frozenset((j, int(p))) for j, p in enumerate(parents) if p >= 0}
         assert {frozenset((int(mirror[a]), int(mirror[b]))) for a, b in map(tuple, bones)} == bones
-        assert len(bones) == 15
+        assert len(bones) == J - 1
         # connected: every joint reaches the root
-        for j in range(16):
+        for j in range(J):
             k, steps = j, 0
             while parents[k] >= 0 and steps < 20:
                 k, steps = parents[k], steps + 1
-            assert k == 0
+            assert k == root
 
 
 def two_legs(gap_voxels: float, grid: int = 48):

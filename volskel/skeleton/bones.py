@@ -193,16 +193,22 @@ def symmetric_tree(weights: np.ndarray, root: int, mirror: np.ndarray, side: np.
     is its own mirror cannot join them through a side joint), then the joints of the positive
     side are added by Prim's rule, and the other side copies them: parent(m(j)) = m(parent(j)).
     The cost of a bone is the mean of its own and its mirror's, so the choice never depends on
-    which side was searched. Without joints on the plane, the ordinary MST.
+    which side was searched. Without joints on the plane, the root (then on one side) is joined
+    to its twin, a bone that is its own mirror image, and the root's side grows from both.
     """
     J = len(weights)
     centre = mirror == np.arange(J)
-    if not centre[root] or J < 2:
+    if J < 2 or (not centre[root] and centre.any()):
         return prim_tree(weights, root)
     w = 0.5 * (weights + weights[np.ix_(mirror, mirror)])
-    parent = prim_tree(w, root, allowed=centre)
-    left = ~centre & (side > 0)
-    parent = prim_tree(w, root, allowed=centre | left, parent=parent)
-    right = np.flatnonzero(~centre & ~left)
-    parent[right] = mirror[parent[mirror[right]]]
+    if centre[root]:
+        parent = prim_tree(w, root, allowed=centre)
+        grown = side > 0
+    else:
+        parent = np.full(J, -1, dtype=np.int64)
+        parent[mirror[root]] = root
+        grown = side * side[root] > 0
+    parent = prim_tree(w, root, allowed=centre | grown, parent=parent)
+    other = np.flatnonzero(~centre & ~grown & (np.arange(J) != mirror[root]))
+    parent[other] = mirror[parent[mirror[other]]]
     return parent
