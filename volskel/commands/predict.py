@@ -167,6 +167,7 @@ def cmd_predict(args) -> int:
     if not src.exists():
         raise InputError(f"no such file or folder: {src}")
     if src.is_file():
+        import importlib
         from concurrent.futures import ThreadPoolExecutor
 
         timer = Timer()
@@ -174,6 +175,8 @@ def cmd_predict(args) -> int:
         # the model loads (onnxruntime's import and session) while the mesh loads
         with ThreadPoolExecutor(1, thread_name_prefix="volskel-model") as pool:
             loading = pool.submit(Predictor, args.weights, backend=args.backend, device=args.device)
+            if any(t.suffix == ".glb" for t in targets):  # then the writer's pygltflib (0.1-0.2 s), while the features run
+                pool.submit(importlib.import_module, "volskel.io.gltf")
             info = predict_one(src, targets, loading, args, timer)
         print(f"{src.name}: {info['joints']} joints -> " + ", ".join(str(t) for t in targets)
               + (f" (+ {targets[0].with_suffix('.png')})" if args.preview else ""))
