@@ -59,13 +59,14 @@ def valley_across_plane(volume: np.ndarray, grid: Grid, plane: SymmetryPlane, ba
 
 def symmetric_soft_nms(prob: np.ndarray, grid: Grid, plane: SymmetryPlane, sigma: float, threshold: float,
                        max_joints: int, on_plane: float) -> np.ndarray:
-    """(K,3) joints (continuous voxel coordinates) on the positive half of a symmetric (N,N,N)
-    ``prob`` and within ``on_plane`` voxels of the plane (the joints :func:`mirror_joints` snaps
-    onto it), to be mirrored: soft-NMS (``sigma`` voxels) of the half map, the plane's voxels
-    included, so that pairs are exact and a peak on the plane gives one joint, not two half a
-    voxel either side. A voxel near the plane where the map rises away from it is no joint: the
-    two peaks of a close mirrored pair (a quadruped's front-leg tops, 4 voxels apart at 48³) meet
-    there, and the half search, which finds one of them only, decayed it too little."""
+    """(K,3) joints (continuous voxel coordinates) of a symmetric (N,N,N) ``prob``, to be completed
+    by :func:`mirror_joints`: soft-NMS (``sigma`` voxels) of the plane's positive side and the
+    voxels within 0.75 voxel beyond it, so that pairs are exact and a peak on the plane gives one
+    joint, not two half a voxel either side. ``on_plane`` (voxels): a joint this near the plane is
+    one joint on it (``mirror_joints``' snap). A voxel that near the plane where the map rises away
+    from it is never taken: the peaks of a close mirrored pair (a quadruped's front-leg tops, 4
+    voxels apart at 48³) meet there, and the search, which finds only the pair's twin on its own
+    side, decays that voxel too little."""
     half = np.where(plane.side(grid.centers()).reshape(grid.shape) >= -0.75 * grid.voxel_size, prob, 0.0)
     return soft_nms(half, sigma, threshold, max_joints,
                     allowed=~valley_across_plane(prob, grid, plane, on_plane * grid.voxel_size),
