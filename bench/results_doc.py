@@ -65,7 +65,8 @@ def main(src: str, docs: str) -> None:
              "`python bench/extraction.py data/zeroad --split test --oracle --rigs DIR`). "
              "The *reference* row scores the artists' own rigs: "
              "game meshes are open and layered, so even their bones leave the surface.", "",
-             "## Means", "", "The shipped model (`volskel/weights/MODEL.md`), onnxruntime.", "", markdown_table(r), "", "## Medians", "", markdown_table(r, "median"), "",
+             "## Means", "", "The shipped model (`volskel/weights/MODEL.md`), onnxruntime.", "", markdown_table(r), "",
+             "## Medians", "", markdown_table(r, "median"), "",
              "## Per category", "", "CD-J2J:", "", category_table(r, "cd_j2j"), "", "MR-ref:", "",
              category_table(r, "mr_ref"), "", "Bad bones:", "", category_table(r, "bad_bones"), "", "## Pictures", "",
              "Reference green, prediction blue, mesh grey; front and side views; best, median and worst volskel "

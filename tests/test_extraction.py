@@ -170,7 +170,7 @@ def test_symmetric_soft_nms_finds_no_midline_joint_between_close_twins():
     assert near(got, c) == 0 and near(got, pts[2]) == 1
     d = np.linalg.norm(g.to_canonical(got)[:, None] - pts[None, [0, 2]], axis=-1).min(axis=0) / v
     assert d.max() < 0.75  # the twin on the searched side and the plane joint are found
-    valley = valley_across_plane(vol, g, plane, snap * v)
+    valley = valley_across_plane(vol, g, plane, plane.side(g.centers()).reshape(g.shape), snap * v)
     assert valley[24, 24, 24] and valley[25, 24, 24] and not valley[24, 24, 34] and not valley[26, 24, 24]
 
 

@@ -175,7 +175,7 @@ def cmd_predict(args) -> int:
         # the model loads (onnxruntime's import and session) while the mesh loads
         with ThreadPoolExecutor(1, thread_name_prefix="volskel-model") as pool:
             loading = pool.submit(Predictor, args.weights, backend=args.backend, device=args.device)
-            if any(t.suffix == ".glb" for t in targets):  # then the writer's pygltflib (0.1-0.2 s), while the features run
+            if any(t.suffix == ".glb" for t in targets):  # then the writer's pygltflib (0.1-0.2 s), during the features
                 pool.submit(importlib.import_module, "volskel.io.gltf")
             info = predict_one(src, targets, loading, args, timer)
         print(f"{src.name}: {info['joints']} joints -> " + ", ".join(str(t) for t in targets)

@@ -43,13 +43,14 @@ def mirror_joints(half: np.ndarray, plane: SymmetryPlane, tolerance: float) -> t
     return positions, mirror
 
 
-def valley_across_plane(volume: np.ndarray, grid: Grid, plane: SymmetryPlane, band: float) -> np.ndarray:
-    """(N,N,N) bool: the voxels within ``band`` (canonical units) of the plane where a symmetric
-    ``volume`` rises one voxel away from the plane, both measured on the normal through the
-    voxel's projection onto it: the plane runs between two mirrored peaks there, not through one."""
-    centres = grid.centers()
-    near = np.flatnonzero(np.abs(plane.side(centres)) < band)
-    on = centres[near] - plane.side(centres[near])[:, None] * plane.normal
+def valley_across_plane(volume: np.ndarray, grid: Grid, plane: SymmetryPlane, side: np.ndarray,
+                        band: float) -> np.ndarray:
+    """(N,N,N) bool: the voxels within ``band`` (canonical units) of the plane (``side`` (N,N,N):
+    each voxel centre's signed distance to it) where a symmetric ``volume`` rises one voxel away
+    from the plane, both measured on the normal through the voxel's projection onto it: the plane
+    runs between two mirrored peaks there, not through one."""
+    near = np.flatnonzero(np.abs(side) < band)
+    on = grid.centers(near) - side.ravel()[near, None] * plane.normal
     at = map_coordinates(volume, grid.to_voxel(on).T, order=1)
     off = map_coordinates(volume, grid.to_voxel(on + grid.voxel_size * plane.normal).T, order=1)
     out = np.zeros(volume.size, bool)
@@ -67,7 +68,8 @@ def symmetric_soft_nms(prob: np.ndarray, grid: Grid, plane: SymmetryPlane, sigma
     from it is never taken: the peaks of a close mirrored pair (a quadruped's front-leg tops, 4
     voxels apart at 48³) meet there, and the search, which finds only the pair's twin on its own
     side, decays that voxel too little."""
-    half = np.where(plane.side(grid.centers()).reshape(grid.shape) >= -0.75 * grid.voxel_size, prob, 0.0)
+    side = plane.side(grid.centers()).reshape(grid.shape)
+    half = np.where(side >= -0.75 * grid.voxel_size, prob, 0.0)
     return soft_nms(half, sigma, threshold, max_joints,
-                    allowed=~valley_across_plane(prob, grid, plane, on_plane * grid.voxel_size),
+                    allowed=~valley_across_plane(prob, grid, plane, side, on_plane * grid.voxel_size),
                     mirror=lambda v: grid.to_voxel(plane.reflect(grid.to_canonical(v))), on_plane=on_plane)
