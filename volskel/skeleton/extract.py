@@ -16,7 +16,7 @@ from .nms import soft_nms
 from .refine import centre_joints, in_gaps
 from .reroute import bend_outside_bones
 from .shape import ShapeQuery
-from .symmetry import mirror_joints, symmetric_soft_nms, symmetrize_volume
+from .symmetry import mirror_joints, symmetric_soft_nms, symmetrize_volumes
 
 
 @dataclass
@@ -68,8 +68,7 @@ def extract_skeleton(joint_prob: np.ndarray, bone_prob: np.ndarray, mask: np.nda
     bp = np.where(mask, bone_prob, 0.0)
     symmetric = s.symmetrize and plane is not None and plane.symmetric
     if symmetric:
-        jp = symmetrize_volume(jp, grid, plane)
-        bp = symmetrize_volume(bp, grid, plane)
+        jp, bp = symmetrize_volumes(grid, plane, jp, bp)
     sigma = s.sigma * grid.size / 88.0
     snap = max(0.5 * sigma, 1.0)  # voxels: a joint this near the plane is one joint on it
     if symmetric:
