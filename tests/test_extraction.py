@@ -1,5 +1,7 @@
 """Extraction from maps rendered from known skeletons."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -489,3 +491,88 @@ def test_a_leaf_on_its_siblings_bone_becomes_that_bones_joint():
     sym = pos.copy()
     sym[3], sym[4] = [-1, 0, 0], [-0.4, 0.01, 0]
     np.testing.assert_array_equal(fold_forks(sym, parents, 0.05, mirror), [-1, 2, 0, 4, 0, 1])
+
+
+def test_a_joint_in_an_open_part_is_told_from_one_between_two_parts():
+    import trimesh
+
+    from volskel.skeleton.refine import in_gaps, in_open_part
+    from volskel.skeleton.shape import ShapeQuery
+
+    # a short wide sleeve, open at both ends: from its centre the winding number is ~0.45
+    tube = trimesh.creation.cylinder(radius=0.2, height=0.2, sections=64)
+    walls = tube.faces[np.abs(tube.face_normals[:, 2]) < 0.5]
+    sleeve = ShapeQuery(tube.vertices, walls)
+    centre = np.zeros((1, 3))
+    assert not sleeve.inside(centre)[0]
+    assert in_open_part(centre, sleeve)[0]
+    # two closed boxes 0.02 apart: the point between them is in the air, and so is one off a box
+    a = trimesh.creation.box([0.2, 0.2, 0.2]).apply_translation([-0.11, 0, 0])
+    b = trimesh.creation.box([0.2, 0.2, 0.2]).apply_translation([0.11, 0, 0])
+    both = trimesh.util.concatenate([a, b])
+    pair = ShapeQuery(both.vertices, both.faces)
+    pts = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.15], [-0.11, 0.0, 0.0]])
+    np.testing.assert_array_equal(pair.inside(pts), [False, False, True])
+    np.testing.assert_array_equal(in_open_part(pts[:2], pair), [False, False])
+    assert in_gaps(pts[:1], pair, 0.05)[0]  # the gap rule alone would drop both kinds
+    assert in_gaps(centre, sleeve, 0.25)[0]
+    # faces wound inward read as inside-out: the test needs them outward, as the features orient them
+    assert in_open_part(pts[:1], ShapeQuery(both.vertices, both.faces[:, ::-1]))[0]
+
+
+def test_pull_tips_inside_moves_a_leaf_past_its_end_back_along_its_bone():
+    from volskel.data.primitives import capsule_between
+    from volskel.skeleton.refine import pull_tips_inside
+    from volskel.skeleton.shape import ShapeQuery
+
+    arm = capsule_between([0, 0, 0], [1.0, 0, 0], 0.1, sections=64)  # ends at x = -0.1 and 1.1
+    shape = ShapeQuery(arm.vertices, arm.faces)
+    # root, elbow, a tip 0.1 past the end, a joint past the other end that has a child, and a
+    # floating leaf whose bone never enters the mesh
+    pos = np.array([[0.1, 0, 0], [0.6, 0, 0], [1.2, 0.0, 0], [-0.15, 0, 0], [-0.15, 0.4, 0], [-0.15, 0.6, 0]])
+    parents = np.array([-1, 0, 1, 0, 3, 4])
+    outside = ~shape.inside(pos)
+    np.testing.assert_array_equal(outside, [False, False, True, True, True, True])
+    got, moved = pull_tips_inside(pos, parents, outside, shape, inset=0.02)
+    np.testing.assert_array_equal(moved, [False, False, True, False, False, False])
+    np.testing.assert_allclose(got[2], [1.1 - 0.02, 0, 0], atol=2e-3)  # on its bone, just inside the end
+    np.testing.assert_array_equal(got[~moved], pos[~moved])
+    assert shape.inside(got[2:3])[0]
+    # the inset never passes the middle of what is left of the bone
+    short, _ = pull_tips_inside(np.array([[1.05, 0, 0], [1.14, 0, 0]]), np.array([-1, 0]), np.array([False, True]),
+                                shape, inset=0.5)
+    np.testing.assert_allclose(short[1], [1.075, 0, 0], atol=2e-3)
+
+
+def test_a_tip_past_the_end_of_its_part_is_pulled_in_not_dropped():
+    import trimesh
+
+    from volskel.data.primitives import capsule_between
+    from volskel.pipeline import shape_query
+
+    # an arm whose hand ends just before a shield: the map's tip peak lies in the air between
+    # them, a voxel past the end (as ear and finger tips do on real characters)
+    arm = capsule_between([0, 0, 0], [1.0, 0, 0], 0.1)
+    shield = trimesh.creation.box([0.06, 0.5, 0.5]).apply_translation([1.17, 0, 0])  # its face at x = 1.14
+    mesh = trimesh.util.concatenate([arm, shield])
+    ref = Skeleton(["root", "elbow", "tip"], [[0.1, 0, 0], [0.55, 0, 0], [1.12, 0, 0]], [-1, 0, 1])
+    feats = compute_features(as_mesh(mesh), grid=48)
+    g = feats.grid
+    canon = ref.with_positions(feats.normalization.to_canonical(ref.positions))
+    vox = g.to_voxel(canon.positions)
+    centres = np.stack(np.meshgrid(*[np.arange(g.size)] * 3, indexing="ij"), -1).astype(float)
+    jp = np.max([np.exp(-((centres - v) ** 2).sum(-1) / 2) for v in vox], axis=0)
+    mask = feats.mask.copy()
+    i = np.rint(vox[2]).astype(int)
+    mask[i[0] - 1:i[0] + 2, i[1] - 1:i[1] + 2, i[2] - 1:i[2] + 2] = True  # the grid counts the gap as shape
+    shape = shape_query(feats)
+    assert not shape.inside(canon.positions[2:])[0]
+    s = ExtractionSettings(sigma=4.5, threshold=0.3)
+    got = extract_skeleton(jp, bone_map(g, canon), mask, g, None, s, shape, feats.surface)
+    assert len(got) == 3 and shape.inside(got.positions).all()
+    tip = feats.normalization.to_input(got.positions)[np.argmax(got.positions[:, 0])]
+    voxel = g.voxel_size / feats.normalization.scale
+    assert 1.1 - voxel < tip[0] < 1.1 and np.linalg.norm(tip[1:]) < 0.5 * voxel
+    # every joint in a gap dropped, as before: the tip goes
+    old = extract_skeleton(jp, bone_map(g, canon), mask, g, None, replace(s, pull_tips=False), shape, feats.surface)
+    assert len(old) == 2

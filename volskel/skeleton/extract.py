@@ -13,7 +13,7 @@ from ..rig import Skeleton
 from .bones import bone_tree, prim_tree, symmetric_tree
 from .naming import name_joints
 from .nms import soft_nms
-from .refine import centre_joints, in_gaps
+from .refine import centre_joints, in_gaps, in_open_part, pull_tips_inside
 from .reroute import bend_outside_bones
 from .shape import ShapeQuery
 from .symmetry import mirror_joints, symmetric_soft_nms, symmetrize_volumes
@@ -30,8 +30,12 @@ class ExtractionSettings:
     short_leaf_prob (× the most probable joint's) is dropped. drop_outside: 'gaps' drops the
     joints outside the mesh that have surface on both sides within gap_width voxels (in the air
     between two parts the grid cannot tell apart, e.g. between the legs), 'all' every joint
-    outside the mesh, 'none' none. bend: a bone more than a quarter outside the mesh gets joints
-    where the body's path between its ends turns (:mod:`.reroute`)."""
+    outside the mesh, 'none' none. open_parts: a joint the rays see inside a part whose surface
+    is open (a foot in an open shoe: the winding number says outside) is not dropped.
+    pull_tips: a leaf joint that would be dropped (an ear, finger or tail tip the map puts just
+    past the end of its part) is moved back along its bone to just inside the surface instead.
+    bend: a bone more than a quarter outside the mesh gets joints where the body's path between
+    its ends turns (:mod:`.reroute`)."""
 
     sigma: float = 4.5
     threshold: float = 0.013
@@ -46,6 +50,8 @@ class ExtractionSettings:
     short_leaf_prob: float = 0.5
     gap_width: float = 2.0
     bend: bool = True
+    open_parts: bool = True
+    pull_tips: bool = True
     fold_width: float = 1.0
     names: str = "humanoid"
 
@@ -84,29 +90,44 @@ def extract_skeleton(joint_prob: np.ndarray, bone_prob: np.ndarray, mask: np.nda
         pos, mirror = mirror_joints(pos, plane, tolerance=snap * grid.voxel_size)
         vox = grid.to_voxel(pos)
     side = plane.side(pos) if symmetric else np.zeros(len(pos))
+    centroid = grid.to_canonical(np.argwhere(mask).mean(axis=0)[None])[0] if mask.any() else pos.mean(0)
+
+    def tree(pos, vox, mirror, side):
+        """(J,) parents and the (J,J) outside lengths (None for the Euclidean MST)."""
+        on_plane = mirror == np.arange(len(pos))
+        dist = np.linalg.norm(pos - centroid, axis=1)
+        root = int(np.argmin(np.where(on_plane, dist, np.inf) if symmetric and on_plane.any() else dist))
+
+        def grow(w):
+            return symmetric_tree(w, root, mirror, side) if symmetric else prim_tree(w, root)
+
+        if s.mst == "euclidean":
+            return grow(np.linalg.norm(pos[:, None] - pos[None], axis=-1)), None
+        return bone_tree(vox, bp, mask, grow, surface, shape.inside if shape is not None else None,
+                         grid.to_canonical, mirror)
+
     if shape is not None and s.drop_outside != "none" and len(pos) > 1:
         keep = shape.inside(pos)
         if s.drop_outside == "gaps":
             out = np.flatnonzero(~keep)
-            keep[out] = ~in_gaps(pos[out], shape, s.gap_width * grid.voxel_size)
+            gap = in_gaps(pos[out], shape, s.gap_width * grid.voxel_size)
+            if s.open_parts:
+                gap &= ~in_open_part(pos[out], shape)
+            keep[out] = ~gap
         keep &= keep[mirror]
+        if s.pull_tips and not keep.all() and keep.any():
+            parents, _ = tree(pos, vox, mirror, side)
+            pos, pulled = pull_tips_inside(pos, parents, ~keep, shape, 0.5 * grid.voxel_size)
+            if pulled.any():
+                if symmetric:
+                    pos = _resymmetrize(pos, mirror, plane)
+                keep |= pulled & pulled[mirror]
+                vox = grid.to_voxel(pos)
         if keep.any():
             pos, _, mirror, side = _subset(keep, pos, np.full(len(pos), -1), mirror, side)
             vox = grid.to_voxel(pos)
-    on_plane = mirror == np.arange(len(pos))
-    centroid = grid.to_canonical(np.argwhere(mask).mean(axis=0)[None])[0] if mask.any() else pos.mean(0)
-    dist = np.linalg.norm(pos - centroid, axis=1)
-    root = int(np.argmin(np.where(on_plane, dist, np.inf) if symmetric and on_plane.any() else dist))
-
-    def grow(w):
-        return symmetric_tree(w, root, mirror, side) if symmetric else prim_tree(w, root)
-
-    outside = None  # (J,J) voxels of each bone's length outside the shape, exact for the tree's bones
-    if s.mst == "euclidean":
-        parents = grow(np.linalg.norm(pos[:, None] - pos[None], axis=-1))
-    else:
-        parents, outside = bone_tree(vox, bp, mask, grow, surface, shape.inside if shape is not None else None,
-                                     grid.to_canonical, mirror)
+    # outside: (J,J) voxels of each bone's length outside the shape, exact for the tree's bones
+    parents, outside = tree(pos, vox, mirror, side)
     prob = _sample(jp, grid.to_voxel(pos))
     keep = ~short_leaves(pos, parents, prob, s.short_leaf * grid.voxel_size, s.short_leaf_prob * prob.max())
     keep &= keep[mirror]  # twins go together

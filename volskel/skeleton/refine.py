@@ -8,6 +8,10 @@ direction. A joint where bones branch (hips, shoulders, the root) has no single 
 centred along pairs of directions spread over the sphere. Leaf joints (head top, toes, tail tip)
 are only centred across their bone, never moved along it, so they stay at the end of their part.
 A move that would leave the mesh, or one with too few pairs hitting (an open sheet), is not made.
+
+The same rays judge the joints the map puts outside the mesh: in a gap between two parts
+(:func:`in_gaps`), inside a part whose surface is open (:func:`in_open_part`), or just past the
+end of a part (:func:`pull_tips_inside` moves such a tip back in).
 """
 
 from __future__ import annotations
@@ -103,3 +107,49 @@ def in_gaps(points: np.ndarray, shape: ShapeQuery, width: float) -> np.ndarray:
     d = np.concatenate([_SPHERE_PAIRS, -_SPHERE_PAIRS])
     h = shape.hits(np.repeat(points, len(d), axis=0), np.tile(d, (P, 1))).reshape(P, 2, len(_SPHERE_PAIRS))
     return ((h[:, 0] < width) & (h[:, 1] < width)).any(axis=1)
+
+
+def in_open_part(points: np.ndarray, shape: ShapeQuery) -> np.ndarray:
+    """(P,) bool: points that the rays see inside a part whose surface is open (a shoe, a sleeve,
+    a layered dress), where the winding number falls below 0.5: at least half of the 26 rays
+    (13 opposite pairs) that hit leave the surface they meet (its outward normal points along
+    the ray). Needs ``shape.faces`` wound outward, as the features orient them."""
+    P = len(points)
+    if P == 0:
+        return np.zeros(0, bool)
+    d = np.tile(np.concatenate([_SPHERE_PAIRS, -_SPHERE_PAIRS]), (P, 1))
+    prim = shape.first_faces(np.repeat(points, 2 * len(_SPHERE_PAIRS), axis=0), d)
+    hit = prim >= 0
+    tri = shape.vertices[shape.faces[np.where(hit, prim, 0)]]
+    leaves = hit & (np.einsum("ij,ij->i", np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), d) > 0)
+    hits = hit.reshape(P, -1).sum(axis=1)
+    return (hits > 0) & (2 * leaves.reshape(P, -1).sum(axis=1) >= hits)
+
+
+def pull_tips_inside(positions: np.ndarray, parents: np.ndarray, outside: np.ndarray, shape: ShapeQuery,
+                     inset: float) -> tuple[np.ndarray, np.ndarray]:
+    """Leaf joints past the end of their part (an ear tip, a finger tip, a tail tip the coarse
+    map puts in the air beyond the mesh) moved back along their bone to just inside the surface.
+
+    ``outside`` (J,) bool: the joints to move. Each leaf among them goes from its position towards
+    its parent to where that ray meets the surface, then ``inset`` further (at most half of the rest
+    of the bone). Returns the (J,3) positions and (J,) bool the joints moved, inside the mesh after
+    the move; the others are unchanged."""
+    pos = np.array(positions, dtype=np.float64, copy=True)
+    J = len(pos)
+    n_child = np.bincount(parents[parents >= 0], minlength=J)
+    tips = np.flatnonzero(outside & (parents >= 0) & (n_child == 0))
+    moved = np.zeros(J, bool)
+    if not len(tips):
+        return pos, moved
+    to_parent = pos[parents[tips]] - pos[tips]
+    length = np.linalg.norm(to_parent, axis=1)
+    d = to_parent / np.maximum(length, 1e-300)[:, None]
+    t = shape.hits(pos[tips], d)
+    ok = t < length  # a ray that meets no surface before the parent: the whole bone is in the air
+    t = np.where(ok, t, 0.0)
+    new = pos[tips] + (t + np.minimum(inset, 0.5 * (length - t)))[:, None] * d
+    ok &= shape.inside(np.where(ok[:, None], new, pos[tips]))
+    pos[tips[ok]] = new[ok]
+    moved[tips[ok]] = True
+    return pos, moved

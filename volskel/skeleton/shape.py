@@ -1,8 +1,8 @@
 """The exact mesh beside the coarse grid: inside tests and ray casts for extraction.
 
 The network's maps are coarse (at 48³ a voxel is 2.5% of the model: two legs a voxel apart read
-as one solid), but the mesh is at hand. Extraction asks it two things: is a point inside, and
-where does a ray leave the part it starts in.
+as one solid), but the mesh is at hand. Extraction asks it: is a point inside, where does a ray
+leave the part it starts in, and which triangle does it meet first.
 """
 
 from __future__ import annotations
@@ -17,9 +17,11 @@ from ..features.sdf import WindingNumber, inside_mesh
 @dataclass
 class ShapeQuery:
     """vertices (V,3) float64 and faces (F,3) int64 of the mesh in canonical coordinates (the
-    frame of the grid). Face orientation does not matter: inside means |winding number| >= 0.5.
-    scene, winding: the Embree scene and the ``features.sdf.WindingNumber`` of those triangles
-    when they are at hand (the features built both); built on first use otherwise."""
+    frame of the grid), wound outward when they come from the features (which orient them):
+    ``first_faces`` with the winding tells which side of a surface a ray meets, while ``inside``
+    does not depend on it (|winding number| >= 0.5). scene, winding: the Embree scene and the
+    ``features.sdf.WindingNumber`` of those triangles when they are at hand (the features built
+    both); built on first use otherwise."""
 
     vertices: np.ndarray
     faces: np.ndarray
@@ -38,8 +40,19 @@ class ShapeQuery:
 
     def hits(self, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
         """(R,) distance along each unit ray to the first surface it meets; inf where it misses."""
-        from ..features.diameter import first_hits, ray_scene
+        from ..features.diameter import first_hits
+
+        return first_hits(self._scene(), origins, directions)
+
+    def first_faces(self, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
+        """(R,) int64 index into ``faces`` of the first triangle each ray meets; -1 where it misses."""
+        res = self._scene().run(np.ascontiguousarray(origins, np.float32),
+                                np.ascontiguousarray(directions, np.float32), output=1)
+        return np.asarray(res["primID"], dtype=np.int64)
+
+    def _scene(self):
+        from ..features.diameter import ray_scene
 
         if self.scene is None:
             self.scene = ray_scene(self.vertices, self.faces)
-        return first_hits(self.scene, origins, directions)
+        return self.scene
