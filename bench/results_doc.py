@@ -59,7 +59,7 @@ def main(src: str, docs: str) -> None:
              "model of its nearest one, the shortest path counting: with the nearest bone only, bones running side "
              "by side (chest to neck and chest to shoulder, a spine and a belly or jaw-from-pelvis helper) made a "
              "clavicle or a spine bone a detour, and maps rendered from the reference rigs themselves (the oracle) "
-             "scored 13.6% on the validation split (0.6% now; 1.2% on the test split, where the elephants' belly "
+             "scored 13.6% on the validation split (0.7% now; 1.2% on the test split, where the elephants' belly "
              "helper is joined to the lumbar joint; a joint on the midline between the cattle's close front-leg "
              "tops made it 2.1% until the symmetric soft-NMS no longer took such a joint: "
              "`python bench/extraction.py data/zeroad --split test --oracle --rigs DIR`). "

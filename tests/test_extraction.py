@@ -533,15 +533,17 @@ def test_pull_tips_inside_moves_a_leaf_past_its_end_back_along_its_bone():
     parents = np.array([-1, 0, 1, 0, 3, 4])
     outside = ~shape.inside(pos)
     np.testing.assert_array_equal(outside, [False, False, True, True, True, True])
-    got, moved = pull_tips_inside(pos, parents, outside, shape, inset=0.02)
+    got, moved = pull_tips_inside(pos, parents, outside, shape, inset=0.02, min_bone=0.05)
     np.testing.assert_array_equal(moved, [False, False, True, False, False, False])
     np.testing.assert_allclose(got[2], [1.1 - 0.02, 0, 0], atol=2e-3)  # on its bone, just inside the end
     np.testing.assert_array_equal(got[~moved], pos[~moved])
     assert shape.inside(got[2:3])[0]
-    # the inset never passes the middle of what is left of the bone
-    short, _ = pull_tips_inside(np.array([[1.05, 0, 0], [1.14, 0, 0]]), np.array([-1, 0]), np.array([False, True]),
-                                shape, inset=0.5)
-    np.testing.assert_allclose(short[1], [1.075, 0, 0], atol=2e-3)
+    # a tip that would end up on top of its parent stays where it is (to be dropped)
+    pair = (np.array([[1.05, 0, 0], [1.14, 0, 0]]), np.array([-1, 0]), np.array([False, True]), shape)
+    near, moved = pull_tips_inside(*pair, inset=0.02, min_bone=0.05)  # 0.03 of bone would be left
+    assert not moved.any() and near[1, 0] == 1.14
+    near, moved = pull_tips_inside(*pair, inset=0.02, min_bone=0.02)
+    assert moved[1] and near[1, 0] == pytest.approx(1.08, abs=2e-3)
 
 
 def test_a_tip_past_the_end_of_its_part_is_pulled_in_not_dropped():

@@ -33,7 +33,8 @@ class ExtractionSettings:
     outside the mesh, 'none' none. open_parts: a joint the rays see inside a part whose surface
     is open (a foot in an open shoe: the winding number says outside) is not dropped.
     pull_tips: a leaf joint that would be dropped (an ear, finger or tail tip the map puts just
-    past the end of its part) is moved back along its bone to just inside the surface instead.
+    past the end of its part) is moved back along its bone to just inside the surface instead,
+    when that leaves it at least max(merge_distance, 1) voxels from its parent.
     bend: a bone more than a quarter outside the mesh gets joints where the body's path between
     its ends turns (:mod:`.reroute`)."""
 
@@ -117,7 +118,8 @@ def extract_skeleton(joint_prob: np.ndarray, bone_prob: np.ndarray, mask: np.nda
         keep &= keep[mirror]
         if s.pull_tips and not keep.all() and keep.any():
             parents, _ = tree(pos, vox, mirror, side)
-            pos, pulled = pull_tips_inside(pos, parents, ~keep, shape, 0.5 * grid.voxel_size)
+            pos, pulled = pull_tips_inside(pos, parents, ~keep, shape, 0.5 * grid.voxel_size,
+                                           max(s.merge_distance, 1.0) * grid.voxel_size)
             if pulled.any():
                 if symmetric:
                     pos = _resymmetrize(pos, mirror, plane)

@@ -127,14 +127,15 @@ def in_open_part(points: np.ndarray, shape: ShapeQuery) -> np.ndarray:
 
 
 def pull_tips_inside(positions: np.ndarray, parents: np.ndarray, outside: np.ndarray, shape: ShapeQuery,
-                     inset: float) -> tuple[np.ndarray, np.ndarray]:
+                     inset: float, min_bone: float) -> tuple[np.ndarray, np.ndarray]:
     """Leaf joints past the end of their part (an ear tip, a finger tip, a tail tip the coarse
     map puts in the air beyond the mesh) moved back along their bone to just inside the surface.
 
     ``outside`` (J,) bool: the joints to move. Each leaf among them goes from its position towards
-    its parent to where that ray meets the surface, then ``inset`` further (at most half of the rest
-    of the bone). Returns the (J,3) positions and (J,) bool the joints moved, inside the mesh after
-    the move; the others are unchanged."""
+    its parent to where that ray meets the surface, then ``inset`` further; a leaf whose bone
+    would then be shorter than ``min_bone`` stays (there it would duplicate its parent). Returns
+    the (J,3) positions and (J,) bool the joints moved, inside the mesh after the move; the
+    others are unchanged."""
     pos = np.array(positions, dtype=np.float64, copy=True)
     J = len(pos)
     n_child = np.bincount(parents[parents >= 0], minlength=J)
@@ -145,11 +146,10 @@ def pull_tips_inside(positions: np.ndarray, parents: np.ndarray, outside: np.nda
     to_parent = pos[parents[tips]] - pos[tips]
     length = np.linalg.norm(to_parent, axis=1)
     d = to_parent / np.maximum(length, 1e-300)[:, None]
-    t = shape.hits(pos[tips], d)
-    ok = t < length  # a ray that meets no surface before the parent: the whole bone is in the air
-    t = np.where(ok, t, 0.0)
-    new = pos[tips] + (t + np.minimum(inset, 0.5 * (length - t)))[:, None] * d
-    ok &= shape.inside(np.where(ok[:, None], new, pos[tips]))
+    step = shape.hits(pos[tips], d) + inset  # inf where the ray meets no surface: the bone is all in the air
+    ok = length - step >= min_bone
+    new = pos[tips] + np.where(ok, step, 0.0)[:, None] * d
+    ok &= shape.inside(new)
     pos[tips[ok]] = new[ok]
     moved[tips[ok]] = True
     return pos, moved
