@@ -31,7 +31,7 @@ class ExtractionSettings:
     joints outside the mesh that have surface on both sides within gap_width voxels (in the air
     between two parts the grid cannot tell apart, e.g. between the legs), 'all' every joint
     outside the mesh, 'none' none. open_parts: a joint the rays see inside a part whose surface
-    is open (a foot in an open shoe: the winding number says outside) is not dropped.
+    is open (a foot in an open shoe: the winding number says outside) counts as inside.
     pull_tips: a leaf joint that would be dropped (an ear, finger or tail tip the map puts just
     past the end of its part) is moved back along its bone to just inside the surface instead,
     when that leaves it at least max(merge_distance, 1) voxels from its parent.
@@ -109,12 +109,12 @@ def extract_skeleton(joint_prob: np.ndarray, bone_prob: np.ndarray, mask: np.nda
 
     if shape is not None and s.drop_outside != "none" and len(pos) > 1:
         keep = shape.inside(pos)
+        if s.open_parts:
+            out = np.flatnonzero(~keep)
+            keep[out] = in_open_part(pos[out], shape)
         if s.drop_outside == "gaps":
             out = np.flatnonzero(~keep)
-            gap = in_gaps(pos[out], shape, s.gap_width * grid.voxel_size)
-            if s.open_parts:
-                gap &= ~in_open_part(pos[out], shape)
-            keep[out] = ~gap
+            keep[out] = ~in_gaps(pos[out], shape, s.gap_width * grid.voxel_size)
         keep &= keep[mirror]
         if s.pull_tips and not keep.all() and keep.any():
             parents, _ = tree(pos, vox, mirror, side)
