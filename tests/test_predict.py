@@ -158,3 +158,55 @@ def test_batch_in_processes_writes_the_same_files(tmp_path, run_cli, tiny_model,
         assert code == 1 and "rigged 3/4" in out and "broken.stl" in err
         outs[jobs] = {p.name: p.read_bytes() for p in sorted((tmp_path / f"out{jobs}").iterdir())}
     assert len(outs[1]) == 9 and outs[1] == outs[2]  # byte for byte, whatever the process count
+
+
+def _modules_added(code: str) -> set:
+    """The modules ``code`` imports in a fresh interpreter after what ``volskel predict`` has
+    imported when it starts the model thread (cmd_predict's imports)."""
+    import subprocess
+    import sys
+
+    pre = ("import sys, volskel.cli, volskel.commands.predict, volskel.errors, volskel.io.mesh, volskel.model.runtime, "
+           "volskel.util, volskel.paths, concurrent.futures.thread; before = set(sys.modules); {}; "
+           "print(' '.join(sorted(set(sys.modules) - before)))")
+    out = subprocess.run([sys.executable, "-c", pre.format(code)], capture_output=True, text=True, check=True)
+    return set(out.stdout.split())
+
+
+def test_the_model_thread_imports_no_package_the_main_thread_imports():
+    # a single mesh loads onnxruntime on a thread while the main thread reads the mesh and imports
+    # the pipeline; two threads importing one package (a submodule on one, its parent on the
+    # other) can fail with importlib's _DeadlockError, so they may share no package
+    thread = _modules_added("from volskel.model.runtime import Predictor; Predictor(backend='onnx')")
+    main = _modules_added("import volskel.pipeline, volskel.io.rigs, volskel.io.gltf, volskel.skin, volskel.viz, "
+                          "volskel.io.assimp, igl, pygltflib, trimesh")
+    assert any(m.startswith("onnxruntime") for m in thread) and "scipy.spatial" in main
+
+    def shared_packages(a, b):
+        return sorted(m for m in a & b if any(x.startswith(m + ".") for x in a | b))
+
+    assert shared_packages(thread, main) == []
+    # the check sees such a clash: the glTF writer on the thread (as once tried) shares scipy's
+    assert "scipy.spatial.transform" in shared_packages(_modules_added("import volskel.io.gltf"), main - {"volskel.io.gltf"})
+
+
+def test_only_onnxruntime_loads_on_the_model_thread(monkeypatch, run_cli, tmp_path, example):
+    import threading
+
+    from volskel.model import runtime
+
+    where = {}
+
+    def fake_predictor(weights=None, backend="auto", device="cpu", **kw):
+        where[backend] = threading.current_thread().name
+        raise runtime.InputError("stop here")
+
+    monkeypatch.setattr(runtime, "Predictor", fake_predictor)
+    for backend in ("auto", "onnx", "torch", "openvino"):
+        if backend == "openvino" and not runtime.openvino_available():
+            continue
+        code, _, err = run_cli("predict", example, "-o", tmp_path / "x.txt", "--backend", backend)
+        assert code == 2 and "stop here" in err
+    assert where["auto"].startswith("volskel-model") and where["onnx"].startswith("volskel-model")
+    assert where["torch"] == threading.main_thread().name
+    assert where.get("openvino", threading.main_thread().name) == threading.main_thread().name

@@ -167,17 +167,24 @@ def cmd_predict(args) -> int:
     if not src.exists():
         raise InputError(f"no such file or folder: {src}")
     if src.is_file():
-        import importlib
         from concurrent.futures import ThreadPoolExecutor
+
+        from ..model.runtime import resolve_backend
 
         timer = Timer()
         targets = _targets(src, args.output, args.format, batch=False)
-        # the model loads (onnxruntime's import and session) while the mesh loads
-        with ThreadPoolExecutor(1, thread_name_prefix="volskel-model") as pool:
-            loading = pool.submit(Predictor, args.weights, backend=args.backend, device=args.device)
-            if any(t.suffix == ".glb" for t in targets):  # then the writer's pygltflib (0.1-0.2 s), during the features
-                pool.submit(importlib.import_module, "volskel.io.gltf")
-            info = predict_one(src, targets, loading, args, timer)
+        load = lambda: Predictor(args.weights, backend=args.backend, device=args.device)  # noqa: E731
+        if resolve_backend(args.weights, args.backend, args.device)[1] == "onnx":
+            # onnxruntime's import and session while the mesh loads: its imports share no package
+            # with the pipeline's (a test). Two threads importing one package, a submodule on one
+            # and its parent on the other, can fail with importlib's _DeadlockError (as the glTF
+            # writer's scipy.spatial.transform did), so torch and OpenVINO load here, first
+            with ThreadPoolExecutor(1, thread_name_prefix="volskel-model") as pool:
+                info = predict_one(src, targets, pool.submit(load), args, timer)
+        else:
+            with timer("model"):
+                predictor = load()
+            info = predict_one(src, targets, predictor, args, timer)
         print(f"{src.name}: {info['joints']} joints -> " + ", ".join(str(t) for t in targets)
               + (f" (+ {targets[0].with_suffix('.png')})" if args.preview else ""))
         if args.verbose:

@@ -115,6 +115,41 @@ def auto_backend(meshes: int = 1, torch_installed: bool | None = None, amx: bool
     return "onnx"
 
 
+def resolve_backend(weights: str | os.PathLike | None = None, backend: str = "auto", device: str = "cpu",
+                    threads: int | None = None, meshes: int = 1) -> tuple[Path, str]:
+    """The model file and the backend a :class:`Predictor` of these arguments loads (see there), or
+    the one-line error it would raise, without importing any runtime."""
+    from ..paths import resolve
+
+    path = resolve(weights) if weights else shipped_model_path()
+    if not path.is_file():
+        raise InputError(f"no such model: {path}" + ("" if weights else " (the package ships without weights)"))
+    if backend == "auto":
+        twin = path.with_suffix(".pt")
+        # torch counts only with a twin to load
+        choice = auto_backend(meshes, torch_installed=twin.is_file() and torch_available(), cores=threads)
+        if path.suffix in (".pt", ".pth"):
+            backend = "torch"
+        elif choice == "torch" or (device == "cuda" and twin.is_file() and torch_available()):
+            backend, path = "torch", twin
+        elif device == "cpu" and choice == "openvino":
+            backend = "openvino"
+        else:
+            backend = "onnx"
+    elif backend == "openvino":
+        if not openvino_available():
+            raise MissingDependencyError("the openvino backend needs OpenVINO: pip install 'volskel[openvino]'")
+        if device != "cpu":
+            raise InputError("--backend openvino runs on the CPU here (use --device cpu)")
+        if path.suffix != ".onnx":
+            raise InputError(f"--backend openvino reads .onnx models, not {path.name}")
+    elif backend == "torch" and path.suffix == ".onnx":
+        if not path.with_suffix(".pt").is_file():
+            raise InputError(f"{path.name} has no torch twin ({path.with_suffix('.pt').name}); use --backend onnx")
+        path = path.with_suffix(".pt")
+    return path, backend
+
+
 class Predictor:
     """predict(channels (5,N,N,N), granularity) -> joint (N,N,N), bone (N,N,N) float32 probabilities.
 
@@ -129,34 +164,7 @@ class Predictor:
 
     def __init__(self, weights: str | os.PathLike | None = None, backend: str = "auto", device: str = "cpu",
                  threads: int | None = None, meshes: int = 1):
-        from ..paths import resolve
-
-        path = resolve(weights) if weights else shipped_model_path()
-        if not path.is_file():
-            raise InputError(f"no such model: {path}" + ("" if weights else " (the package ships without weights)"))
-        if backend == "auto":
-            twin = path.with_suffix(".pt")
-            # torch counts only with a twin to load
-            choice = auto_backend(meshes, torch_installed=twin.is_file() and torch_available(), cores=threads)
-            if path.suffix in (".pt", ".pth"):
-                backend = "torch"
-            elif choice == "torch" or (device == "cuda" and twin.is_file() and torch_available()):
-                backend, path = "torch", twin
-            elif device == "cpu" and choice == "openvino":
-                backend = "openvino"
-            else:
-                backend = "onnx"
-        elif backend == "openvino":
-            if not openvino_available():
-                raise MissingDependencyError("the openvino backend needs OpenVINO: pip install 'volskel[openvino]'")
-            if device != "cpu":
-                raise InputError("--backend openvino runs on the CPU here (use --device cpu)")
-            if path.suffix != ".onnx":
-                raise InputError(f"--backend openvino reads .onnx models, not {path.name}")
-        elif backend == "torch" and path.suffix == ".onnx":
-            if not path.with_suffix(".pt").is_file():
-                raise InputError(f"{path.name} has no torch twin ({path.with_suffix('.pt').name}); use --backend onnx")
-            path = path.with_suffix(".pt")
+        path, backend = resolve_backend(weights, backend, device, threads, meshes)
         self.path = path
         self.backend = backend
         self.device = device
