@@ -93,8 +93,9 @@ def extract_skeleton(joint_prob: np.ndarray, bone_prob: np.ndarray, mask: np.nda
     side = plane.side(pos) if symmetric else np.zeros(len(pos))
     centroid = grid.to_canonical(np.argwhere(mask).mean(axis=0)[None])[0] if mask.any() else pos.mean(0)
 
-    def tree(pos, vox, mirror, side):
-        """(J,) parents and the (J,J) outside lengths (None for the Euclidean MST)."""
+    def tree(pos, vox, mirror, side, exact=True):
+        """(J,) parents and the (J,J) outside lengths (None for the Euclidean MST); ``exact``
+        False: the mask's costs alone."""
         on_plane = mirror == np.arange(len(pos))
         dist = np.linalg.norm(pos - centroid, axis=1)
         root = int(np.argmin(np.where(on_plane, dist, np.inf) if symmetric and on_plane.any() else dist))
@@ -104,7 +105,7 @@ def extract_skeleton(joint_prob: np.ndarray, bone_prob: np.ndarray, mask: np.nda
 
         if s.mst == "euclidean":
             return grow(np.linalg.norm(pos[:, None] - pos[None], axis=-1)), None
-        return bone_tree(vox, bp, mask, grow, surface, shape.inside if shape is not None else None,
+        return bone_tree(vox, bp, mask, grow, surface, shape.inside if shape is not None and exact else None,
                          grid.to_canonical, mirror)
 
     if shape is not None and s.drop_outside != "none" and len(pos) > 1:
@@ -117,17 +118,17 @@ def extract_skeleton(joint_prob: np.ndarray, bone_prob: np.ndarray, mask: np.nda
             keep[out] = ~in_gaps(pos[out], shape, s.gap_width * grid.voxel_size)
         keep &= keep[mirror]
         if s.pull_tips and not keep.all() and keep.any():
-            parents, _ = tree(pos, vox, mirror, side)
+            parents, _ = tree(pos, vox, mirror, side, exact=False)  # which are leaves: the mask's tree tells
             pos, pulled = pull_tips_inside(pos, parents, ~keep, shape, 0.5 * grid.voxel_size,
                                            max(s.merge_distance, 1.0) * grid.voxel_size)
             if pulled.any():
-                if symmetric:
-                    pos = _resymmetrize(pos, mirror, plane)
+                if symmetric:  # the moved twins only: the others keep their positions bit for bit
+                    pos = np.where(pulled[:, None], _resymmetrize(pos, mirror, plane), pos)
                 keep |= pulled & pulled[mirror]
-                vox = grid.to_voxel(pos)
+                vox = np.where(pulled[:, None], grid.to_voxel(pos), vox)
         if keep.any():
             pos, _, mirror, side = _subset(keep, pos, np.full(len(pos), -1), mirror, side)
-            vox = grid.to_voxel(pos)
+            vox = vox[keep]
     # outside: (J,J) voxels of each bone's length outside the shape, exact for the tree's bones
     parents, outside = tree(pos, vox, mirror, side)
     prob = _sample(jp, grid.to_voxel(pos))
