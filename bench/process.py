@@ -11,13 +11,16 @@ another checkout of volskel (e.g. ``git worktree add /tmp/before HEAD~1``) with 
 processes run in DIR with DIR first on the path, since ``python -m volskel`` finds the package in
 the working directory before the installed one. ``--against DIR`` times a second checkout in the
 same runs, alternating: each repeat runs one command of each checkout in turn, so a drift of the
-VM's speed (20% and more within minutes on a shared 2-core VM) falls on both alike. ``--subdivide F`` times a denser copy of the mesh:
+VM's speed (20% and more within minutes on a shared 2-core VM) falls on both alike. Each line gives the median wall time and the median CPU time (user + system, the process and
+its children), which the host's steal (printed, from /proc/stat) does not inflate as much.
+``--subdivide F`` times a denser copy of the mesh:
 the first fraction F of its faces split in four (trimesh), e.g. a 20k-vertex character from a
 smaller one.
 """
 
 import argparse
 import os
+import resource
 import shutil
 import statistics
 import subprocess
@@ -29,25 +32,38 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def timed(cmd: list[str], repeat: int, wheres: list[dict]) -> list[list[float]]:
-    """Seconds of ``repeat`` runs of ``cmd`` in each of ``wheres`` (subprocess keywords), alternating,
-    after one warm-up run in each (file cache, bytecode)."""
+def timed(cmd: list[str], repeat: int, wheres: list[dict]) -> list[list[tuple[float, float]]]:
+    """(wall, CPU) seconds of ``repeat`` runs of ``cmd`` in each of ``wheres`` (subprocess keywords),
+    alternating, after one warm-up run in each (file cache, bytecode). CPU: user + system time of
+    the process and every child it waited for (the forked marches, --jobs workers)."""
     for where in wheres:
         subprocess.run(cmd, capture_output=True, check=True, **where)
     out = [[] for _ in wheres]
     for _ in range(repeat):
-        for seconds, where in zip(out, wheres):
-            t0 = time.perf_counter()
+        for runs, where in zip(out, wheres):
+            r0, t0 = resource.getrusage(resource.RUSAGE_CHILDREN), time.perf_counter()
             subprocess.run(cmd, capture_output=True, check=True, **where)
-            seconds.append(time.perf_counter() - t0)
+            r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            runs.append((time.perf_counter() - t0, r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime))
     return out
 
 
-def report(label: str, runs: list[list[float]], names: list[str], per: int = 1) -> None:
-    for seconds, name in zip(runs, names):
-        s = [x / per for x in seconds]
+def report(label: str, runs: list[list[tuple[float, float]]], names: list[str], per: int = 1) -> None:
+    for pairs, name in zip(runs, names):
+        s = [wall / per for wall, _ in pairs]
+        cpu = statistics.median(c / per for _, c in pairs)
         tag = f" [{name}]" if len(names) > 1 else ""
-        print(f"{label + tag:<44s} median {statistics.median(s):6.2f} s   (min {min(s):.2f}, max {max(s):.2f}, n={len(s)})")
+        print(f"{label + tag:<44s} median {statistics.median(s):6.2f} s   (min {min(s):.2f}, max {max(s):.2f}, "
+              f"n={len(s)}; CPU {cpu:.2f} s)")
+
+
+def cpu_ticks() -> list[int] | None:
+    """The machine's CPU time counters (/proc/stat: user, nice, system, idle, iowait, irq, softirq,
+    steal), or None off Linux."""
+    try:
+        return [int(x) for x in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:9]]
+    except (OSError, ValueError):
+        return None
 
 
 def main():
@@ -83,6 +99,7 @@ def main():
         m.export(mesh)
         print(f"{mesh.name}: {len(m.vertices)} vertices, {len(m.faces)} faces")
     print("volskel in " + " and ".join(map(str, checkouts)) + (", alternating" if len(checkouts) > 1 else ""))
+    ticks0 = cpu_ticks()
     report("volskel --help", timed(exe + ["--help"], args.repeat, wheres), names)
     for ext in ("txt", "glb"):
         report(f"predict {mesh.name} -o X.{ext}",
@@ -97,6 +114,12 @@ def main():
         t = timed(exe + ["predict", str(folder), "-o", str(tmp / "out"), "--backend", args.backend] + jobs, 1, wheres)
         report(f"batch of {args.batch} -> .glb, per mesh" + (f" (--jobs {args.jobs})" if jobs else ""), t, names,
                per=args.batch)
+    ticks1 = cpu_ticks()
+    if ticks0 and ticks1:  # a VM whose host runs others: their share of this machine's time
+        d = [b - a for a, b in zip(ticks0, ticks1)]
+        busy = sum(d) - d[3] - d[4]
+        print(f"host steal during the runs: {100 * d[7] / max(busy, 1):.0f}% of the busy CPU time "
+              "(time this VM wanted and the host gave others)")
     r = subprocess.run(exe + ["predict", str(mesh), "-o", str(tmp / "v.glb"), "--backend", args.backend, "-v"],
                        capture_output=True, text=True, **where)
     print("stages of one predict -o X.glb (-v):")
