@@ -11,11 +11,11 @@ another checkout of volskel (e.g. ``git worktree add /tmp/before HEAD~1``) with 
 processes run in DIR with DIR first on the path, since ``python -m volskel`` finds the package in
 the working directory before the installed one. ``--against DIR`` times a second checkout in the
 same runs, alternating: each repeat runs one command of each checkout in turn, so a drift of the
-VM's speed (20% and more within minutes on a shared 2-core VM) falls on both alike. Each line gives the median wall time and the median CPU time (user + system, the process and
-its children), which the host's steal (printed, from /proc/stat) does not inflate as much.
-``--subdivide F`` times a denser copy of the mesh:
-the first fraction F of its faces split in four (trimesh), e.g. a 20k-vertex character from a
-smaller one.
+VM's speed (20% and more within minutes on a shared 2-core VM) falls on both alike. Each line
+gives the median wall time and the median CPU time (user + system, the process and its
+children), which the host's steal (printed, from /proc/stat) does not inflate as much.
+``--subdivide F`` times a denser copy of the mesh: the first fraction F of its faces split in
+four (trimesh), e.g. a 20k-vertex character from a smaller one.
 """
 
 import argparse

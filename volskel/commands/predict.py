@@ -168,12 +168,13 @@ def cmd_predict(args) -> int:
         raise InputError(f"no such file or folder: {src}")
     if src.is_file():
         from concurrent.futures import ThreadPoolExecutor
+        from functools import partial
 
         from ..model.runtime import resolve_backend
 
         timer = Timer()
         targets = _targets(src, args.output, args.format, batch=False)
-        load = lambda: Predictor(args.weights, backend=args.backend, device=args.device)  # noqa: E731
+        load = partial(Predictor, args.weights, backend=args.backend, device=args.device)
         if resolve_backend(args.weights, args.backend, args.device)[1] == "onnx":
             # onnxruntime's import and session while the mesh loads: its imports share no package
             # with the pipeline's (a test). Two threads importing one package, a submodule on one
