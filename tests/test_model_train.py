@@ -329,7 +329,7 @@ def test_shipped_configs_load(name):
     assert {"paper-88", "cpu-48", "cpu-48-thickness"} <= set(SHIPPED_CONFIGS)
     cfg = load_config(name)
     assert cfg.net.grid in (48, 64, 88) and cfg.train and cfg.val
-    expected = {"ablation-1-module": (1, None, True), "ablation-2-modules": (2, None, True),
+    expected = {"ablation-full": (4, None, True), "ablation-1-module": (1, None, True), "ablation-2-modules": (2, None, True),
                 "ablation-sdf-only": (4, [0], True), "ablation-no-granularity": (4, None, False)}
     # the granularity fine-tune, the runs from model v2 and the width pair read log2(g / 0.02);
     # the recipes that reproduce model v1 read raw g
@@ -353,6 +353,13 @@ def test_shipped_configs_load(name):
         assert all("-48-" in d for d in cfg.train + cfg.val) and any("stk" in d for d in cfg.train)
     if name in expected:
         assert (cfg.net.modules, cfg.channels, cfg.net.use_granularity) == expected[name]
+    if name.startswith("ablation-"):  # each ablation is the full network's recipe with one change
+        import dataclasses
+
+        full = load_config("ablation-full")
+        same = {f.name for f in dataclasses.fields(cfg)} - {"name", "out", "net", "channels"}
+        assert {k: getattr(cfg, k) for k in same} == {k: getattr(full, k) for k in same}
+        assert dataclasses.replace(cfg.net, modules=4, use_granularity=True, in_channels=5) == full.net
 
 
 def test_bad_config_is_a_clean_error(tmp_path):
