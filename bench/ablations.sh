@@ -33,7 +33,7 @@ step_of() {  # the step a run's checkpoint reached, 0 when it has none
 runs=(ablation-full ablation-1-module ablation-2-modules ablation-sdf-only ablation-no-granularity)
 for a in "${runs[@]}"; do
   at=$(step_of "$H/runs/$a/checkpoint.pt")
-  if [ "$at" -eq 0 ]; then $v train $a --stop-at $STEP
+  if [ "$at" -eq 0 ]; then rm -f "$H/runs/$a/log.csv"; $v train $a --stop-at $STEP  # no rows of a killed start
   elif [ "$at" -lt "$STEP" ]; then $v train $a --resume --stop-at $STEP
   fi
 done
