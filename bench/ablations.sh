@@ -8,6 +8,7 @@
 # shards) is built once, a run stopped early continues from its checkpoint, a finished one is
 # kept. Run state lives under VOLSKEL_HOME (data/, runs/); the tables go to OUT (default
 # out/ablations). THREADS (default: all cores) caps the threads of each step.
+# Bash reads a script while it runs it: run a copy if the checkout may change meanwhile.
 set -euo pipefail
 STEP=${STEP:-3000}
 OUT=${OUT:-out/ablations}
