@@ -32,13 +32,11 @@ step_of() {  # the step a run's checkpoint reached, 0 when it has none
 }
 
 runs=(ablation-full ablation-1-module ablation-2-modules ablation-sdf-only ablation-no-granularity)
-for a in "${runs[@]}"; do
+for a in "${runs[@]}"; do  # each run trained, then evaluated, so an interrupted sitting leaves whole rows
   at=$(step_of "$H/runs/$a/checkpoint.pt")
   if [ "$at" -eq 0 ]; then rm -f "$H/runs/$a/log.csv"; $v train $a --stop-at $STEP  # no rows of a killed start
   elif [ "$at" -lt "$STEP" ]; then $v train $a --resume --stop-at $STEP
   fi
-done
-for a in "${runs[@]}"; do
   [ -f "$OUT/$a/stk/results.json" ] && continue
   $v export-onnx runs/$a/best.pt -o runs/$a/model.onnx
   $v tune data/zeroad data/synth --split val --limit 15 --weights runs/$a/model.onnx --save
@@ -51,3 +49,4 @@ done
 for set in zeroad stk; do
   $v eval --compare "$OUT/ablation-full/$set/results.json" "$OUT"/ablation-[12ns]*/$set/results.json
 done
+$py bench/ablations_doc.py "$OUT" "$H/runs" docs  # the tables of docs/ablations.md; its "Reading" is kept
