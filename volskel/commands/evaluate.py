@@ -31,7 +31,8 @@ def cmd_eval(args) -> int:
                        pictures=not args.no_pictures, names=names)
     write_report(results, out)
     print(markdown_table(results))
-    print(f"wrote {out / 'results.json'}, {out / 'results.md'} and pictures in {out}/<method>/png")
+    print(f"wrote {out / 'results.json'}, {out / 'results.md'}, the rigs in {out}/<method>/pred"
+          + ("" if args.no_pictures else f" and pictures in {out}/<method>/png"))
     return 0
 
 
