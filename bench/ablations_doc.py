@@ -50,7 +50,14 @@ def paired_interval(diff: np.ndarray, rng: np.random.Generator) -> tuple[float, 
     return float(diff.mean()), *(float(q) for q in np.percentile(means, [2.5, 97.5]))
 
 
-def set_tables(out: Path, key: str, losses: dict) -> list[str]:
+def tuned(run_dir: Path) -> str:
+    """'σ / t' that `volskel tune --save` wrote into the run's model.json, '–' without one."""
+    p = run_dir / "model.json"
+    x = json.loads(p.read_text()).get("extraction") if p.is_file() else None
+    return f"{x['sigma']:g} / {x['threshold']:g}" if x else "–"
+
+
+def set_tables(out: Path, key: str, losses: dict, settings: dict) -> list[str]:
     rows = {}  # label -> per_model dict
     for run, label in RUNS.items():
         p = out / run / key / "results.json"
@@ -61,15 +68,16 @@ def set_tables(out: Path, key: str, losses: dict) -> list[str]:
         if run == REFERENCE_RUN and EUCLIDEAN in methods:
             rows[EUCLIDEAN_LABEL] = methods[EUCLIDEAN]
             losses[EUCLIDEAN_LABEL] = losses.get(label)  # the same network
+            settings[EUCLIDEAN_LABEL] = settings.get(label, "–")
     if not rows:
         return []
     ref_label = RUNS[REFERENCE_RUN]
     ids = sorted(next(iter(rows.values()))["per_model"])
     lines = [f"### {SETS[key]} ({len(ids)} characters)", "",
              "Mean ± standard deviation over characters, in %; joints is the mean count per rig.", "",
-             "| run | val loss | " + " | ".join(f"{name} {'↓' if sign < 0 else '↑'}" for _, name, sign in COLUMNS)
+             "| run | val loss | σ / t | " + " | ".join(f"{name} {'↓' if sign < 0 else '↑'}" for _, name, sign in COLUMNS)
              + " | joints | failures |",
-             "|" + "---|" * (len(COLUMNS) + 4)]
+             "|" + "---|" * (len(COLUMNS) + 5)]
     for label, r in rows.items():
         per = r["per_model"]
         cells = []
@@ -78,7 +86,7 @@ def set_tables(out: Path, key: str, losses: dict) -> list[str]:
             cells.append(f"{x.mean():.2f} ± {x.std():.2f}")
         joints = np.mean([per[i]["joints_pred"] for i in ids])
         loss = losses.get(label)
-        lines.append(f"| {label} | {'–' if loss is None else f'{loss:.3f}'} | " + " | ".join(cells)
+        lines.append(f"| {label} | {'–' if loss is None else f'{loss:.3f}'} | {settings.get(label, '–')} | " + " | ".join(cells)
                      + f" | {joints:.1f} | {len(r['failures'])} |")
     if ref_label in rows:
         rng = np.random.default_rng(0)
@@ -102,6 +110,7 @@ def set_tables(out: Path, key: str, losses: dict) -> list[str]:
 def main(out: str, runs: str, docs: str) -> None:
     out, runs = Path(out), Path(runs)
     losses, steps = {}, set()
+    settings = {label: tuned(runs / run) for run, label in RUNS.items()}
     for run, label in RUNS.items():
         v = best_validation(runs / run / "log.csv")
         if v:
@@ -115,12 +124,13 @@ def main(out: str, runs: str, docs: str) -> None:
              "synthetic validation splits and evaluated with onnxruntime on two sets none of them trains or tunes on. "
              "The reference is `ablation-full`, the full network on the same data; *full, Euclidean MST* is its maps "
              "with the MST on Euclidean bone length instead of −Σ log P_bone (the paper's MST ablation). *val loss* is "
-             "the last module's masked BCE (joints + bones) on the validation shards at that step. Regenerate with "
+             "the last module's masked BCE (joints + bones) on the validation shards at that step; *σ / t* the "
+             "extraction's smoothing (voxels) and threshold the tuning chose for the run. Regenerate with "
              "`VOLSKEL_HOME=DIR OUT=DIR/out/ablations bash bench/ablations.sh` (resumable; about 1.3 h of data and "
              "an hour of training per run on a 2-core AVX-512 machine), which ends by running this page's script, "
              "`bench/ablations_doc.py`.", ""]
     for key in SETS:
-        lines += set_tables(out, key, losses)
+        lines += set_tables(out, key, losses, settings)
     page = Path(docs) / "ablations.md"
     old = page.read_text() if page.is_file() else ""
     reading = old[old.index(READING):] if READING in old else READING + "\n\n(to be written from the tables)\n"
