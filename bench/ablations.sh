@@ -31,7 +31,8 @@ step_of() {  # the step a run's checkpoint reached, 0 when it has none
   $py -c "import sys, torch; print(torch.load(sys.argv[1], map_location='cpu', weights_only=False)['step'])" "$1"
 }
 
-runs=(ablation-full ablation-1-module ablation-2-modules ablation-sdf-only ablation-no-granularity)
+# the last, the full recipe with another seed: how far two trainings of one config land apart
+runs=(ablation-full ablation-1-module ablation-2-modules ablation-sdf-only ablation-no-granularity ablation-full-seed1)
 for a in "${runs[@]}"; do  # each run trained, then evaluated, so an interrupted sitting leaves whole rows
   at=$(step_of "$H/runs/$a/checkpoint.pt")
   if [ "$at" -eq 0 ]; then rm -f "$H/runs/$a/log.csv"; $v train $a --stop-at $STEP  # no rows of a killed start
@@ -47,6 +48,7 @@ for a in "${runs[@]}"; do  # each run trained, then evaluated, so an interrupted
     --backend onnx --out "$OUT/$a/stk"
 done
 for set in zeroad stk; do
-  $v eval --compare "$OUT/ablation-full/$set/results.json" "$OUT"/ablation-[12ns]*/$set/results.json
+  $v eval --compare "$OUT/ablation-full/$set/results.json" "$OUT"/ablation-[12ns]*/$set/results.json \
+    "$OUT/ablation-full-seed1/$set/results.json"
 done
 $py bench/ablations_doc.py "$OUT" "$H/runs" docs  # the tables of docs/ablations.md; its "Reading" is kept

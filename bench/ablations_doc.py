@@ -22,6 +22,7 @@ RUNS = {  # run folder -> what it changes; the order of the table
     "ablation-2-modules": "2 modules",
     "ablation-sdf-only": "SDF channel only",
     "ablation-no-granularity": "no granularity input",
+    "ablation-full-seed1": "full, another seed",  # the yardstick: two trainings of one recipe
 }
 EUCLIDEAN = "volskel-euclidean"  # ablation-full's maps, the MST on Euclidean length (the paper's MST ablation)
 EUCLIDEAN_LABEL = "full, Euclidean MST"
@@ -123,7 +124,11 @@ def main(out: str, runs: str, docs: str) -> None:
              f"batch 2) to step 3000; the weights of its lowest validation loss (step {step}) exported to ONNX, tuned (σ, t of the extraction) on the 0 A.D. and "
              "synthetic validation splits and evaluated with onnxruntime on two sets none of them trains or tunes on. "
              "The reference is `ablation-full`, the full network on the same data; *full, Euclidean MST* is its maps "
-             "with the MST on Euclidean bone length instead of −Σ log P_bone (the paper's MST ablation). *val loss* is "
+             "with the MST on Euclidean bone length instead of −Σ log P_bone (the paper's MST ablation); *full, "
+             "another seed* is the same recipe trained again from another initialization and data order, so its "
+             "difference to the full network is what two trainings of one config differ by: a smaller difference "
+             "does not rank two configs, whatever its bootstrap interval (which sees the characters, not the "
+             "training). *val loss* is "
              "the last module's masked BCE (joints + bones) on the validation shards at that step; *σ / t* the "
              "extraction's smoothing (voxels) and threshold the tuning chose for the run. Regenerate with "
              "`VOLSKEL_HOME=DIR OUT=DIR/out/ablations bash bench/ablations.sh` (resumable; about 1.3 h of data and "

@@ -330,7 +330,8 @@ def test_shipped_configs_load(name):
     cfg = load_config(name)
     assert cfg.net.grid in (48, 64, 88) and cfg.train and cfg.val
     expected = {"ablation-full": (4, None, True), "ablation-1-module": (1, None, True), "ablation-2-modules": (2, None, True),
-                "ablation-sdf-only": (4, [0], True), "ablation-no-granularity": (4, None, False)}
+                "ablation-sdf-only": (4, [0], True), "ablation-no-granularity": (4, None, False),
+                "ablation-full-seed1": (4, None, True)}
     # the granularity fine-tune, the runs from model v2 and the width pair read log2(g / 0.02);
     # the recipes that reproduce model v1 read raw g
     log_g = name in ("cpu-48-thickness", "cpu-48-stk") or name.startswith(("cmp-", "cpu-64"))
@@ -357,7 +358,9 @@ def test_shipped_configs_load(name):
         import dataclasses
 
         full = load_config("ablation-full")
-        same = {f.name for f in dataclasses.fields(cfg)} - {"name", "out", "net", "channels"}
+        # the seed replicate changes only the seed: the yardstick of the others' differences
+        assert cfg.seed == (1 if name == "ablation-full-seed1" else 0)
+        same = {f.name for f in dataclasses.fields(cfg)} - {"name", "out", "net", "channels", "seed"}
         assert {k: getattr(cfg, k) for k in same} == {k: getattr(full, k) for k in same}
         assert dataclasses.replace(cfg.net, modules=4, use_granularity=True, in_channels=5) == full.net
 
