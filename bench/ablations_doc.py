@@ -34,15 +34,19 @@ BOOTSTRAP = 4000
 READING = "## Reading"  # the page's hand-written part, from this heading on, is kept when the tables are rewritten
 
 
-def best_validation(log: Path) -> tuple[int, float] | None:
+def training_log(log: Path) -> tuple[int, float, float] | None:
     """(step, last module's validation loss) of the row with the lowest validation loss in a run's
-    log.csv: the step of its ``best.pt``, which the evaluation exports."""
-    rows = [r for r in csv.DictReader(log.open()) if r.get("val_loss")] if log.is_file() else []
-    if not rows:
+    log.csv (the step of its ``best.pt``, which the evaluation exports), and the median seconds a
+    training step took (10-step rows without a validation)."""
+    rows = list(csv.DictReader(log.open())) if log.is_file() else []
+    validated = [r for r in rows if r.get("val_loss")]
+    if not validated:
         return None
-    best = min(rows, key=lambda r: float(r["val_loss"]))
+    best = min(validated, key=lambda r: float(r["val_loss"]))
     module = max(int(k[5:]) for k in best if k.startswith("val_m") and k[5:].isdigit() and best[k])
-    return int(best["step"]), float(best[f"val_m{module}"])
+    steps = [(float(b["time"]) - float(a["time"])) / 10 for a, b in zip(rows, rows[1:])
+             if int(b["step"]) - int(a["step"]) == 10 and not b.get("val_loss")]
+    return int(best["step"]), float(best[f"val_m{module}"]), float(np.median(steps)) if steps else float("nan")
 
 
 def paired_interval(diff: np.ndarray, rng: np.random.Generator) -> tuple[float, float, float]:
@@ -58,7 +62,7 @@ def tuned(run_dir: Path) -> str:
     return f"{x['sigma']:g} / {x['threshold']:g}" if x else "–"
 
 
-def set_tables(out: Path, key: str, losses: dict, settings: dict) -> list[str]:
+def set_tables(out: Path, key: str, losses: dict, settings: dict, speed: dict) -> list[str]:
     rows = {}  # label -> per_model dict
     for run, label in RUNS.items():
         p = out / run / key / "results.json"
@@ -70,6 +74,7 @@ def set_tables(out: Path, key: str, losses: dict, settings: dict) -> list[str]:
             rows[EUCLIDEAN_LABEL] = methods[EUCLIDEAN]
             losses[EUCLIDEAN_LABEL] = losses.get(label)  # the same network
             settings[EUCLIDEAN_LABEL] = settings.get(label, "–")
+            speed[EUCLIDEAN_LABEL] = speed.get(label, float("nan"))
     if not rows:
         return []
     ref_label = RUNS[REFERENCE_RUN]
@@ -77,8 +82,8 @@ def set_tables(out: Path, key: str, losses: dict, settings: dict) -> list[str]:
     lines = [f"### {SETS[key]} ({len(ids)} characters)", "",
              "Mean ± standard deviation over characters, in %; joints is the mean count per rig.", "",
              "| run | val loss | σ / t | " + " | ".join(f"{name} {'↓' if sign < 0 else '↑'}" for _, name, sign in COLUMNS)
-             + " | joints | failures |",
-             "|" + "---|" * (len(COLUMNS) + 5)]
+             + " | joints | failures | s/step |",
+             "|" + "---|" * (len(COLUMNS) + 6)]
     for label, r in rows.items():
         per = r["per_model"]
         cells = []
@@ -87,8 +92,8 @@ def set_tables(out: Path, key: str, losses: dict, settings: dict) -> list[str]:
             cells.append(f"{x.mean():.2f} ± {x.std():.2f}")
         joints = np.mean([per[i]["joints_pred"] for i in ids])
         loss = losses.get(label)
-        lines.append(f"| {label} | {'–' if loss is None else f'{loss:.3f}'} | {settings.get(label, '–')} | " + " | ".join(cells)
-                     + f" | {joints:.1f} | {len(r['failures'])} |")
+        lines.append(f"| {label} | {'–' if loss is None else f'{loss:.4f}'} | {settings.get(label, '–')} | " + " | ".join(cells)
+                     + f" | {joints:.1f} | {len(r['failures'])} | {speed.get(label, float('nan')):.2f} |")
     if ref_label in rows:
         rng = np.random.default_rng(0)
         ref = rows[ref_label]["per_model"]
@@ -110,13 +115,13 @@ def set_tables(out: Path, key: str, losses: dict, settings: dict) -> list[str]:
 
 def main(out: str, runs: str, docs: str) -> None:
     out, runs = Path(out), Path(runs)
-    losses, steps = {}, set()
+    losses, steps, speed = {}, set(), {}
     settings = {label: tuned(runs / run) for run, label in RUNS.items()}
     for run, label in RUNS.items():
-        v = best_validation(runs / run / "log.csv")
+        v = training_log(runs / run / "log.csv")
         if v:
             steps.add(v[0])
-            losses[label] = v[1]
+            losses[label], speed[label] = v[1], v[2]
     step = "/".join(str(s) for s in sorted(steps)) or "?"
     lines = ["# Ablations", "",
              f"The paper's ablations at equal training: each configuration (`volskel/train/configs/ablation-*.toml`) "
@@ -135,7 +140,7 @@ def main(out: str, runs: str, docs: str) -> None:
              "an hour of training per run on a 2-core AVX-512 machine), which ends by running this page's script, "
              "`bench/ablations_doc.py`.", ""]
     for key in SETS:
-        lines += set_tables(out, key, losses, settings)
+        lines += set_tables(out, key, losses, settings, speed)
     page = Path(docs) / "ablations.md"
     old = page.read_text() if page.is_file() else ""
     reading = old[old.index(READING):] if READING in old else READING + "\n\n(to be written from the tables)\n"
