@@ -72,16 +72,16 @@ def set_tables(out: Path, key: str, losses: dict, settings: dict, speed: dict) -
         rows[label] = methods[run]
         if run == REFERENCE_RUN and EUCLIDEAN in methods:
             rows[EUCLIDEAN_LABEL] = methods[EUCLIDEAN]
-            losses[EUCLIDEAN_LABEL] = losses.get(label)  # the same network
-            settings[EUCLIDEAN_LABEL] = settings.get(label, "–")
-            speed[EUCLIDEAN_LABEL] = speed.get(label, float("nan"))
     if not rows:
         return []
     ref_label = RUNS[REFERENCE_RUN]
-    ids = sorted(next(iter(rows.values()))["per_model"])
-    lines = [f"### {SETS[key]} ({len(ids)} characters)", "",
+    first = next(iter(rows.values()))["per_model"]
+    ids = sorted(first)
+    ref_joints = np.mean([first[i]["joints_ref"] for i in ids])
+    lines = [f"### {SETS[key]} ({len(ids)} characters, {ref_joints:.1f} reference joints on average)", "",
              "Mean ± standard deviation over characters, in %; joints is the mean count per rig.", "",
-             "| run | val loss | σ / t | " + " | ".join(f"{name} {'↓' if sign < 0 else '↑'}" for _, name, sign in COLUMNS)
+             "| run | val loss | σ / t | "
+             + " | ".join(f"{name} {'↓' if sign < 0 else '↑'}" for _, name, sign in COLUMNS)
              + " | joints | failures | s/step |",
              "|" + "---|" * (len(COLUMNS) + 6)]
     for label, r in rows.items():
@@ -92,13 +92,14 @@ def set_tables(out: Path, key: str, losses: dict, settings: dict, speed: dict) -
             cells.append(f"{x.mean():.2f} ± {x.std():.2f}")
         joints = np.mean([per[i]["joints_pred"] for i in ids])
         loss = losses.get(label)
-        lines.append(f"| {label} | {'–' if loss is None else f'{loss:.4f}'} | {settings.get(label, '–')} | " + " | ".join(cells)
+        loss = "–" if loss is None else f"{loss:.4f}"
+        lines.append(f"| {label} | {loss} | {settings.get(label, '–')} | " + " | ".join(cells)
                      + f" | {joints:.1f} | {len(r['failures'])} | {speed.get(label, float('nan')):.2f} |")
     if ref_label in rows:
         rng = np.random.default_rng(0)
         ref = rows[ref_label]["per_model"]
-        lines += ["", f"Paired difference to the full network on the same characters (mean [bootstrap 95% interval], "
-                      "percentage points; a sign that holds over the whole interval is a real difference):", "",
+        lines += ["", "Paired difference to the full network on the same characters (mean [bootstrap 95% interval], "
+                      "percentage points; an interval that excludes 0 is a difference over these characters):", "",
                   "| run | " + " | ".join(f"Δ {dict((m, n) for m, n, _ in COLUMNS)[m]}" for m in PAIRED) + " |",
                   "|" + "---|" * (len(PAIRED) + 1)]
         for label, r in rows.items():
@@ -122,12 +123,16 @@ def main(out: str, runs: str, docs: str) -> None:
         if v:
             steps.add(v[0])
             losses[label], speed[label] = v[1], v[2]
+    for d in (losses, settings, speed):  # the Euclidean MST runs on the full network's maps
+        if RUNS[REFERENCE_RUN] in d:
+            d[EUCLIDEAN_LABEL] = d[RUNS[REFERENCE_RUN]]
     step = "/".join(str(s) for s in sorted(steps)) or "?"
     lines = ["# Ablations", "",
              f"The paper's ablations at equal training: each configuration (`volskel/train/configs/ablation-*.toml`) "
              f"trained on the same data and schedule (0 A.D. train ×3 and 4,000 synthetic characters at 48³, "
-             f"batch 2) to step 3000; the weights of its lowest validation loss (step {step}) exported to ONNX, tuned (σ, t of the extraction) on the 0 A.D. and "
-             "synthetic validation splits and evaluated with onnxruntime on two sets none of them trains or tunes on. "
+             f"batch 2) to step 3000; the weights of its lowest validation loss (step {step}) exported to ONNX, "
+             "tuned (σ, t of the extraction) on the 0 A.D. and synthetic validation splits and evaluated with "
+             "onnxruntime on two sets none of them trains or tunes on. "
              "The reference is `ablation-full`, the full network on the same data; *full, Euclidean MST* is its maps "
              "with the MST on Euclidean bone length instead of −Σ log P_bone (the paper's MST ablation); *full, "
              "another seed* is the same recipe trained again from another initialization and data order, so its "
@@ -135,10 +140,11 @@ def main(out: str, runs: str, docs: str) -> None:
              "does not rank two configs, whatever its bootstrap interval (which sees the characters, not the "
              "training). *val loss* is "
              "the last module's masked BCE (joints + bones) on the validation shards at that step; *σ / t* the "
-             "extraction's smoothing (voxels) and threshold the tuning chose for the run. Regenerate with "
-             "`VOLSKEL_HOME=DIR OUT=DIR/out/ablations bash bench/ablations.sh` (resumable; about 1.3 h of data and "
-             "an hour of training per run on a 2-core AVX-512 machine), which ends by running this page's script, "
-             "`bench/ablations_doc.py`.", ""]
+             "extraction's smoothing (voxels) and threshold the tuning chose for the run; *s/step* the median "
+             "time of a training step (batch 2, bf16, 2 threads of a 2-core AVX-512 EPYC VM whose speed drifts). "
+             "Regenerate with `VOLSKEL_HOME=DIR OUT=DIR/out/ablations bash bench/ablations.sh` (resumable; about "
+             "1.3 h of data, then 15 min to 1.3 h of training per run and 5 min of tuning and evaluation on that "
+             "machine), which ends by running this page's script, `bench/ablations_doc.py`.", ""]
     for key in SETS:
         lines += set_tables(out, key, losses, settings, speed)
     page = Path(docs) / "ablations.md"
