@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from volskel.eval.runner import LABELS, LOWER_IS_BETTER
+
 REFERENCE_RUN = "ablation-full"
 RUNS = {  # run folder -> what it changes; the order of the table
     "ablation-full": "full: 4 modules, 5 channels, granularity input",
@@ -27,8 +29,7 @@ RUNS = {  # run folder -> what it changes; the order of the table
 EUCLIDEAN = "volskel-euclidean"  # ablation-full's maps, the MST on Euclidean length (the paper's MST ablation)
 EUCLIDEAN_LABEL = "full, Euclidean MST"
 SETS = {"zeroad": "0 A.D. test split", "stk": "STK validation split"}
-COLUMNS = [("cd_j2j", "CD-J2J", -1), ("cd_j2b", "CD-J2B", -1), ("cd_b2b", "CD-B2B", -1), ("mr_pred", "MR-pred", 1),
-           ("mr_ref", "MR-ref", 1), ("iou", "IoU", 1), ("bad_bones", "bad bones", -1), ("detour", "detour", -1)]
+COLUMNS = ["cd_j2j", "cd_j2b", "cd_b2b", "mr_pred", "mr_ref", "iou", "bad_bones", "detour"]
 PAIRED = ["cd_j2j", "mr_ref", "iou", "detour"]
 BOOTSTRAP = 4000
 READING = "## Reading"  # the page's hand-written part, from this heading on, is kept when the tables are rewritten
@@ -81,13 +82,13 @@ def set_tables(out: Path, key: str, losses: dict, settings: dict, speed: dict) -
     lines = [f"### {SETS[key]} ({len(ids)} characters, {ref_joints:.1f} reference joints on average)", "",
              "Mean ± standard deviation over characters, in %; joints is the mean count per rig.", "",
              "| run | val loss | σ / t | "
-             + " | ".join(f"{name} {'↓' if sign < 0 else '↑'}" for _, name, sign in COLUMNS)
+             + " | ".join(f"{LABELS[m]} {'↓' if m in LOWER_IS_BETTER else '↑'}" for m in COLUMNS)
              + " | joints | failures | s/step |",
              "|" + "---|" * (len(COLUMNS) + 6)]
     for label, r in rows.items():
         per = r["per_model"]
         cells = []
-        for m, _, _ in COLUMNS:
+        for m in COLUMNS:
             x = 100 * np.array([per[i][m] for i in ids])
             cells.append(f"{x.mean():.2f} ± {x.std():.2f}")
         joints = np.mean([per[i]["joints_pred"] for i in ids])
@@ -100,7 +101,7 @@ def set_tables(out: Path, key: str, losses: dict, settings: dict, speed: dict) -
         ref = rows[ref_label]["per_model"]
         lines += ["", "Paired difference to the full network on the same characters (mean [bootstrap 95% interval], "
                       "percentage points; an interval that excludes 0 is a difference over these characters):", "",
-                  "| run | " + " | ".join(f"Δ {dict((m, n) for m, n, _ in COLUMNS)[m]}" for m in PAIRED) + " |",
+                  "| run | " + " | ".join(f"Δ {LABELS[m]}" for m in PAIRED) + " |",
                   "|" + "---|" * (len(PAIRED) + 1)]
         for label, r in rows.items():
             if label == ref_label:
@@ -151,7 +152,7 @@ def main(out: str, runs: str, docs: str) -> None:
     old = page.read_text() if page.is_file() else ""
     reading = old[old.index(READING):] if READING in old else READING + "\n\n(to be written from the tables)\n"
     page.write_text("\n".join(lines) + "\n" + reading)
-    print(f"wrote {Path(docs) / 'ablations.md'}")
+    print(f"wrote {page}")
 
 
 if __name__ == "__main__":
