@@ -49,16 +49,15 @@ def main():
                     for g in dict.fromkeys((*SWEEP, DEFAULT_GRANULARITY))}
             counts = [len(rigs[g]) for g in SWEEP]
             g_ref = rig_granularity(feats, ref)
-            rigs["ref"] = run_network_and_extract(feats, plane, predictor, g_ref).skeleton
-            at_ref = len(rigs["ref"])
+            at_ref = run_network_and_extract(feats, plane, predictor, g_ref).skeleton
             v, f = np.asarray(mesh.vertices), np.asarray(mesh.faces)
             tol = joint_tolerances(ref, v, f)
-            for key, rig in zip(scores, (rigs[DEFAULT_GRANULARITY], rigs["ref"])):
+            for key, rig in zip(scores, (rigs[DEFAULT_GRANULARITY], at_ref)):
                 scores[key].append({**score_rig(rig, ref, v, f, tol).to_dict(), "joints": len(rig)})
             monotone.append(all(b <= a for a, b in zip(counts, counts[1:])))
             ranged.append(counts[0] >= 1.5 * counts[-1])
-            matched.append(abs(at_ref - len(ref)) <= 0.25 * len(ref))
-            print(f"  {mid[:28]:<28s} " + " ".join(f"{n:>6d}" for n in counts) + f"  {g_ref:6.4f}  {at_ref:6d}  {len(ref):4d}")
+            matched.append(abs(len(at_ref) - len(ref)) <= 0.25 * len(ref))
+            print(f"  {mid[:28]:<28s} " + " ".join(f"{n:>6d}" for n in counts) + f"  {g_ref:6.4f}  {len(at_ref):6d}  {len(ref):4d}")
         print(f"  never rising {np.mean(monotone):.0%}, finest/coarsest >= 1.5 {np.mean(ranged):.0%}, "
               f"within 25% of the reference at its own g {np.mean(matched):.0%}")
         for key, rows in scores.items():
