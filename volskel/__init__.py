@@ -12,3 +12,7 @@ Pipeline (each stage importable on its own):
 """
 
 __version__ = "0.1.0"
+
+from . import lazy_numpy as _lazy_numpy
+
+_lazy_numpy.install()  # numpy.f2py and .testing load on first use, not with scipy
