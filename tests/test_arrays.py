@@ -26,3 +26,21 @@ def test_unique_rows_is_numpys_unique_along_axis_0(make):
 def test_unique_rows_refuses_other_shapes():
     with pytest.raises(ValueError, match="2-D"):
         unique_rows(np.arange(5))
+
+
+def test_referenced_is_np_unique_of_indices():
+    from volskel.arrays import referenced
+
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        n = int(rng.integers(1, 40))
+        faces = rng.integers(0, n, size=(int(rng.integers(0, 25)), 3))
+        values, inverse = np.unique(faces, return_inverse=True)
+        got, got_inverse = referenced(faces, n, return_inverse=True)
+        assert got.dtype == np.int64 and got_inverse.shape == faces.shape
+        np.testing.assert_array_equal(got, values)
+        np.testing.assert_array_equal(got_inverse.ravel(), inverse.ravel())
+        np.testing.assert_array_equal(got[got_inverse], faces)  # the inverse rebuilds the input
+        np.testing.assert_array_equal(referenced(faces), values)  # n is only a size hint
+    assert referenced(np.zeros((0, 3), np.int64), 5).tolist() == []
+    assert referenced(np.zeros((0, 3)), 5, return_inverse=True)[1].shape == (0, 3)

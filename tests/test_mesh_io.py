@@ -93,6 +93,43 @@ def test_reading_without_trimesh_gives_trimeshs_arrays_or_leaves_the_file_to_it(
     np.testing.assert_allclose(np.ptp(load_mesh(tmp_path / "moved.glb").vertices[:, 0]), 2.8, atol=1e-6)  # box at 0, cylinder r 0.3 at 2
 
 
+def _obj_counts_by_lines(text: bytes):
+    """The line-by-line reading obj_statement_counts replaces (a Python loop over the lines)."""
+    lines = [ln.split(None, 1) for ln in text.splitlines()]
+    keys = [ln[0] for ln in lines if ln]
+    if b"o" in keys or b"g" in keys or b"-" in b" ".join(ln[1] for ln in lines if len(ln) == 2 and ln[0] == b"f"):
+        return None
+    return keys.count(b"v"), keys.count(b"f")
+
+
+def test_obj_statement_counts_agree_with_a_reading_line_by_line():
+    from volskel.io.mesh import obj_statement_counts
+
+    words = [b"v", b"f", b"o", b"g", b"vn", b"vt", b"fo", b"#", b"v-1", b"f1", b"-1", b"1", b"2/3", b"0.5",
+             b"usemtl", b"s"]
+    gaps = [b" ", b"\t", b"  ", b"\x0b", b"\x0c", b""]
+    breaks = [b"\n", b"\r\n", b"\r", b"\n\n"]
+    rng = np.random.default_rng(0)
+    counted = none = 0
+    for _ in range(3000):
+        lines = []
+        for _ in range(rng.integers(0, 8)):
+            n = rng.integers(0, 5)
+            lines.append(rng.choice(gaps[:5]) * int(rng.integers(0, 2))
+                         + b"".join(words[rng.integers(len(words))] + gaps[rng.integers(len(gaps))] for _ in range(n)))
+        text = b"".join(ln + breaks[rng.integers(len(breaks))] for ln in lines)
+        if rng.random() < 0.3 and text:  # no final line break
+            text = text.rstrip(b"\r\n")
+        expected = _obj_counts_by_lines(text)
+        assert obj_statement_counts(text) == expected, text
+        counted += expected is not None and expected != (0, 0)
+        none += expected is None
+    assert counted > 500 and none > 500  # both outcomes were tried
+    assert obj_statement_counts(b"v 0 0 0\nv -1 0 0\r\nv 0 1 0\rf 1 2 3\n") == (3, 1)
+    assert obj_statement_counts(b"v 0 0 0\nf 1 2 -1\n") is None
+    assert obj_statement_counts(b"v 0 0 0\n  g body\n") is None
+
+
 def test_predicting_a_glb_does_not_import_trimesh():
     code = ("import sys; from pathlib import Path; import volskel.commands.predict, volskel.pipeline, volskel.skin; "
             "from volskel.io.mesh import load_mesh; "

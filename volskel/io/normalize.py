@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..arrays import referenced
 from ..defaults import AXES
 from ..errors import InputError
 
@@ -82,7 +83,7 @@ def fit_normalization(vertices: np.ndarray, faces: np.ndarray, up: str = "+y", f
     """
     rotation = frame_rotation(up, front)
     v = np.asarray(vertices, dtype=np.float64) @ rotation.T
-    used = v[np.unique(faces)]
+    used = v[referenced(faces, len(v))]
     extent = np.ptp(used, axis=0).max()
     if not extent > 0:
         raise InputError("the mesh has zero size")
