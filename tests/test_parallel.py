@@ -127,3 +127,11 @@ def test_a_workers_tree_queries_keep_to_its_share_of_the_cores(monkeypatch):
     V, F, _, _ = generate_character(3, 0, plan="humanoid")
     compute_features(TriangleMesh(V, F), grid=32, symmetry=True)
     assert len(asked) >= 10 and set(asked) == {1}
+
+
+def test_a_folder_gets_one_process_per_core_with_two_meshes_each_by_default():
+    from volskel.parallel import batch_jobs
+
+    assert [batch_jobs(n, cores=2) for n in (0, 1, 2, 3, 4, 5, 20)] == [1, 1, 1, 1, 2, 2, 2]
+    assert [batch_jobs(n, cores=16) for n in (3, 8, 31, 32, 100)] == [1, 4, 15, 16, 16]
+    assert batch_jobs(20, cores=1) == 1

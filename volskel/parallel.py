@@ -29,6 +29,20 @@ def cpu_budget() -> int:
         return os.cpu_count() or 1
 
 
+#: Meshes a --jobs worker must have, at least, before a folder gets one per core: each pays the
+#: start-up (imports, model) again. A folder of copies of the example, on 2 cores, alternating
+#: (2026-12-21): 2 meshes 3.4-3.6 s with two processes against 3.6-3.9 s with one, 4 meshes
+#: 5.4 s against 6.0-6.1 s, 10 meshes 9.6-11.4 s against 11.8-14.4 s.
+MESHES_PER_JOB = 2
+
+
+def batch_jobs(meshes: int, cores: int | None = None) -> int:
+    """The processes a folder of ``meshes`` gets by default: one per core (:func:`cpu_budget`),
+    as long as each has ``MESHES_PER_JOB`` meshes or more; else one."""
+    cores = cpu_budget() if cores is None else cores
+    return max(1, min(cores, meshes // MESHES_PER_JOB))
+
+
 def cores_per_job(jobs: int) -> int:
     """Threads for each of ``jobs`` worker processes: this process's budget shared out, at least 1
     (the CPU set, not the host's cores: a container limited to 2 of 16 cores gets 1 each for 2)."""

@@ -199,7 +199,9 @@ def cmd_predict(args) -> int:
     if out.exists() and not out.is_dir():
         raise InputError(f"{out} exists and is not a folder")
     stems = batch_stems(meshes)
-    jobs = max(1, min(args.jobs, len(meshes)))
+    from ..parallel import batch_jobs
+
+    jobs = batch_jobs(len(meshes)) if args.jobs is None else max(1, min(args.jobs, len(meshes)))
     work = [(m, _targets(m, str(out), args.format, batch=True, stem=stems[m])) for m in meshes]
     failed, t0 = [], time.perf_counter()
     if jobs == 1:
@@ -236,8 +238,9 @@ def register(sub, common) -> None:
     p.add_argument("--backend", choices=BACKENDS, default="auto", help=BACKEND_HELP)
     p.add_argument("--device", choices=["cpu", "cuda"], default="cpu")
     p.add_argument("--no-skin", dest="skin", action="store_false", help="write the GLB without skin weights")
-    p.add_argument("--jobs", type=int_at_least(1), default=1,
-                   help="for a folder: meshes rigged at once in separate processes, the cores shared among them (default 1)")
+    p.add_argument("--jobs", type=int_at_least(1),
+                   help="for a folder: meshes rigged at once in separate processes, the cores shared among them "
+                        "(default: one per core, with at least 2 meshes each)")
     p.add_argument("--sigma", type=number_in(0.0, 1e3), help="override the soft-NMS width (voxels at 88³)")
     p.add_argument("--threshold", type=number_in(0.0, 1.0, hi_open=True), help="override the soft-NMS stop threshold")
     p.add_argument("--names", choices=["humanoid", "generic"], default="humanoid",
