@@ -4,8 +4,8 @@
                             [--checkout DIR] [--against DIR] [--subdivide F]
 
 Times ``volskel --help``, one mesh to .txt, one mesh to .glb (skinned), and a batch of BATCH
-copies of the mesh to .glb (per mesh, with ``--jobs`` processes), each after one warm-up run;
-prints the median and the min–max of the runs, the stages of one prediction (``-v``), and the
+copies of the mesh to .glb (per mesh; ``--jobs`` passed on when given, else volskel's default),
+each after one warm-up run; prints the median and the min–max of the runs, the stages of one prediction (``-v``), and the
 heaviest imports of the predict command (``python -X importtime``). ``--checkout DIR`` times
 another checkout of volskel (e.g. ``git worktree add /tmp/before HEAD~1``) with this Python: its
 processes run in DIR with DIR first on the path, since ``python -m volskel`` finds the package in
@@ -72,7 +72,7 @@ def main():
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--backend", default="auto")
     ap.add_argument("--batch", type=int, default=20)
-    ap.add_argument("--jobs", type=int, default=1)
+    ap.add_argument("--jobs", type=int, help="the batch's --jobs (default: none given, volskel's own default)")
     ap.add_argument("--checkout", default=str(ROOT), help="the volskel checkout to time (default: this one)")
     ap.add_argument("--against", help="a second checkout, timed in the same runs, alternating with the first")
     ap.add_argument("--subdivide", type=float, default=0.0, help="split the first fraction F of the faces in four")
@@ -110,9 +110,9 @@ def main():
         folder.mkdir()
         for i in range(args.batch):
             shutil.copy(mesh, folder / f"m{i:02d}{mesh.suffix}")
-        jobs = ["--jobs", str(args.jobs)] if args.jobs > 1 else []
+        jobs = ["--jobs", str(args.jobs)] if args.jobs else []
         t = timed(exe + ["predict", str(folder), "-o", str(tmp / "out"), "--backend", args.backend] + jobs, 1, wheres)
-        report(f"batch of {args.batch} -> .glb, per mesh" + (f" (--jobs {args.jobs})" if jobs else ""), t, names,
+        report(f"batch of {args.batch} -> .glb, per mesh" + (f" (--jobs {args.jobs})" if jobs else " (default --jobs)"), t, names,
                per=args.batch)
     ticks1 = cpu_ticks()
     if ticks0 and ticks1:  # a VM whose host runs others: their share of this machine's time

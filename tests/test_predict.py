@@ -5,6 +5,7 @@ import pytest
 import trimesh
 
 from rigs_util import validate_gltf
+from volskel.model.runtime import openvino_available
 
 torch = pytest.importorskip("torch")
 
@@ -167,20 +168,26 @@ def _modules_added(code: str) -> set:
     import sys
 
     pre = ("import sys, volskel.cli, volskel.commands.predict, volskel.errors, volskel.io.mesh, volskel.model.runtime, "
-           "volskel.util, volskel.paths, concurrent.futures.thread; before = set(sys.modules); {}; "
+           "volskel.util, volskel.paths, volskel.parallel, concurrent.futures.thread; before = set(sys.modules); {}; "
            "print(' '.join(sorted(set(sys.modules) - before)))")
     out = subprocess.run([sys.executable, "-c", pre.format(code)], capture_output=True, text=True, check=True)
     return set(out.stdout.split())
 
 
-def test_the_model_thread_imports_no_package_the_main_thread_imports():
-    # a single mesh loads onnxruntime on a thread while the main thread reads the mesh and imports
-    # the pipeline; two threads importing one package (a submodule on one, its parent on the
-    # other) can fail with importlib's _DeadlockError, so they may share no package
-    thread = _modules_added("from volskel.model.runtime import Predictor; Predictor(backend='onnx')")
+@pytest.mark.parametrize("backend", ["onnx", "openvino"])
+def test_the_model_thread_imports_no_package_the_main_thread_imports(backend):
+    # a single mesh loads onnxruntime (or OpenVINO) on a thread while the main thread reads the
+    # mesh and imports the pipeline; two threads importing one package (a submodule on one, its
+    # parent on the other) can fail with importlib's _DeadlockError, so they may share no package
+    from volskel.model.runtime import openvino_available
+
+    if backend == "openvino" and not openvino_available():
+        pytest.skip("OpenVINO is not installed")
+    thread = _modules_added(f"from volskel.model.runtime import Predictor; Predictor(backend='{backend}')")
     main = _modules_added("import volskel.pipeline, volskel.io.rigs, volskel.io.gltf, volskel.skin, volskel.viz, "
                           "volskel.io.assimp, igl, pygltflib, trimesh")
-    assert any(m.startswith("onnxruntime") for m in thread) and "scipy.spatial" in main
+    assert any(m.startswith("onnxruntime" if backend == "onnx" else "openvino") for m in thread)
+    assert "scipy.spatial" in main
 
     def shared_packages(a, b):
         return sorted(m for m in a & b if any(x.startswith(m + ".") for x in a | b))
@@ -190,7 +197,7 @@ def test_the_model_thread_imports_no_package_the_main_thread_imports():
     assert "scipy.spatial.transform" in shared_packages(_modules_added("import volskel.io.gltf"), main - {"volskel.io.gltf"})
 
 
-def test_only_onnxruntime_loads_on_the_model_thread(monkeypatch, run_cli, tmp_path, example):
+def test_only_the_onnx_runtimes_load_on_the_model_thread(monkeypatch, run_cli, tmp_path, example):
     import threading
 
     from volskel.model import runtime
@@ -209,4 +216,20 @@ def test_only_onnxruntime_loads_on_the_model_thread(monkeypatch, run_cli, tmp_pa
         assert code == 2 and "stop here" in err
     assert where["auto"].startswith("volskel-model") and where["onnx"].startswith("volskel-model")
     assert where["torch"] == threading.main_thread().name
-    assert where.get("openvino", threading.main_thread().name) == threading.main_thread().name
+    assert where.get("openvino", "volskel-model").startswith("volskel-model")
+
+
+@pytest.mark.skipif(not openvino_available(), reason="OpenVINO is not installed")
+def test_openvino_runs_without_importing_its_model_converter():
+    import subprocess
+    import sys
+
+    code = ("import sys\nfrom volskel.model.runtime import Predictor\n"
+            "p = Predictor(backend='openvino')\n"
+            "print(sorted(m for m in ('openvino.tools.ovc', 'openvino_telemetry') if m in sys.modules), "
+            "'openvino.tools.ovc' in sys.modules, p.grid)\n"
+            "from openvino.tools.ovc import convert_model\n"  # still importable afterwards
+            "print(callable(convert_model))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split("\n")[:2] == ["[] False 48", "True"], out.stdout

@@ -20,12 +20,9 @@ from __future__ import annotations
 
 import importlib.util
 import sys
-import threading
 
 #: The numpy submodules scipy's import touches and a prediction does not use.
 DEFERRED = ("numpy.f2py", "numpy.testing")
-
-_lock = threading.Lock()
 
 
 def defer_submodules(names: tuple[str, ...] = DEFERRED) -> list[str]:
@@ -34,20 +31,19 @@ def defer_submodules(names: tuple[str, ...] = DEFERRED) -> list[str]:
     import numpy
 
     deferred = []
-    with _lock:
-        for name in names:
-            if name in sys.modules:
-                continue
-            spec = importlib.util.find_spec(name)
-            if spec is None or spec.loader is None:
-                continue
-            spec.loader = importlib.util.LazyLoader(spec.loader)
-            module = importlib.util.module_from_spec(spec)
-            sys.modules[name] = module
-            spec.loader.exec_module(module)  # lazy: sets it up to run on first attribute access
-            # as the import system does for a loaded submodule (numpy's __getattr__ then never runs)
-            setattr(numpy, name.rsplit(".", 1)[1], module)
-            deferred.append(name)
+    for name in names:
+        if name in sys.modules:
+            continue
+        spec = importlib.util.find_spec(name)
+        if spec is None or spec.loader is None:
+            continue
+        spec.loader = importlib.util.LazyLoader(spec.loader)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)  # lazy: sets it up to run on first attribute access
+        # as the import system does for a loaded submodule (numpy's __getattr__ then never runs)
+        setattr(numpy, name.rsplit(".", 1)[1], module)
+        deferred.append(name)
     return deferred
 
 

@@ -159,9 +159,9 @@ def cmd_predict(args) -> int:
     from ..errors import InputError
     from ..io.mesh import MESH_FORMATS
     from ..model.runtime import Predictor
-    from ..util import Timer, progress
-
+    from ..parallel import batch_jobs
     from ..paths import resolve
+    from ..util import Timer, progress
 
     src = resolve(args.input)
     if not src.exists():
@@ -175,11 +175,12 @@ def cmd_predict(args) -> int:
         timer = Timer()
         targets = _targets(src, args.output, args.format, batch=False)
         load = partial(Predictor, args.weights, backend=args.backend, device=args.device)
-        if resolve_backend(args.weights, args.backend, args.device)[1] == "onnx":
-            # onnxruntime's import and session while the mesh loads: its imports share no package
-            # with the pipeline's (a test). Two threads importing one package, a submodule on one
-            # and its parent on the other, can fail with importlib's _DeadlockError (as the glTF
-            # writer's scipy.spatial.transform did), so torch and OpenVINO load here, first
+        if resolve_backend(args.weights, args.backend, args.device)[1] in ("onnx", "openvino"):
+            # onnxruntime's or OpenVINO's import and model while the mesh loads: their imports
+            # share no package with the pipeline's (a test). Two threads importing one package, a
+            # submodule on one and its parent on the other, can fail with importlib's
+            # _DeadlockError (as the glTF writer's scipy.spatial.transform did), so torch, which
+            # imports much of what the pipeline does, loads here, first
             with ThreadPoolExecutor(1, thread_name_prefix="volskel-model") as pool:
                 info = predict_one(src, targets, pool.submit(load), args, timer)
         else:
@@ -199,8 +200,6 @@ def cmd_predict(args) -> int:
     if out.exists() and not out.is_dir():
         raise InputError(f"{out} exists and is not a folder")
     stems = batch_stems(meshes)
-    from ..parallel import batch_jobs
-
     jobs = batch_jobs(len(meshes)) if args.jobs is None else max(1, min(args.jobs, len(meshes)))
     work = [(m, _targets(m, str(out), args.format, batch=True, stem=stems[m])) for m in meshes]
     failed, t0 = [], time.perf_counter()

@@ -94,6 +94,28 @@ OPENVINO_SAVING_CORE_S = 0.40
 MANY_PASSES = 1000
 
 
+def import_openvino_runtime():
+    """``import openvino``, without its model converter: the package's ``__init__`` ends with
+    ``from openvino.tools.ovc import convert_model`` inside ``try/except ImportError``, and that
+    import (the converter, its telemetry, urllib, email, numpy.ma) is 0.10-0.15 s of the 0.15-0.2 s
+    the package takes; running a model needs none of it. A ``None`` in ``sys.modules`` makes that
+    one import raise ImportError (the language's way to block a module), and it is taken out
+    again at once, so a later ``import openvino.tools.ovc`` works as usual."""
+    import sys
+
+    if "openvino" in sys.modules:
+        return sys.modules["openvino"]
+    blocked = "openvino.tools.ovc" not in sys.modules
+    if blocked:
+        sys.modules["openvino.tools.ovc"] = None
+    try:
+        import openvino
+    finally:
+        if blocked and sys.modules.get("openvino.tools.ovc", 0) is None:
+            del sys.modules["openvino.tools.ovc"]
+    return openvino
+
+
 def auto_backend(meshes: int = 1, torch_installed: bool | None = None, amx: bool | None = None,
                  cores: int | None = None, openvino_installed: bool | None = None) -> str:
     """The backend with the lower total cost for ``meshes`` meshes (forward passes) in one process
@@ -184,7 +206,7 @@ class Predictor:
             if not torch.cuda.is_available():
                 raise InputError("--device cuda: no CUDA GPU is available to torch (use --device cpu)")
         if self.backend == "openvino":
-            import openvino as ov
+            ov = import_openvino_runtime()
             from openvino.frontend import FrontEndManager
 
             from ..parallel import cpu_budget
