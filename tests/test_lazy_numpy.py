@@ -3,6 +3,8 @@
 import subprocess
 import sys
 
+import pytest
+
 LOADED = "print([m for m in ('numpy.f2py.f2py2e', 'numpy.testing._private.utils') if m in sys.modules])"
 
 
@@ -13,8 +15,11 @@ def _run(code: str) -> list[str]:
 
 
 def test_scipy_import_loads_the_deferred_submodules_without_volskel():
-    """The premise: scipy's array-API shim imports both (if a scipy stops doing it, the module can go)."""
+    """The premise: scipy's array-API shim imports both. A scipy that does not (older ones, or a
+    fixed one) needs no deferring: then volskel/lazy_numpy.py can go."""
     out = _run(f"import sys, scipy.sparse, scipy.spatial, scipy.ndimage\n{LOADED}")
+    if out[-1] == "[]":
+        pytest.skip("this scipy imports neither numpy.f2py nor numpy.testing")
     assert out[-1] == "['numpy.f2py.f2py2e', 'numpy.testing._private.utils']", out
 
 
