@@ -87,7 +87,10 @@ TORCH_BF16_SAVING_CORE_S = 0.58
 #: core-seconds a pass), but importing it, reading the model and compiling it take 0.36-0.65 s
 #: against onnxruntime's 0.07-0.12 s: a single mesh was no faster start to exit (1.94 against
 #: 1.79 s to .txt, 2.06 against 2.02 s to .glb, alternating runs); a folder of 12 with --jobs 2
-#: was (1.42 against 1.78 s a mesh, and 1.08 against 1.18 s in another sitting).
+#: was (1.42 against 1.78 s a mesh, and 1.08 against 1.18 s in another sitting). Since
+#: :func:`import_openvino_runtime` and the load on the model thread (2026-12-21, AVX-512 EPYC):
+#: import 0.055 s, read 0.03 s, compile 0.28-0.38 s (outside Python's lock); one mesh to .txt
+#: 1.84-1.90 s against onnxruntime's 1.87-1.95 s, 0.36 s less CPU: still no clear gain for one.
 OPENVINO_LOAD_EXTRA_S = 0.45
 OPENVINO_SAVING_CORE_S = 0.40
 #: What a dataset evaluation or the viewer's slider asks of one process: many forward passes.
