@@ -38,10 +38,9 @@ def referenced(indices: np.ndarray, n: int = 0, return_inverse: bool = False):
     From a count rather than a sort: 0.5 ms against np.unique's 13 ms for a 35k-face mesh's
     faces, which every prediction asks for four times (loading, normalization, cleaning).
     """
-    flat = np.ravel(indices)
-    used = np.bincount(flat, minlength=n) > 0 if len(flat) else np.zeros(n, bool)
+    indices = np.asarray(indices).astype(np.int64, copy=False)  # an empty float array counts too
+    used = np.bincount(indices.ravel(), minlength=n) > 0
     values = np.flatnonzero(used).astype(np.int64)
     if not return_inverse:
         return values
-    rank = np.cumsum(used, dtype=np.int64) - 1
-    return values, rank[np.asarray(indices).astype(np.int64, copy=False)]
+    return values, (np.cumsum(used, dtype=np.int64) - 1)[indices]

@@ -106,8 +106,6 @@ def import_openvino_runtime():
     again at once, so a later ``import openvino.tools.ovc`` works as usual."""
     import sys
 
-    if "openvino" in sys.modules:
-        return sys.modules["openvino"]
     blocked = "openvino.tools.ovc" not in sys.modules
     if blocked:
         sys.modules["openvino.tools.ovc"] = None
