@@ -1,6 +1,6 @@
 """Whole-process timings, as a user times them: start to exit, repeated, median and spread.
 
-    python bench/process.py [--mesh M] [--repeat 5] [--backend auto|onnx|openvino|torch] [--batch 20] [--jobs 2]
+    python bench/process.py [--mesh M | --soup21k] [--repeat 5] [--backend auto|onnx|openvino|torch] [--batch 20] [--jobs 2]
                             [--checkout DIR] [--against DIR] [--subdivide F]
 
 Times ``volskel --help``, one mesh to .txt, one mesh to .glb (skinned), and a batch of BATCH
@@ -15,7 +15,9 @@ VM's speed (20% and more within minutes on a shared 2-core VM) falls on both ali
 gives the median wall time and the median CPU time (user + system, the process and its
 children), which the host's steal (printed, from /proc/stat) does not inflate as much.
 ``--subdivide F`` times a denser copy of the mesh: the first fraction F of its faces split in
-four (trimesh), e.g. a 20k-vertex character from a smaller one.
+four (trimesh), e.g. a 20k-vertex character from a smaller one. ``--soup21k`` times the character
+of bench/predict.py (``volskel.data.primitives.soup_humanoid()``: 21,074 vertices, 19 pieces), the
+20k-vertex character whose stage timings issue 16 quotes.
 """
 
 import argparse
@@ -76,6 +78,8 @@ def main():
     ap.add_argument("--checkout", default=str(ROOT), help="the volskel checkout to time (default: this one)")
     ap.add_argument("--against", help="a second checkout, timed in the same runs, alternating with the first")
     ap.add_argument("--subdivide", type=float, default=0.0, help="split the first fraction F of the faces in four")
+    ap.add_argument("--soup21k", action="store_true",
+                    help="time bench/predict.py's character instead of --mesh: 21,074 vertices in 19 pieces")
     args = ap.parse_args()
     exe = [sys.executable, "-m", "volskel"]
     checkouts = [Path(c).resolve() for c in filter(None, [args.checkout, args.against])]
@@ -89,6 +93,11 @@ def main():
     where = wheres[0]
     tmp = Path(tempfile.mkdtemp())
     mesh = Path(args.mesh).resolve()
+    if args.soup21k:  # the 20k-vertex character of issue 16's stage timings (bench/predict.py)
+        from volskel.data.primitives import soup_humanoid
+
+        mesh = tmp / "soup_humanoid_21k.glb"
+        soup_humanoid().export(mesh)
     if args.subdivide > 0:
         import numpy as np
         import trimesh

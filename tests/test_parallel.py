@@ -62,8 +62,21 @@ def test_beside_runs_at_once_on_one_core_and_keeps_errors_for_result(monkeypatch
         failed.result()
 
 
+def test_beside_does_not_queue_a_task_behind_a_long_one(monkeypatch):
+    """With a core to spare, a second task starts while the first still runs (the features'
+    shape diameter must not wait for the symmetry search): here the first waits for the second."""
+    import threading
+
+    monkeypatch.setenv("OMP_NUM_THREADS", "2")
+    second_ran = threading.Event()
+    with Beside() as beside:
+        first = beside.submit(second_ran.wait, 10.0)
+        second = beside.submit(second_ran.set)
+        assert first.result() is True and second.result() is None
+
+
 def test_features_and_rig_do_not_depend_on_the_cores(monkeypatch):
-    """The features (a helper thread for Embree's rays and the symmetry search, a forked distance
+    """The features (helper threads for Embree's rays and the symmetry search, a forked distance
     march) and the skin weights (forked fast marches) are bit-identical on one core and on two."""
     from volskel.data.synth.generate import generate_character
     from volskel.features import compute_features

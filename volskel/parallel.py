@@ -50,12 +50,19 @@ def cores_per_job(jobs: int) -> int:
 
 
 class Beside:
-    """``with Beside() as beside: later = beside.submit(fn, *args)``: ``fn`` runs on one helper
+    """``with Beside() as beside: later = beside.submit(fn, *args)``: ``fn`` runs on a helper
     thread while this one goes on, when this process has a core to spare (:func:`cpu_budget`);
-    otherwise at once, here. Either way ``later.result()`` returns its value or raises its error."""
+    otherwise at once, here. Either way ``later.result()`` returns its value or raises its error.
+
+    Two helper threads: the work handed to them releases the GIL (ray casts, tree queries), and
+    with one, a task submitted behind a long one waited for it while this thread sat idle at the
+    end (the features' shape diameter behind the symmetry: 30-45 ms of a prediction on 2 cores)."""
+
+    HELPERS = 2
 
     def __init__(self):
-        self.pool = ThreadPoolExecutor(1, thread_name_prefix="volskel-beside") if cpu_budget() > 1 else None
+        self.pool = (ThreadPoolExecutor(self.HELPERS, thread_name_prefix="volskel-beside") if cpu_budget() > 1
+                     else None)
 
     def submit(self, fn: Callable, *args, **kwargs) -> Future:
         if self.pool is not None:

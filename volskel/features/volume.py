@@ -103,8 +103,9 @@ def compute_features(mesh: TriangleMesh, grid: int = 88, up: str = "+y", front: 
         vertices = norm.to_canonical(v_in)
         g = grid_for_bounds(np.stack([vertices.min(0), vertices.max(0)]), grid)
         n_vox = g.size**3
-    # with a core to spare: Embree's rays release the GIL, so the faces are oriented and the
-    # shape diameter measured on a helper thread while this one samples and fits curvatures
+    # with a core to spare: Embree's rays and the symmetry's tree queries release the GIL, so the
+    # faces are oriented, the symmetry found and the shape diameter measured on helper threads
+    # while this one samples and fits curvatures
     with Beside() as beside:
         # one Embree scene for orientation and shape diameter: a ray's hit does not depend on winding
         scene = ray_scene(vertices, faces)
@@ -118,6 +119,13 @@ def compute_features(mesh: TriangleMesh, grid: int = 88, up: str = "+y", front: 
         # the march holds the GIL, and so does libigl's winding number: the march runs in a
         # forked process meanwhile
         distance = Forked(lambda: unsigned_distance(g, tree, surface), g.shape)
+        # what needs no orientation, while the faces are oriented: a face's edges are the same
+        # either way round
+        with timer("density"):
+            edge_length = mean_edge_length(vertices, faces)
+            density = vertex_density(vertices, faces, g, edge_length)
+        dpts = first_per_voxel(samples.voxel, DIAMETER_POINTS_PER_VOXEL, seed + 1)
+        centers = first_per_voxel(samples.voxel, CURVATURE_CENTERS_PER_VOXEL, seed)
         faces = oriented.result()
         with timer("winding number"):
             winding = WindingNumber(vertices, faces)
@@ -126,20 +134,15 @@ def compute_features(mesh: TriangleMesh, grid: int = 88, up: str = "+y", front: 
             unsigned = distance.result()
             sdf = np.where(inside, -unsigned, unsigned).astype(np.float32)
             orient_normals(samples, sdf, g)
-        dpts = first_per_voxel(samples.voxel, DIAMETER_POINTS_PER_VOXEL, seed + 1)
         diam = beside.submit(timer.call, "shape diameter", shape_diameter, scene, samples.points[dpts],
                              samples.normals[dpts], g.voxel_size, seed)
         with timer("curvature"):
-            centers = first_per_voxel(samples.voxel, CURVATURE_CENTERS_PER_VOXEL, seed)
-            edge_length = mean_edge_length(vertices, faces)
             radius = patch_radius(g.voxel_size, edge_length)
             curv = principal_curvatures(samples.points[centers], samples.normals[centers], samples.points,
                                         samples.normals, tree, radius, seed=seed)
             sub = SurfaceSamples(samples.points[centers], samples.normals[centers], samples.voxel[centers])
             k1, _ = sub.per_voxel_mean(curv[:, 0], n_vox)
             k2, _ = sub.per_voxel_mean(curv[:, 1], n_vox)
-        with timer("density"):
-            density = vertex_density(vertices, faces, g, edge_length)
         diam = diam.result()
         plane = plane.result() if symmetry else None
     dsub = SurfaceSamples(samples.points[dpts], samples.normals[dpts], samples.voxel[dpts])
