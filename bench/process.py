@@ -13,7 +13,9 @@ the working directory before the installed one. ``--against DIR`` times a second
 same runs, alternating: each repeat runs one command of each checkout in turn, so a drift of the
 VM's speed (20% and more within minutes on a shared 2-core VM) falls on both alike. Each line
 gives the median wall time and the median CPU time (user + system, the process and its
-children), which the host's steal (printed, from /proc/stat) does not inflate as much.
+children), which the host's steal (printed, from /proc/stat) does not inflate as much, and the
+machine's pace is printed too: a fixed forward pass of the shipped model, timed in this process
+once a round, which takes 0.30 s on a quiet 2-core EPYC and nearly twice that when its host is busy.
 ``--subdivide F`` times a denser copy of the mesh: the first fraction F of its faces split in
 four (trimesh), e.g. a 20k-vertex character from a smaller one. ``--soup21k`` times the character
 of bench/predict.py (``volskel.data.primitives.soup_humanoid()``: 21,074 vertices, 19 pieces), the
@@ -34,14 +36,46 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def timed(cmd: list[str], repeat: int, wheres: list[dict]) -> list[list[tuple[float, float]]]:
+def forward_pass_timer():
+    """A fixed piece of work to tell the machine's pace at a moment: () -> seconds of one forward
+    pass of the shipped model through onnxruntime, in this process, on zeros. The processes'
+    times move with it when the VM's host is busy (0.30 s on a quiet 2-core EPYC, 0.55-0.75 s on a
+    busy one, at 0-2% steal)."""
+    import numpy as np
+    import onnxruntime as ort
+
+    from volskel.model.runtime import shipped_model_path
+    from volskel.parallel import cpu_budget
+
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = cpu_budget()
+    session = ort.InferenceSession(str(shipped_model_path()), opts, providers=["CPUExecutionProvider"])
+    grid = int(session.get_inputs()[0].shape[2])
+    feeds = {"features": np.zeros((1, 5, grid, grid, grid), np.float32), "granularity": np.full(1, 0.02, np.float32)}
+    session.run(None, feeds)
+
+    def seconds() -> float:
+        t0 = time.perf_counter()
+        session.run(None, feeds)
+        return time.perf_counter() - t0
+
+    return seconds
+
+
+PACE: list[float] = []  # forward_pass_timer's seconds, once a round
+
+
+def timed(cmd: list[str], repeat: int, wheres: list[dict], pace=None) -> list[list[tuple[float, float]]]:
     """(wall, CPU) seconds of ``repeat`` runs of ``cmd`` in each of ``wheres`` (subprocess keywords),
     alternating, after one warm-up run in each (file cache, bytecode). CPU: user + system time of
-    the process and every child it waited for (the forked marches, --jobs workers)."""
+    the process and every child it waited for (the forked marches, --jobs workers). ``pace``: a
+    timer run once a round (into PACE)."""
     for where in wheres:
         subprocess.run(cmd, capture_output=True, check=True, **where)
     out = [[] for _ in wheres]
     for _ in range(repeat):
+        if pace is not None:
+            PACE.append(pace())
         for runs, where in zip(out, wheres):
             r0, t0 = resource.getrusage(resource.RUSAGE_CHILDREN), time.perf_counter()
             subprocess.run(cmd, capture_output=True, check=True, **where)
@@ -108,12 +142,13 @@ def main():
         m.export(mesh)
         print(f"{mesh.name}: {len(m.vertices)} vertices, {len(m.faces)} faces")
     print("volskel in " + " and ".join(map(str, checkouts)) + (", alternating" if len(checkouts) > 1 else ""))
+    pace = forward_pass_timer()
     ticks0 = cpu_ticks()
     report("volskel --help", timed(exe + ["--help"], args.repeat, wheres), names)
     for ext in ("txt", "glb"):
         report(f"predict {mesh.name} -o X.{ext}",
                timed(exe + ["predict", str(mesh), "-o", str(tmp / f"x.{ext}"), "--backend", args.backend], args.repeat,
-                     wheres), names)
+                     wheres, pace), names)
     if args.batch:
         folder = tmp / "batch"
         folder.mkdir()
@@ -123,6 +158,8 @@ def main():
         t = timed(exe + ["predict", str(folder), "-o", str(tmp / "out"), "--backend", args.backend] + jobs, 1, wheres)
         report(f"batch of {args.batch} -> .glb, per mesh" + (f" (--jobs {args.jobs})" if jobs else " (default --jobs)"), t, names,
                per=args.batch)
+    print(f"the machine's pace: one forward pass of the shipped model (onnxruntime, in this process, once a "
+          f"round) median {statistics.median(PACE):.2f} s (min {min(PACE):.2f}, max {max(PACE):.2f})")
     ticks1 = cpu_ticks()
     if ticks0 and ticks1:  # a VM whose host runs others: their share of this machine's time
         d = [b - a for a, b in zip(ticks0, ticks1)]
