@@ -62,20 +62,17 @@ def forward_pass_timer():
     return seconds
 
 
-PACE: list[float] = []  # forward_pass_timer's seconds, once a round
-
-
-def timed(cmd: list[str], repeat: int, wheres: list[dict], pace=None) -> list[list[tuple[float, float]]]:
+def timed(cmd: list[str], repeat: int, wheres: list[dict], each_round=None) -> list[list[tuple[float, float]]]:
     """(wall, CPU) seconds of ``repeat`` runs of ``cmd`` in each of ``wheres`` (subprocess keywords),
     alternating, after one warm-up run in each (file cache, bytecode). CPU: user + system time of
-    the process and every child it waited for (the forked marches, --jobs workers). ``pace``: a
-    timer run once a round (into PACE)."""
+    the process and every child it waited for (the forked marches, --jobs workers). ``each_round``:
+    a callable run before each round (the machine's pace)."""
     for where in wheres:
         subprocess.run(cmd, capture_output=True, check=True, **where)
     out = [[] for _ in wheres]
     for _ in range(repeat):
-        if pace is not None:
-            PACE.append(pace())
+        if each_round is not None:
+            each_round()
         for runs, where in zip(out, wheres):
             r0, t0 = resource.getrusage(resource.RUSAGE_CHILDREN), time.perf_counter()
             subprocess.run(cmd, capture_output=True, check=True, **where)
@@ -142,13 +139,13 @@ def main():
         m.export(mesh)
         print(f"{mesh.name}: {len(m.vertices)} vertices, {len(m.faces)} faces")
     print("volskel in " + " and ".join(map(str, checkouts)) + (", alternating" if len(checkouts) > 1 else ""))
-    pace = forward_pass_timer()
+    forward_pass, paces = forward_pass_timer(), []
     ticks0 = cpu_ticks()
     report("volskel --help", timed(exe + ["--help"], args.repeat, wheres), names)
     for ext in ("txt", "glb"):
         report(f"predict {mesh.name} -o X.{ext}",
                timed(exe + ["predict", str(mesh), "-o", str(tmp / f"x.{ext}"), "--backend", args.backend], args.repeat,
-                     wheres, pace), names)
+                     wheres, lambda: paces.append(forward_pass())), names)
     if args.batch:
         folder = tmp / "batch"
         folder.mkdir()
@@ -159,7 +156,7 @@ def main():
         report(f"batch of {args.batch} -> .glb, per mesh" + (f" (--jobs {args.jobs})" if jobs else " (default --jobs)"), t, names,
                per=args.batch)
     print(f"the machine's pace: one forward pass of the shipped model (onnxruntime, in this process, once a "
-          f"round) median {statistics.median(PACE):.2f} s (min {min(PACE):.2f}, max {max(PACE):.2f})")
+          f"round) median {statistics.median(paces):.2f} s (min {min(paces):.2f}, max {max(paces):.2f})")
     ticks1 = cpu_ticks()
     if ticks0 and ticks1:  # a VM whose host runs others: their share of this machine's time
         d = [b - a for a, b in zip(ticks0, ticks1)]
