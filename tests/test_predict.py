@@ -179,8 +179,6 @@ def test_the_model_thread_imports_no_package_the_main_thread_imports(backend):
     # a single mesh loads onnxruntime (or OpenVINO) on a thread while the main thread reads the
     # mesh and imports the pipeline; two threads importing one package (a submodule on one, its
     # parent on the other) can fail with importlib's _DeadlockError, so they may share no package
-    from volskel.model.runtime import openvino_available
-
     if backend == "openvino" and not openvino_available():
         pytest.skip("OpenVINO is not installed")
     thread = _modules_added(f"from volskel.model.runtime import Predictor; Predictor(backend='{backend}')")

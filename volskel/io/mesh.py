@@ -133,9 +133,9 @@ def clean_soup(mesh, return_source: bool = False):
     f = f[relative_areas(v, f) > 1e-12]
     if not len(f):
         raise InputError("every face is degenerate at the scale of the whole mesh (is a vertex far from the rest?)")
-    used, inverse = referenced(f, len(v), return_inverse=True)
-    out = v[used], inverse.reshape(-1, 3).astype(np.int64)
-    return out + (used.astype(np.int64),) if return_source else out
+    used, inverse = referenced(f, len(v), return_inverse=True)  # int64; inverse (F,3) like f
+    out = v[used], inverse
+    return out + (used,) if return_source else out
 
 
 def _check_stl(path: Path) -> None:
