@@ -309,3 +309,350 @@ def test_rigging_a_mesh_imports_no_scoring_or_training_library(tmp_path):
     r = subprocess.run([sys.executable, "-c", code, str(example), str(out)], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and out.is_file(), r.stderr
     assert r.stdout.strip().splitlines()[-1] == "[]", r.stdout + r.stderr
+
+
+# ----------------------------------------------------------------------------- glTF URIs
+def gltf_pointing_at(folder: Path, uri: str, image_uri: str | None = None) -> tuple[Path, bytes]:
+    """A .gltf in ``folder`` whose only buffer's URI is ``uri``, and the bytes that buffer must
+    hold to make a valid tetrahedron: whatever file the URI names, if read, gives a rig."""
+    from volskel.io.gltf import gltf_document
+
+    tet = trimesh.creation.box()
+    doc = gltf_document(tet.vertices, tet.faces, None)
+    blob = doc.binary_blob()
+    tree = json.loads(doc.to_json())
+    tree["buffers"] = [{"byteLength": len(blob), "uri": uri}]
+    if image_uri is not None:
+        tree["images"] = [{"uri": image_uri}]
+    path = folder / "downloaded.gltf"
+    path.write_text(json.dumps(tree))
+    return path, blob
+
+
+def test_a_gltf_reads_buffers_beside_it_and_below(tmp_path, tiny_model):
+    for uri, where in (("model.bin", "model.bin"), ("sub/dir/model%20data.bin", "sub/dir/model data.bin"),
+                       ("sub/../model.bin", "model.bin"), ("textures\\..\\model.bin", "model.bin")):
+        path, blob = gltf_pointing_at(tmp_path, uri, image_uri="textures/skin.png")
+        (tmp_path / where).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / where).write_bytes(blob)
+        code, _, err = volskel("predict", path, "-o", tmp_path / "rig.glb", "--weights", tiny_model)
+        assert code == 0 and (tmp_path / "rig.glb").is_file(), (uri, err)
+        (tmp_path / "rig.glb").unlink()
+    inside = tmp_path / "inside"
+    inside.mkdir()
+    (inside / "real.bin").write_bytes(blob)
+    (tmp_path / "link.bin").symlink_to(inside / "real.bin")  # a symlink that stays in the folder
+    path, _ = gltf_pointing_at(tmp_path, "link.bin")
+    code, _, err = volskel("predict", path, "-o", tmp_path / "rig.glb", "--weights", tiny_model)
+    assert code == 0, err
+
+
+@pytest.mark.parametrize("variant", ["absolute", "dotdot", "percent-dotdot", "file-scheme", "proc", "private",
+                                     "symlink-out", "folder", "fifo", "image-absolute", "image-dotdot", "missing"])
+def test_a_gltf_cannot_read_files_outside_its_folder(tmp_path, tiny_model, variant):
+    """Before: the named file's bytes became the rig's vertices (108 bytes of /etc/passwd, a
+    mode-600 secret). Every target here holds exactly the bytes of a valid mesh, so reading it
+    would give a rig: refusing is the only way to exit 2."""
+    import os
+
+    home = tmp_path / "downloads"
+    home.mkdir()
+    _, blob = gltf_pointing_at(home, "x")
+    secret = tmp_path / "secret.bin"
+    secret.write_bytes(blob)
+    secret.chmod(0o600)
+    depth = len(home.resolve().parts) - 1
+    uri, image = {
+        "absolute": (str(secret), None),
+        "dotdot": ("../secret.bin", None),
+        "percent-dotdot": ("%2e%2e/secret.bin", None),
+        "file-scheme": (secret.resolve().as_uri(), None),
+        "proc": ("../" * depth + "proc/self/environ", None),
+        "private": ("../" * depth + str(secret.resolve())[1:], None),
+        "symlink-out": ("alias.bin", None),
+        "folder": ("sub", None),
+        "fifo": ("pipe.bin", None),
+        "image-absolute": ("model.bin", "/etc/passwd"),
+        "image-dotdot": ("model.bin", "../../../../etc/passwd"),
+        "missing": ("nowhere/model.bin", None),
+    }[variant]
+    path, _ = gltf_pointing_at(home, uri, image)
+    (home / "model.bin").write_bytes(blob)
+    (home / "alias.bin").symlink_to(secret)
+    (home / "sub").mkdir()
+    os.mkfifo(home / "pipe.bin")
+    out = tmp_path / "rig.glb"
+    code, _, err = volskel("predict", path, "-o", out, "--weights", tiny_model)
+    assert_one_line_error(code, err, "downloaded.gltf")
+    assert repr(image or uri) in err  # the URI as written...
+    if str(tmp_path) not in (image or uri):
+        assert str(tmp_path) not in err  # ...never a resolved path
+    assert not out.exists()
+    # the same rule where a glTF is read as a rig (`volskel skin`, references)
+    rig = tmp_path / "r.txt"
+    rig.write_text("joints a 0 0 0\njoints b 0 1 0\nroot a\nhier a b\n")
+    code, _, err = volskel("skin", path, rig, "-o", tmp_path / "s.glb")
+    assert_one_line_error(code, err, "downloaded.gltf")
+    assert not (tmp_path / "s.glb").exists()
+
+
+# ----------------------------------------------------------------------------- the review's table
+BOX_OBJ = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 3 4\nf 1 4 2\nf 2 4 3\n"
+
+
+def test_special_files_as_input_are_one_line(tmp_path, tiny_model):
+    import os
+
+    os.mkfifo(tmp_path / "pipe.obj")
+    for src in ("/dev/null", tmp_path / "pipe.obj"):
+        code, _, err = volskel("predict", src, "--weights", tiny_model)
+        assert_one_line_error(code, err, "neither a mesh file nor a folder")
+    code, _, err = volskel("predict", tmp_path / "no\nsuch.obj", "--weights", tiny_model)
+    assert_one_line_error(code, err, "'")  # quoted, its newline escaped: still one line
+    assert "\\n" in err
+
+
+@pytest.mark.parametrize("name,content", [
+    ("garbage", bytes(np.random.default_rng(0).integers(0, 256, 20000, dtype=np.uint8))),
+    ("html", b"<html><body>" + b"<p>hello</p>\n" * 300 + b"</body></html>"),
+    ("lines", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nl 1 2\nl 2 3\n"),
+    ("cr-garbage", b"\r".join([b"hello world"] * 500)),
+    ("non-numeric", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf a b c\n"),
+    ("nan", BOX_OBJ.replace("v 0 0 1", "v nan 0 1").encode()),
+    ("wrap-20-digits", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 99999999999999999999\n"),
+    ("wrap-2**32+3", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4294967299\n"),
+])
+def test_bad_obj_text_is_one_line_of_volskel(tmp_path, tiny_model, name, content):
+    """Before: up to 1,434 lines of libigl's readOBJ() warnings, its text glued to volskel's line,
+    or an index wrapped into a valid triangle (exit 0)."""
+    path = tmp_path / f"{name}.obj"
+    path.write_bytes(content)
+    code, _, err = volskel("predict", path, "-o", tmp_path / "r.glb", "--weights", tiny_model)
+    assert_one_line_error(code, err, f"{name}.obj")
+    assert "readOBJ" not in err and not (tmp_path / "r.glb").exists()
+
+
+def test_obj_with_a_byte_order_mark_or_cr_line_ends_is_read(tmp_path, tiny_model):
+    from volskel.io.mesh import load_mesh
+
+    plain = load_mesh(write_obj(tmp_path / "plain.obj", *(lambda b: (b.vertices, b.faces))(trimesh.creation.box())))
+    text = (tmp_path / "plain.obj").read_bytes()
+    for name, data in (("bom", b"\xef\xbb\xbf" + text), ("cr", text.replace(b"\n", b"\r")),
+                       ("bom-crlf", b"\xef\xbb\xbf" + text.replace(b"\n", b"\r\n"))):
+        (tmp_path / f"{name}.obj").write_bytes(data)
+        m = load_mesh(tmp_path / f"{name}.obj")
+        np.testing.assert_array_equal(m.vertices, plain.vertices)
+        np.testing.assert_array_equal(m.faces, plain.faces)
+    code, _, err = volskel("predict", tmp_path / "cr.obj", "-o", tmp_path / "r.glb", "--weights", tiny_model)
+    assert code == 0 and not err.strip(), err
+
+
+def test_a_vertex_far_but_finite_gives_a_rig(tmp_path, tiny_model):
+    """Before: an internal ValueError (the curvature patches' thinning kept no point)."""
+    s = trimesh.creation.icosphere(3)
+    v = np.array(s.vertices)
+    v[0] = [1e5, 0, 0]
+    code, _, err = volskel("predict", write_obj(tmp_path / "far.obj", v, s.faces), "-o", tmp_path / "o.glb",
+                           "--weights", tiny_model)
+    assert code == 0 and (tmp_path / "o.glb").is_file(), err
+
+
+@pytest.mark.parametrize("args,words", [
+    (("--grid", "0"), "--grid"), (("--grid", "-8"), "--grid"), (("--grid", "1"), "--grid"), (("--grid", "7"), "--grid"),
+    (("--falloff", "nan"), "--falloff"), (("--falloff", "inf"), "--falloff"), (("--falloff", "-1"), "--falloff"),
+])
+def test_skin_options_are_range_checked(tmp_path, args, words):
+    mesh = cube(tmp_path, 1.0)
+    rig = tmp_path / "r.txt"
+    rig.write_text("joints a 0.5 0.2 0.5\njoints b 0.5 0.8 0.5\nroot a\nhier a b\n")
+    code, _, err = volskel("skin", mesh, rig, "-o", tmp_path / "s.glb", *args)
+    assert_one_line_error(code, err, words)
+    assert not (tmp_path / "s.glb").exists()
+
+
+def test_skin_with_a_joint_far_away_and_a_grid_beyond_memory(tmp_path):
+    mesh = cube(tmp_path, 1.0)
+    rig = tmp_path / "r.txt"
+    rig.write_text("joints a 0.5 0.2 0.5\njoints b 0 1e308 0\nroot a\nhier a b\n")
+    code, _, err = volskel("skin", mesh, rig, "-o", tmp_path / "s.glb")
+    assert_one_line_error(code, err, "joint 'b'", "mesh's own frame")
+    code, _, err = volskel("features", mesh, "-o", tmp_path / "f.npz", "--grid", "10000")
+    assert_one_line_error(code, err, "--grid 10000 needs about")
+    assert not list(tmp_path.glob("*.glb")) and not list(tmp_path.glob("*.npz"))
+
+
+def test_no_output_is_written_unless_every_one_can_be(tmp_path, tiny_model):
+    """Before: `--format all` with r.txt a folder left r.glb behind; so did a --preview whose
+    PNG was a folder, and `features --png` under a file left the .npz."""
+    mesh = cube(tmp_path, 1.0)
+    (tmp_path / "r.txt").mkdir()
+    (tmp_path / "q.png").mkdir()
+    for args in (("-o", tmp_path / "r.glb", "--format", "all"), ("-o", tmp_path / "q.glb", "--preview")):
+        code, _, err = volskel("predict", mesh, *args, "--weights", tiny_model)
+        assert_one_line_error(code, err, "is a folder")
+    code, _, err = volskel("features", mesh, "-o", tmp_path / "f.npz", "--png", mesh / "s.png", "--grid", "24")
+    assert_one_line_error(code, err, "is a file, not a folder")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cube.obj", "q.png", "r.txt"]
+
+
+def test_outputs_never_overwrite_inputs_nor_change_format_silently(tmp_path, tiny_model):
+    mesh = cube(tmp_path, 1.0)
+    rig = tmp_path / "rig.txt"
+    rig.write_text("joints a 0.5 0.2 0.5\njoints b 0.5 0.8 0.5\nroot a\nhier a b\n")
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    code, _, err = volskel("skin", mesh, rig, "-o", rig)
+    assert_one_line_error(code, err, "is an input")
+    glb = tmp_path / "m.glb"
+    code, _, err = volskel("skin", mesh, rig, "-o", tmp_path / "s.obj")
+    assert_one_line_error(code, err, ".glb", ".txt")
+    code, _, err = volskel("features", mesh, "-o", mesh)
+    assert_one_line_error(code, err, ".npz")
+    code, _, err = volskel("features", mesh, "-o", tmp_path / "f.txt")
+    assert_one_line_error(code, err, ".npz")
+    code, _, err = volskel("predict", mesh, "-o", tmp_path / "r.txt", "--format", "bvh", "--weights", tiny_model)
+    assert_one_line_error(code, err, "--format is bvh")
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+    # a skinned GLB in, the same GLB out: refused too
+    code, _, err = volskel("skin", mesh, rig, "-o", glb)
+    assert code == 0, err
+    data = glb.read_bytes()
+    code, _, err = volskel("skin", glb, rig, "-o", glb)
+    assert_one_line_error(code, err, "is an input")
+    assert glb.read_bytes() == data
+    code, _, err = volskel("predict", mesh, "-o", tmp_path / "r.txt", "--format", "txt", "--weights", tiny_model)
+    assert code == 0 and (tmp_path / "r.txt").is_file(), err
+
+
+def test_a_privileged_port_says_not_permitted(tmp_path):
+    """Before: "in use". Run as an unprivileged user (root may bind port 80)."""
+    import os
+    import shutil
+
+    cmd = [sys.executable, "-c", "from volskel.viewer.app import check_port\ncheck_port(80)"]
+    if os.geteuid() == 0:
+        if shutil.which("setpriv") is None:
+            pytest.skip("root without setpriv: no unprivileged user to run as")
+        cmd = ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", *cmd]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=60, cwd="/")
+    if "Permission denied" in r.stderr and "volskel" not in r.stderr:
+        pytest.skip("the unprivileged user cannot read this checkout")
+    assert r.returncode != 0 and "not permitted" in r.stderr and "in use" not in r.stderr, r.stderr
+
+
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_ctrl_c_stops_a_batch_at_once_and_writes_nothing_after(tmp_path, tiny_model, jobs):
+    """Before: 1 try in 14 exited 0 with a KeyboardInterrupt trace and wrote 3 more rigs; with 2
+    workers 2-5 rigs were written 1.7-4.6 s after the interrupt. Ctrl-C reaches the whole
+    process group, as a terminal sends it."""
+    import os
+    import signal
+    import time
+
+    from volskel.data.primitives import soup_humanoid
+
+    src = tmp_path / "in"
+    src.mkdir()
+    soup_humanoid(12).export(src / "m00.obj")
+    for i in range(1, 12):
+        (src / f"m{i:02d}.obj").write_bytes((src / "m00.obj").read_bytes())
+    for attempt, delay in enumerate((0.0, 0.15, 0.4)):
+        out = tmp_path / f"out{attempt}"
+        p = subprocess.Popen([sys.executable, "-m", "volskel", "predict", src, "-o", out, "--jobs", jobs,
+                              "--weights", tiny_model], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             start_new_session=True, text=True)
+        deadline = time.time() + 240
+        while not (out.is_dir() and [f for f in out.iterdir() if not f.name.startswith(".")]):
+            assert p.poll() is None and time.time() < deadline, p.communicate()
+            time.sleep(0.02)
+        time.sleep(delay)
+        interrupted = time.time()
+        os.killpg(p.pid, signal.SIGINT)
+        _, err = p.communicate(timeout=30)
+        took = time.time() - interrupted
+        assert p.returncode == 130 and took < 3.0, (p.returncode, took, err)
+        assert err.strip() == "volskel: interrupted", err
+        time.sleep(1.0)  # a worker left running would write now
+        ps = subprocess.run(["ps", "-o", "stat=,cmd=", "-g", str(p.pid)], capture_output=True, text=True).stdout
+        assert not [ln for ln in ps.splitlines() if not ln.lstrip().startswith("Z")], ps  # none left running
+        late = [f.name for f in out.iterdir() if f.stat().st_mtime > interrupted + 0.05]
+        assert not late and not [f for f in out.iterdir() if f.name.startswith(".")], late
+        assert len(list(out.iterdir())) < 12
+
+
+# ----------------------------------------------------------------------------- memory from a small file
+def peak_rss_mb(*args) -> tuple[int, str, float]:
+    """(exit code, stderr, peak resident MB) of `volskel ARGS` in a fresh wrapper process, whose
+    only child is that command (RUSAGE_CHILDREN is then that command's peak)."""
+    probe = ("import resource, subprocess, sys\n"
+             "r = subprocess.run([sys.executable, '-m', 'volskel', *sys.argv[1:]], capture_output=True, text=True)\n"
+             "sys.stderr.write(r.stderr)\n"
+             "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024)\n"
+             "sys.exit(r.returncode)")
+    r = subprocess.run([sys.executable, "-c", probe, *map(str, args)], capture_output=True, text=True, timeout=300)
+    return r.returncode, r.stderr, float(r.stdout.split()[-1])
+
+
+@pytest.mark.parametrize("count", [10_000_000, 300_000_000])
+def test_an_accessor_count_is_checked_before_anything_is_allocated(tmp_path, tiny_model, count):
+    """Before: a 582-byte glTF with an accessor count of 1e7 and no buffer made the CLI allocate
+    416 MB (3e8: refused only after 2.4 GB)."""
+    import base64
+
+    from volskel.io.gltf import gltf_document
+
+    box = trimesh.creation.box()
+    doc = gltf_document(box.vertices, box.faces, None)
+    tree = json.loads(doc.to_json())
+    blob = doc.binary_blob()
+    tree["buffers"] = [{"byteLength": len(blob), "uri": "data:;base64," + base64.b64encode(blob).decode()}]
+    for variant in ("no-buffer", "too-long"):
+        t = json.loads(json.dumps(tree))
+        acc = t["accessors"][t["meshes"][0]["primitives"][0]["attributes"]["POSITION"]]
+        acc["count"] = count
+        if variant == "no-buffer":
+            del acc["bufferView"]
+        path = tmp_path / f"{variant}.gltf"
+        path.write_text(json.dumps(t))
+        code, err, mb = peak_rss_mb("predict", path, "-o", tmp_path / "r.glb", "--weights", tiny_model)
+        assert_one_line_error(code, err, f"{variant}.gltf")
+        assert mb < 300, mb  # the interpreter and its imports, no array of `count` rows
+    assert not (tmp_path / "r.glb").exists()
+
+
+def test_a_short_glb_binary_chunk_is_one_line(tmp_path, tiny_model):
+    """Before: 7 lines of pygltflib warnings."""
+    from volskel.io.gltf import write_glb
+
+    box = trimesh.creation.box()
+    write_glb(tmp_path / "whole.glb", box.vertices, box.faces, None)
+    data = bytearray((tmp_path / "whole.glb").read_bytes())
+    short = tmp_path / "short.glb"
+    short.write_bytes(bytes(data[:-40]))  # the binary chunk cut, its header unchanged
+    shrunk = bytearray(data[:-40])
+    json_len = int.from_bytes(shrunk[12:16], "little")
+    bin_at = 20 + json_len
+    shrunk[bin_at:bin_at + 4] = (int.from_bytes(shrunk[bin_at:bin_at + 4], "little") - 40).to_bytes(4, "little")
+    shrunk[8:12] = len(shrunk).to_bytes(4, "little")
+    (tmp_path / "consistent.glb").write_bytes(bytes(shrunk))  # lengths agree, the buffer is short
+    for name in ("short.glb", "consistent.glb"):
+        code, _, err = volskel("predict", tmp_path / name, "-o", tmp_path / "r.glb", "--weights", tiny_model)
+        assert_one_line_error(code, err, name)
+        assert "pygltflib" not in err and "Warning" not in err
+
+
+def test_faces_are_counted_before_an_obj_is_parsed(tmp_path, tiny_model):
+    """Before: a 2M-face OBJ was parsed whole (8 s, 534 MB) before --max-faces refused it."""
+    import time
+
+    path = tmp_path / "big.obj"
+    path.write_bytes(b"v 0 0 0\nv 1 0 0\nv 0 1 0\n" + b"f 1 2 3\n" * 2_000_000)
+    t0 = time.perf_counter()
+    code, err, mb = peak_rss_mb("predict", path, "-o", tmp_path / "r.glb", "--max-faces", 100_000, "--weights", tiny_model)
+    took = time.perf_counter() - t0
+    assert_one_line_error(code, err, "2000000 faces is more than --max-faces 100000")
+    assert mb < 300 and took < 8, (mb, took)
+    ply = tmp_path / "big.ply"
+    ply.write_bytes(b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                    b"property float z\nelement face 900000000\nproperty list uchar int vertex_indices\nend_header\n")
+    code, _, err = volskel("predict", ply, "-o", tmp_path / "r.glb", "--weights", tiny_model)
+    assert_one_line_error(code, err, "900000000 faces is more than --max-faces")

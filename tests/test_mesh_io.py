@@ -72,17 +72,17 @@ def _crafted_files(tmp_path):
 
 
 def test_reading_without_trimesh_gives_trimeshs_arrays_or_leaves_the_file_to_it(tmp_path):
-    from volskel.io.mesh import _load_trimesh, _load_without_trimesh
+    from volskel.io.mesh import _load_trimesh, _load_without_trimesh, prepared_source
 
     read = []
     for path in _crafted_files(tmp_path):
-        fast = _load_without_trimesh(path)
+        fast = _load_without_trimesh(path, prepared_source(path))
         if path.suffix in (".obj", ".glb", ".off") and path.stem in ("h", "scene", "slashes", "unused", "colours"):
             assert fast is not None, path.name
         if fast is None:
             continue
         read.append(path.name)
-        ref = _load_trimesh(path)
+        ref = _load_trimesh(path)  # trimesh's own reading, from the path
         assert fast[0].dtype == np.float64 and fast[1].dtype == np.int64
         np.testing.assert_array_equal(fast[0], ref[0])
         np.testing.assert_array_equal(fast[1], ref[1])

@@ -108,7 +108,8 @@ def test_overfit_one_sample_lowers_the_loss(tiny_shards):
 def test_init_starts_from_other_weights_not_their_optimizer(tiny_shards):
     from volskel.errors import InputError
     from volskel.train.config import load_config
-    from volskel.train.loop import Trainer, save_checkpoint
+    from volskel.model.checkpoint import save_checkpoint
+    from volskel.train.loop import Trainer
 
     cfg = load_config(str(write_config(tiny_shards, modules=1, amp="off")))
     torch.manual_seed(5)
@@ -149,7 +150,7 @@ def test_init_starts_from_other_weights_not_their_optimizer(tiny_shards):
 
 
 def test_train_init_option_overrides_the_configs_starting_weights(tiny_shards, run_cli):
-    from volskel.train.loop import load_model, save_checkpoint
+    from volskel.model.checkpoint import load_model, save_checkpoint
 
     cfg = write_config(tiny_shards, steps=1, modules=1, amp="off", val_every=1000)
     torch.manual_seed(7)

@@ -102,8 +102,10 @@ def serving(app):
     """The app on a real uvicorn server in a thread; yields its base URL."""
     import uvicorn
 
+    from volskel.viewer.app import server_config
+
     port = _free_port()
-    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
+    server = uvicorn.Server(server_config(app, port))
     thread = threading.Thread(target=server.run, daemon=True)
     thread.start()
     try:
@@ -284,3 +286,160 @@ def test_heavy_work_does_not_block_the_page(stub_predictor, example):
         page = time.perf_counter() - t0
         worker.join(timeout=300)
         assert done["upload"] > 2.0 and page < 0.5 * done["upload"], (page, done)
+
+
+def _gltf_upload(buffer_uri: str | None, image_uri: str | None = None, glb: bool = False) -> bytes:
+    """A box as a .gltf (or .glb) whose buffer is ``buffer_uri`` (None: embedded as a data: URI,
+    or the GLB's chunk), plus a second external buffer or an image where asked."""
+    import base64
+    import struct
+
+    import trimesh
+
+    from volskel.io.gltf import gltf_document
+
+    box = trimesh.creation.box()
+    doc = gltf_document(box.vertices, box.faces, None)
+    blob = doc.binary_blob()
+    tree = json.loads(doc.to_json())
+    if glb:  # the box in the binary chunk, and an external second buffer or an image
+        tree["buffers"] = [{"byteLength": len(blob)}] + ([{"byteLength": 16, "uri": buffer_uri}] if buffer_uri else [])
+    else:
+        embedded = "data:application/octet-stream;base64," + base64.b64encode(blob).decode()
+        tree["buffers"] = [{"byteLength": len(blob), "uri": buffer_uri or embedded}]
+    if image_uri is not None:
+        tree["images"] = [{"uri": image_uri}]
+    text = json.dumps(tree).encode()
+    if not glb:
+        return text
+    text += b" " * (-len(text) % 4)
+    chunks = struct.pack("<I", len(text)) + b"JSON" + text + struct.pack("<I", len(blob)) + b"BIN\0" + blob
+    return b"glTF" + struct.pack("<II", 2, 12 + len(chunks)) + chunks
+
+
+def test_an_upload_reads_no_other_file(client, tmp_path):
+    """Before: a .gltf upload whose buffer URI was /etc/passwd gave its bytes back from /api/glb, and
+    the error for a missing URI named the server's temp folder (and so whether a path exists)."""
+    ok = {"X-Volskel-Token": client.token}
+    secret = tmp_path / "secret.bin"
+    secret.write_bytes(b"\0" * 4096)
+    embedded = client.post("/api/upload", files={"mesh": ("box.gltf", _gltf_upload(None), "model/gltf+json")}, headers=ok)
+    assert embedded.status_code == 200, embedded.json()
+    assert client.post("/api/upload", files={"mesh": ("box.glb", _gltf_upload(None, glb=True))}, headers=ok).status_code == 200
+    errors = set()
+    for uri in ["/etc/passwd", "../../../../etc/passwd", "/proc/self/environ", str(secret), "model.bin",
+                "file:///etc/passwd", "%2e%2e/%2e%2e/etc/passwd", str(tmp_path / "missing.bin")]:
+        for kind, data in [("gltf", _gltf_upload(uri)), ("glb", _gltf_upload(uri, glb=True)),
+                           ("gltf", _gltf_upload(None, image_uri=uri)), ("glb", _gltf_upload(None, image_uri=uri, glb=True))]:
+            r = client.post("/api/upload", files={"mesh": (f"evil.{kind}", data)}, headers=ok)
+            assert r.status_code == 400, (uri, kind, r.json())
+            msg = r.json()["error"]
+            assert msg.startswith(f"evil.{kind}:") and "upload one file" in msg, msg
+            assert "/tmp" not in msg.replace(uri, "") and "upload." not in msg, msg
+            errors.add(msg.replace(repr(uri), "URI").replace("buffer 1", "buffer 0").replace("image 0", "buffer 0")
+                       .replace(".glb", ".gltf"))
+    assert len(errors) == 1, errors  # an existing file, a missing one, a folder: the same answer
+
+
+def test_the_token_is_not_readable_cross_origin(client):
+    """A page on another origin cannot read /api/config: refused outright, and no CORS header would
+    let a browser hand it the answer; a rebinding Host gets nothing either."""
+    for headers in ({"Origin": "http://evil.example"}, {"Origin": "null"}, {"Origin": "http://127.0.0.1.evil.example"}):
+        r = client.get("/api/config", headers=headers)
+        assert r.status_code == 403 and client.token not in r.text, headers
+        assert not any(h.lower().startswith("access-control-") for h in r.headers)
+    r = client.options("/api/config", headers={"Origin": "http://evil.example", "Access-Control-Request-Method": "GET"})
+    assert client.token not in r.text and "access-control-allow-origin" not in r.headers
+    r = client.get("/api/config", headers={"Host": "evil.example"})
+    assert r.status_code == 400 and client.token not in r.text
+    same = client.get("/api/config", headers={"Origin": "http://127.0.0.1:8765"})
+    assert same.status_code == 200 and same.json()["token"] == client.token
+    assert "access-control-allow-origin" not in same.headers
+
+
+def test_slow_and_half_sent_requests_are_not_held_open(stub_predictor, example, monkeypatch):
+    """Before: a connection that sent half its headers, or an upload that trickled, was held forever."""
+    from volskel.viewer import app as viewer_app
+
+    monkeypatch.setattr(viewer_app, "HEADER_SECONDS", 1.0)
+    monkeypatch.setattr(viewer_app, "UPLOAD_SECONDS", 1.5)
+    with serving(viewer_app.create_app(stub_predictor, example)) as base:
+        port = int(base.rsplit(":", 1)[1])
+        token = json.loads(__import__("urllib.request").request.urlopen(f"{base}/api/config", timeout=10).read())["token"]
+
+        def closed_within(payload: bytes, seconds: float) -> tuple[bool, bytes]:
+            with socket.create_connection(("127.0.0.1", port), timeout=seconds + 5) as sock:
+                sock.sendall(payload)
+                t0, got = time.perf_counter(), b""
+                while True:
+                    part = sock.recv(65536)
+                    if not part:
+                        return time.perf_counter() - t0 < seconds, got
+                    got += part
+
+        assert closed_within(b"", 4.0)[0]  # nothing sent at all
+        assert closed_within(b"GET /api/config HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Slow: ", 4.0)[0]  # half the headers
+        body = (f"POST /api/upload HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Volskel-Token: {token}\r\n"
+                "Content-Type: multipart/form-data; boundary=b\r\nContent-Length: 100000\r\n\r\n--b\r\n").encode()
+        fast, answer = closed_within(body, 8.0)  # a body that stops: answered, then closed
+        assert fast and b"too slow" in answer, answer
+        # a request that completes in time is served, and a kept-alive connection answers twice
+        with socket.create_connection(("127.0.0.1", port), timeout=10) as sock:
+            for _ in range(2):
+                sock.sendall(b"GET /api/config HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n")
+                assert b"200 OK" in sock.recv(65536)
+
+
+def test_open_models_are_bounded_in_memory_and_released(client, monkeypatch):
+    """Before: six parallel 500k-face uploads left the server at 2.5 GB: the number of models was
+    bounded, not the memory they hold."""
+    import trimesh
+
+    from volskel.viewer import app as viewer_app
+
+    viewer = client.app.state.viewer
+    ok = {"X-Volskel-Token": client.token}
+    one = trimesh.creation.icosphere(4).export(file_type="ply")
+    first = client.post("/api/upload", files={"mesh": ("a.ply", one)}, headers=ok).json()["id"]
+    per_model = viewer_app.footprint(viewer.sessions[first])
+    assert per_model > 1_000_000  # the features' arrays are counted
+    monkeypatch.setattr(viewer_app, "MAX_SESSION_BYTES", viewer.held_bytes() + per_model // 2)
+    ids = [client.post("/api/upload", files={"mesh": (f"m{i}.ply", one)}, headers=ok).json()["id"] for i in range(4)]
+    assert viewer.held_bytes() <= viewer_app.MAX_SESSION_BYTES + per_model
+    assert viewer.initial in viewer.sessions and ids[-1] in viewer.sessions and first not in viewer.sessions
+    assert client.get(f"/api/model?id={first}", headers=ok).json()["error"].startswith("unknown or expired")
+
+
+def test_an_analysis_does_not_hold_up_predictions_on_other_models(stub_predictor, example):
+    """Before: one lock for everything: /api/predict on an open model waited 14 s for an upload's analysis."""
+    import urllib.request
+
+    import trimesh
+
+    from volskel.viewer.app import create_app
+
+    data = trimesh.creation.icosphere(subdivisions=7).export(file_type="ply")
+    app = create_app(stub_predictor, example)
+    with serving(app) as base:
+        with urllib.request.urlopen(f"{base}/api/config", timeout=10) as r:
+            cfg = json.loads(r.read())
+        done = {}
+
+        def upload():
+            import httpx
+
+            t0 = time.perf_counter()
+            httpx.post(f"{base}/api/upload", files={"mesh": ("big.ply", data)}, headers={"X-Volskel-Token": cfg["token"]},
+                       timeout=300)
+            done["upload"] = time.perf_counter() - t0
+
+        worker = threading.Thread(target=upload)
+        worker.start()
+        time.sleep(1.0)  # the upload is being analysed now
+        t0 = time.perf_counter()
+        url = f"{base}/api/predict?id={cfg['initial']}&g=0.031&token={cfg['token']}"
+        with urllib.request.urlopen(url, timeout=60) as r:
+            assert json.loads(r.read())["count"] >= 2
+        waited = time.perf_counter() - t0
+        worker.join(timeout=300)
+        assert done["upload"] > 2.0 and waited < 0.5 * done["upload"], (waited, done)

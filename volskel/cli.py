@@ -38,6 +38,11 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line(text: str) -> str:
+    """``text`` with its control characters escaped (a file name may hold a newline)."""
+    return text if text.isprintable() else "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
@@ -46,9 +51,13 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     t0 = time.perf_counter()
     try:
+        from .util import check_interrupted, install_interrupt_handler
+
+        install_interrupt_handler()
         code = args.func(args)
+        check_interrupted()
     except VolskelError as exc:
-        print(f"volskel: error: {exc}", file=sys.stderr)
+        print(f"volskel: error: {_one_line(str(exc))}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
         print("volskel: interrupted", file=sys.stderr)
@@ -66,7 +75,8 @@ def main(argv: list[str] | None = None) -> int:
         if getattr(args, "debug", False):
             raise
         first = str(exc).splitlines()[0] if str(exc) else ""
-        print(f"volskel: internal error: {type(exc).__name__}: {first} (rerun with --debug for details)", file=sys.stderr)
+        print(f"volskel: internal error: {type(exc).__name__}: {_one_line(first)} (rerun with --debug for details)",
+              file=sys.stderr)
         return 1
     if getattr(args, "verbose", False):
         print(f"volskel {args.command}: {time.perf_counter() - t0:.2f} s", file=sys.stderr)
@@ -79,7 +89,9 @@ def run() -> None:
     The interpreter's own teardown (freeing every module, array and onnxruntime's thread pool)
     took 0.1-0.2 s of a one-mesh predict, after its files were written. Every output is written
     and closed by then, so the process leaves at once, unless a child process or a non-daemon
-    thread still runs: those get the normal exit, which waits for them."""
+    thread still runs: those get the normal exit, which waits for them. After Ctrl-C (130) it
+    leaves at once in any case: no output is half-written (every one is renamed into place
+    whole), and a helper thread's remaining work would be thrown away anyway."""
     import threading
 
     code = main()
@@ -88,8 +100,8 @@ def run() -> None:
             stream.flush()
         except (OSError, ValueError):  # a closed pipe (`volskel ... | head -1`): nothing left to say
             pass
-    busy = any(t is not threading.main_thread() and not t.daemon for t in threading.enumerate())
-    if not busy and "multiprocessing" in sys.modules:
+    busy = code != 130 and any(t is not threading.main_thread() and not t.daemon for t in threading.enumerate())
+    if not busy and code != 130 and "multiprocessing" in sys.modules:
         busy = bool(sys.modules["multiprocessing"].active_children())
     if busy:
         sys.exit(code)

@@ -11,5 +11,6 @@ AXES = {"+x": (0, 1.0), "-x": (0, -1.0), "+y": (1, 1.0), "-y": (1, -1.0), "+z": 
 
 #: ``--backend`` choices; 'auto': ``volskel.model.runtime.auto_backend``.
 BACKENDS = ("auto", "onnx", "openvino", "torch")
-BACKEND_HELP = ("the network's runtime (default auto: the one of lower total cost, see the README); pin one where "
+BACKEND_HELP = ("the network's runtime (default auto: the one of lower total cost, see docs/backends-and-speed.md); "
+                "pin one where "
                 "figures or files must match another machine's: torch runs bf16 on CPUs with AMX-BF16")

@@ -7,9 +7,12 @@ from pathlib import Path
 
 
 def grid_size(value: str) -> int:
-    n = int(value)
+    try:
+        n = int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {value!r}") from None
     if n < 16 or n % 8:
-        raise argparse.ArgumentTypeError("grid must be a multiple of 8, at least 16")
+        raise argparse.ArgumentTypeError(f"must be a multiple of 8, at least 16, got {value}")
     return n
 
 
@@ -24,23 +27,35 @@ def add_mesh_options(p, frame: bool = True) -> None:
                    help=f"refuse meshes with more faces (default {DEFAULT_MAX_FACES:,})")
 
 
+#: Peak memory of compute_features per voxel of its grid (measured: 160 MB at 64³, 522 MB at 128³,
+#: a 21k-vertex mesh), with room to spare.
+FEATURE_BYTES_PER_VOXEL = 256
+
+
 def cmd_features(args) -> int:
+    from ..errors import InputError
     from ..features import compute_features
     from ..io.mesh import load_mesh
-    from ..util import Timer
+    from ..util import Timer, atomic_paths, check_grid_fits, check_targets, shown
 
     timer = Timer()
+    out = Path(args.output) if args.output else Path(args.mesh).with_suffix(".features.npz")
+    if out.suffix.lower() != ".npz":
+        raise InputError(f"features are written as .npz, not {shown(out)}: name the output *.npz")
+    if args.png and Path(args.png).suffix.lower() != ".png":
+        raise InputError(f"--png writes a PNG, not {shown(args.png)}: name it *.png")
+    targets = check_targets([out] + ([args.png] if args.png else []), inputs=[args.mesh])
+    check_grid_fits(args.grid, FEATURE_BYTES_PER_VOXEL)
     with timer("load"):
         mesh = load_mesh(args.mesh, max_faces=args.max_faces)
     feats = compute_features(mesh, grid=args.grid, up=args.up, front=args.front)
     timer.seconds.update(feats.seconds)
-    out = Path(args.output) if args.output else Path(args.mesh).with_suffix(".features.npz")
-    with timer("write"):
-        feats.save(out)
+    with timer("write"), atomic_paths(targets) as temporary:  # both files or neither
+        feats.save(temporary[0])
         if args.png:
             from ..viz import save_feature_slices
 
-            save_feature_slices(feats, args.png)
+            save_feature_slices(feats, temporary[1])
     print(f"wrote {out} ({args.grid}³ grid, {int(feats.mask.sum())} mask voxels, voxel {feats.grid.voxel_size:.5f})"
           + (f" and {args.png}" if args.png else ""))
     if args.verbose:

@@ -10,18 +10,24 @@ from pathlib import Path
 FORMATS = ("glb", "txt", "bvh")
 
 
-def _targets(src: Path, out: str | None, fmt: str, batch: bool, stem: str | None = None) -> list[Path]:
-    """The files to write for one input mesh (``stem``: the batch's name for it)."""
+def _targets(src: Path, out: str | None, fmt: str | None, batch: bool, stem: str | None = None) -> list[Path]:
+    """The files to write for one input mesh (``stem``: the batch's name for it). ``fmt``: the
+    --format given, or None (the extension of ``out`` picks it, else glb)."""
     from ..errors import InputError
+    from ..util import shown
 
-    formats = FORMATS if fmt == "all" else (fmt,)
     suffix = Path(out).suffix.lower() if out else ""
-    if out and not batch and not Path(out).is_dir() and suffix:
-        if suffix not in tuple(f".{f}" for f in FORMATS):
-            raise InputError(f"cannot write a rig as '{suffix}' ({out}): use .glb, .txt or .bvh, or a folder")
+    single_file = bool(out) and not batch and not Path(out).is_dir() and bool(suffix)
+    if single_file and suffix not in tuple(f".{f}" for f in FORMATS):
+        raise InputError(f"cannot write a rig as '{suffix}' ({shown(out)}): use .glb, .txt or .bvh, or a folder")
+    if single_file and fmt not in (None, "all", suffix[1:]):
+        raise InputError(f"{shown(out)} is a {suffix} file but --format is {fmt}: give one or the other")
+    fmt = fmt or (suffix[1:] if single_file else "glb")
+    formats = FORMATS if fmt == "all" else (fmt,)
+    if single_file:
         targets = [Path(out).with_suffix(f".{f}") for f in formats] if fmt == "all" else [Path(out)]
         if any(t.resolve() == src.resolve() for t in targets):
-            raise InputError(f"{out} is the input mesh: choose another output")
+            raise InputError(f"{shown(out)} is the input mesh: choose another output")
         return targets
     folder = Path(out) if out else src.parent
     # a batch writes OUT/<stem>.<ext> (RigNet layout: `volskel score` reads it as is); a single mesh,
@@ -31,6 +37,13 @@ def _targets(src: Path, out: str | None, fmt: str, batch: bool, stem: str | None
     if any(t.resolve() == src.resolve() for t in names):
         names = [folder / f"{stem}_rig.{f}" for f in formats]
     return names
+
+
+def _outputs(src: Path, targets: list[Path], preview: bool) -> list[Path]:
+    """Every file a mesh's rig writes (its formats, then the preview), checked before any work."""
+    from ..util import check_targets
+
+    return check_targets(targets + ([targets[0].with_suffix(".png")] if preview else []), inputs=[src])
 
 
 def written_by_volskel(path: Path) -> bool:
@@ -70,7 +83,7 @@ def predict_one(src: Path, targets: list[Path], predictor, args, timer=None) -> 
     from ..io.mesh import load_mesh
     from ..io.rigs import write_rig
     from ..pipeline import predict_skeleton, settings_for
-    from ..util import Timer
+    from ..util import Timer, atomic_paths, check_interrupted
 
     timer = timer or Timer()
     with timer("load"):
@@ -87,15 +100,17 @@ def predict_one(src: Path, targets: list[Path], predictor, args, timer=None) -> 
         if skin_available():
             with timer("skinning"):
                 skel = skin_mesh(mesh, skel, pred.features)
-    with timer("write"):
-        for t in targets:
+    check_interrupted()  # a swallowed Ctrl-C: write nothing more
+    with timer("write"), atomic_paths(_outputs(src, targets, args.preview)) as temporary:
+        # every file or none: a failure or Ctrl-C while writing leaves no rig without its preview
+        for t in temporary[:len(targets)]:
             write_rig(t, skel, mesh.vertices, mesh.faces, name=src.stem,
                       character=pred.features.normalization.rotation)
         if args.preview:
             from ..viz import save_rig_preview
 
             canon_v = pred.features.normalization.to_canonical(mesh.vertices)
-            save_rig_preview(targets[0].with_suffix(".png"), canon_v, mesh.faces, pred.canonical,
+            save_rig_preview(temporary[-1], canon_v, mesh.faces, pred.canonical,
                              title=f"{src.name}: {len(skel)} joints (g = {args.granularity:g})")
     return {"joints": len(skel), "seconds": dict(timer.seconds)}
 
@@ -112,6 +127,11 @@ def _start_worker(args, meshes: int, threads: int | None) -> None:
     """Load the model once in this process (the batch, or one of its --jobs workers, which first
     takes its share of the cores: ``threads``, before numpy, onnxruntime or torch is imported)."""
     if threads is not None:
+        import signal
+
+        # Ctrl-C reaches the whole process group: the batch's process answers it (it kills its
+        # workers at once), so a worker neither prints a traceback nor finishes its mesh
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         # set here, not in the parent around the pool's creation: ProcessPoolExecutor starts its
         # processes at the first submit, when the parent's variables would be back as they were
         os.environ.update({k: str(threads) for k in THREAD_VARIABLES})
@@ -126,7 +146,10 @@ def _rig_one(item) -> tuple[str, str | None]:
     """(mesh name, None or the one-line reason it failed): one broken file never stops a batch."""
     from ..errors import VolskelError
 
+    from ..util import check_interrupted
+
     src, targets = item
+    check_interrupted()
     try:
         predict_one(src, targets, _PREDICTOR, _ARGS)
         return src.name, None
@@ -150,9 +173,25 @@ def worker_pool(args, jobs: int, meshes: int):
 
 
 def _in_processes(work: list, args, jobs: int):
-    """Rig ``work`` in :func:`worker_pool`'s processes; results in input order."""
-    with worker_pool(args, jobs, len(work)) as pool:
+    """Rig ``work`` in :func:`worker_pool`'s processes; results in input order. On Ctrl-C (or any
+    exit before the end) the workers are killed at once, and the temporary files of the rigs
+    they were writing removed: no rig appears after the interrupt."""
+    import glob
+    import multiprocessing as mp
+
+    pool = worker_pool(args, jobs, len(work))
+    try:
         yield from pool.map(_rig_one, work)
+    except BaseException:
+        for child in mp.active_children():
+            child.kill()
+        pool.shutdown(wait=True, cancel_futures=True)
+        for _, targets in work:
+            for t in targets + [targets[0].with_suffix(".png")]:
+                for tmp in t.parent.glob(f".{glob.escape(t.name)}.*.tmp{glob.escape(t.suffix)}"):
+                    tmp.unlink(missing_ok=True)
+        raise
+    pool.shutdown()
 
 
 def cmd_predict(args) -> int:
@@ -161,11 +200,13 @@ def cmd_predict(args) -> int:
     from ..model.runtime import Predictor
     from ..parallel import batch_jobs
     from ..paths import resolve
-    from ..util import Timer, progress
+    from ..util import Timer, progress, shown
 
     src = resolve(args.input)
     if not src.exists():
-        raise InputError(f"no such file or folder: {src}")
+        raise InputError(f"no such file or folder: {shown(src)}")
+    if not (src.is_file() or src.is_dir()):  # /dev/null, a FIFO, a socket
+        raise InputError(f"{shown(src)} is neither a mesh file nor a folder")
     if src.is_file():
         from concurrent.futures import ThreadPoolExecutor
         from functools import partial
@@ -174,6 +215,7 @@ def cmd_predict(args) -> int:
 
         timer = Timer()
         targets = _targets(src, args.output, args.format, batch=False)
+        _outputs(src, targets, args.preview)
         load = partial(Predictor, args.weights, backend=args.backend, device=args.device)
         if resolve_backend(args.weights, args.backend, args.device)[1] in ("onnx", "openvino"):
             # onnxruntime's or OpenVINO's import and model while the mesh loads: their imports
@@ -195,13 +237,15 @@ def cmd_predict(args) -> int:
     meshes = sorted(p for p in src.iterdir() if p.is_file() and p.suffix.lower() in MESH_FORMATS
                     and not written_by_volskel(p))
     if not meshes:
-        raise InputError(f"{src}: no mesh files ({' '.join(MESH_FORMATS)})")
+        raise InputError(f"{shown(src)}: no mesh files ({' '.join(MESH_FORMATS)})")
     out = Path(args.output) if args.output else src.resolve().parent / f"{src.resolve().name}_rigs"
     if out.exists() and not out.is_dir():
         raise InputError(f"{out} exists and is not a folder")
     stems = batch_stems(meshes)
     jobs = batch_jobs(len(meshes)) if args.jobs is None else max(1, min(args.jobs, len(meshes)))
     work = [(m, _targets(m, str(out), args.format, batch=True, stem=stems[m])) for m in meshes]
+    for m, targets in work:
+        _outputs(m, targets, args.preview)
     failed, t0 = [], time.perf_counter()
     if jobs == 1:
         _start_worker(args, len(meshes), None)
@@ -229,7 +273,8 @@ def register(sub, common) -> None:
                                    "skinned GLB (Blender, three.js, Unity, Godot), RigNet text, or BVH.")
     p.add_argument("input", help="a mesh file, or a folder of meshes (batch)")
     p.add_argument("-o", "--output", help="a .glb/.txt/.bvh file, or a folder (default: beside the input)")
-    p.add_argument("--format", choices=FORMATS + ("all",), default="glb", help="rig format(s) (default glb)")
+    p.add_argument("--format", choices=FORMATS + ("all",),
+                   help="rig format(s) (default: the extension of -o, else glb)")
     p.add_argument("--granularity", type=number_in(0.0, 1.0, lo_open=False), default=DEFAULT_GRANULARITY,
                    help=f"skeleton detail, 0..1: smaller gives more joints in thin parts (default {DEFAULT_GRANULARITY})")
     p.add_argument("--preview", action="store_true", help="also write a PNG of the rig (front and side)")

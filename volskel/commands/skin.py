@@ -2,14 +2,26 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
+
+#: Peak memory of the geodesic binding per voxel of its grid, per joint that moves vertices
+#: (measured: 89 MB at 32³ and 128 MB at 96³ for one bone), with room to spare.
+SKIN_BYTES_PER_VOXEL = 64
+
 
 def cmd_skin(args) -> int:
+    from ..errors import InputError
     from ..io.gltf import write_glb
     from ..io.mesh import load_mesh
     from ..io.rigs import read_skeleton, write_rig
     from ..skin import SkinSettings, skin_mesh
-    from ..util import Timer
+    from ..util import Timer, check_grid_fits, check_targets, shown
 
+    if Path(args.output).suffix.lower() not in (".glb", ".txt"):
+        raise InputError(f"skin writes a .glb (skinned) or a .txt (RigNet with skin lines), not {shown(args.output)}")
+    check_targets([args.output], inputs=[args.mesh, args.rig])
+    check_grid_fits(args.grid, SKIN_BYTES_PER_VOXEL)
     timer = Timer()
     with timer("load"):
         mesh = load_mesh(args.mesh, max_faces=args.max_faces)
@@ -28,6 +40,7 @@ def cmd_skin(args) -> int:
 
 
 def register(sub, common) -> None:
+    from ..util import int_in, number_in
     from .features import add_mesh_options
 
     p = sub.add_parser("skin", parents=[common], help="skin a mesh to a given skeleton (geodesic voxel binding)",
@@ -36,7 +49,9 @@ def register(sub, common) -> None:
     p.add_argument("mesh")
     p.add_argument("rig")
     p.add_argument("-o", "--output", required=True, help=".glb (skinned) or .txt (RigNet with skin lines)")
-    p.add_argument("--grid", type=int, default=56, help="voxels per side of the binding grid (default 56)")
-    p.add_argument("--falloff", type=float, default=2.0, help="weight = distance^-falloff (default 2)")
+    p.add_argument("--grid", type=int_in(16, 1024), default=56,
+                   help="voxels per side of the binding grid, 16..1024 (default 56)")
+    p.add_argument("--falloff", type=number_in(0.0, 16.0), default=2.0,
+                   help="weight = distance^-falloff, in (0, 16] (default 2)")
     add_mesh_options(p, frame=False)
     p.set_defaults(func=cmd_skin)

@@ -45,7 +45,7 @@ def cmd_export(args) -> int:
     except ImportError as exc:
         raise MissingDependencyError("exporting a checkpoint needs PyTorch: pip install 'volskel[train]'") from exc
     from ..model.export import export_onnx
-    from ..train.loop import load_model
+    from ..model.checkpoint import load_model
 
     ckpt = resolve(args.checkpoint)
     if not ckpt.is_file():

@@ -43,6 +43,9 @@ def principal_curvatures(centers: np.ndarray, center_normals: np.ndarray, points
         keep = min(1.0, (r_k / radius) ** 2)
         if keep < 0.999:
             sel = rng.random(len(points)) < keep
+            if sel.sum() < k:  # the points far denser than the patch radius (a vertex far from the rest)
+                sel = np.zeros(len(points), bool)
+                sel[rng.choice(len(points), k, replace=False)] = True
             points, normals = points[sel], normals[sel]
             tree = cKDTree(points)
     k = min(k, len(points))

@@ -23,7 +23,7 @@ class RigDataset:
 
         self.root = resolve(root)
         if not self.root.exists():
-            raise InputError(f"no such dataset: {self.root} (build it with `volskel data ...`, see the README)")
+            raise InputError(f"no such dataset: {self.root} (build it with `volskel data ...`, see docs/datasets-and-training.md)")
         if not (self.root / "obj").is_dir() or not (self.root / "rig_info").is_dir():
             raise InputError(f"{self.root}: not a RigNet-layout dataset (needs obj/ and rig_info/)")
 

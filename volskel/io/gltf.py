@@ -10,7 +10,6 @@ and open in Blender, three.js, Unity (glTFast) and Godot.
 
 from __future__ import annotations
 
-import base64
 import os
 from pathlib import Path
 
@@ -22,6 +21,7 @@ from scipy.spatial.transform import Rotation
 from ..errors import InputError
 from ..rig import Skeleton, bone_frames, reroot_forest, unique_names
 from ..util import write_bytes_atomic
+from .gltf_files import open_gltf
 
 MAX_INFLUENCES = 4
 
@@ -159,18 +159,6 @@ _DTYPES = {gl.BYTE: np.int8, gl.UNSIGNED_BYTE: np.uint8, gl.SHORT: np.int16, gl.
 _WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 
 
-def _buffers(doc: gl.GLTF2, path: Path) -> list[bytes]:
-    out = []
-    for i, buf in enumerate(doc.buffers):
-        if buf.uri is None:
-            out.append(doc.binary_blob() or b"")
-        elif buf.uri.startswith("data:"):
-            out.append(base64.b64decode(buf.uri.split(",", 1)[1]))
-        else:
-            out.append((path.parent / buf.uri).read_bytes())
-    return out
-
-
 def _accessor(doc: gl.GLTF2, buffers: list[bytes], index: int) -> np.ndarray:
     acc = doc.accessors[index]
     dtype = np.dtype(_DTYPES[acc.componentType])
@@ -231,9 +219,8 @@ def skinned_rest_pose(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, 
     joints' (J,4,4) world matrices from the node tree, their (J,4,4) inverse binds, (J,) parents
     (the nearest ancestor that is a joint, -1 at roots), the (V,3) vertices and the (V,3)
     vertices skinned with their JOINTS_0/WEIGHTS_0 (the mesh itself when the rig is consistent)."""
-    path = Path(path)
-    doc = gl.GLTF2().load(str(path))
-    buffers = _buffers(doc, path)
+    gltf = open_gltf(path)
+    doc, buffers = gltf.doc, gltf.buffers
     world, node_parent = _global_matrices(doc)
     joints = list(doc.skins[0].joints)
     where = {n: j for j, n in enumerate(joints)}
@@ -258,12 +245,12 @@ def read_gltf_rig(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, Skel
     """
     path = Path(path)
     try:
-        doc = gl.GLTF2().load(str(path))
-    except Exception as exc:
-        raise InputError(f"could not read {path.name}: corrupted or not glTF ({exc})") from None
-    if doc is None or not doc.skins:
+        gltf = open_gltf(path)
+    except OSError as exc:
+        raise InputError(f"could not read {path.name}: {exc.strerror or exc}") from None
+    doc, buffers = gltf.doc, gltf.buffers
+    if not doc.skins:
         raise InputError(f"{path.name}: the glTF file has no skin")
-    buffers = _buffers(doc, path)
     world, node_parent = _global_matrices(doc)
     skin_index = next((n.skin for n in doc.nodes if n.skin is not None and n.mesh is not None), 0)
     skin = doc.skins[skin_index]

@@ -8,8 +8,10 @@ feature stages compute on.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,6 +20,8 @@ import numpy as np
 from ..arrays import referenced
 from ..defaults import DEFAULT_MAX_FACES
 from ..errors import InputError, MissingDependencyError
+from ..util import quiet_stderr
+from .gltf_files import GltfFile, open_gltf
 
 #: Formats trimesh reads natively (scene formats are flattened with node transforms applied).
 TRIMESH_FORMATS = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
@@ -44,11 +48,13 @@ class TriangleMesh:
     faces: np.ndarray
 
 
-def load_mesh(path: str | os.PathLike, max_faces: int = DEFAULT_MAX_FACES) -> TriangleMesh:
+def load_mesh(path: str | os.PathLike, max_faces: int = DEFAULT_MAX_FACES, external_files: bool = True) -> TriangleMesh:
     """Read every triangle of a mesh file into one :class:`TriangleMesh` in the file's own frame.
 
     Raises :class:`InputError` (one-line message) for: missing file, unknown format, unreadable or
     corrupted data, no faces, only degenerate faces, NaN/Inf coordinates, more than ``max_faces``.
+    ``external_files``: whether a glTF may read buffers from files beside it (in its folder or
+    below, see :mod:`volskel.io.gltf_files`); False for an upload, which is one file.
     """
     path = Path(path)
     if not path.exists():
@@ -64,7 +70,8 @@ def load_mesh(path: str | os.PathLike, max_faces: int = DEFAULT_MAX_FACES) -> Tr
         raise InputError(f"empty file: {path}")
     try:
         if ext in TRIMESH_FORMATS:
-            vertices, faces = _load_without_trimesh(path) or _load_trimesh(path)
+            source = prepared_source(path, max_faces, external_files)
+            vertices, faces = _load_without_trimesh(path, source) or _load_trimesh(path, source)
         else:
             vertices, faces = _load_assimp(path)
     except (InputError, MissingDependencyError):
@@ -149,15 +156,104 @@ def _check_stl(path: Path) -> None:
         raise InputError(f"could not read {path.name}: corrupted binary STL (size does not match its triangle count)")
 
 
-def _load_trimesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
+def prepared_source(path: Path, max_faces: int = DEFAULT_MAX_FACES, external_files: bool = True):
+    """What the loaders read, checked before either allocates a mesh: a glTF's
+    :class:`~volskel.io.gltf_files.GltfFile`, an OBJ's normalized text (:func:`obj_text`), or
+    None for a file read from its path (PLY, OFF and STL, whose stated counts are checked here).
+    Refuses more faces than ``max_faces`` from what the file states, before parsing it."""
+    ext = path.suffix.lower()
+    if ext in (".glb", ".gltf"):
+        return open_gltf(path, external_files, max_faces)
+    if ext == ".obj":
+        return obj_text(path.read_bytes(), path.name, max_faces)
+    with open(path, "rb") as fh:
+        head = fh.read(1 << 16)
+    stated = _stated_counts(ext, head, path)
+    if stated is not None:
+        _check_counts(*stated, path.name, max_faces)
+    return None
+
+
+def _check_counts(n_vertices: int, n_faces: int, name: str, max_faces: int) -> None:
+    if n_faces > max_faces:
+        raise InputError(f"{name}: {n_faces} faces is more than --max-faces {max_faces}")
+    if n_vertices > 3 * max_faces:  # more than a soup of max_faces separate triangles has
+        raise InputError(f"{name}: {n_vertices} vertices is more than 3 x --max-faces {max_faces}")
+
+
+def _stated_counts(ext: str, head: bytes, path: Path) -> tuple[int, int] | None:
+    """(vertices, faces) as a PLY, OFF or STL file's header states them, or None."""
+    if ext == ".ply":
+        header = head.split(b"end_header", 1)[0]
+        found = {k: int(n) for k, n in re.findall(rb"(?m)^element[ \t]+(vertex|face)[ \t]+(\d+)", header)}
+        return found.get(b"vertex", 0), found.get(b"face", 0)
+    if ext == ".off":
+        words = re.sub(rb"#[^\n]*", b"", head).split(None, 4)
+        if len(words) >= 3 and words[0].endswith(b"OFF") and words[1].isdigit() and words[2].isdigit():
+            return int(words[1]), int(words[2])
+        return None
+    if ext == ".stl":
+        if len(head) >= 84 and path.stat().st_size == 84 + 50 * int.from_bytes(head[80:84], "little"):
+            return 0, int.from_bytes(head[80:84], "little")
+        with open(path, "rb") as fh:  # ASCII: one 'endfacet' per triangle
+            return 0, sum(chunk.count(b"endfacet") for chunk in iter(lambda: fh.read(1 << 24), b""))
+    return None
+
+
+#: A face statement with an index of ten digits or more: 1e9 and up is out of range of any mesh
+#: volskel accepts, and libigl and trimesh wrap such an index into a valid one (2**32 + 3 is 3).
+_OBJ_HUGE_INDEX = re.compile(rb"(?m)^[ \t\x0b\x0c]*f[ \t\x0b\x0c][^\n]*[0-9]{10}")
+
+
+@dataclass
+class ObjText:
+    """An OBJ file's text as both loaders read it the same way (:func:`obj_text`), with its
+    statement counts. ``simple``: no ``o`` or ``g`` statement and no relative index (the files
+    libigl reads as trimesh does); ``as_read``: the text is the file's own bytes."""
+
+    text: bytes
+    vertices: int
+    faces: int
+    simple: bool
+    as_read: bool
+
+
+def obj_text(data: bytes, name: str = "mesh.obj", max_faces: int = DEFAULT_MAX_FACES) -> ObjText:
+    """An OBJ file's bytes with a UTF-8 byte-order mark dropped and every line ending (\\r\\n, a
+    lone \\r) made \\n. Refuses, before any parsing, more face statements than ``max_faces``,
+    more vertices than 3 x ``max_faces``, and face indices of 1e9 or more."""
+    text = data[3:] if data.startswith(b"\xef\xbb\xbf") else data
+    if b"\r" in text:
+        text = text.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
+    keywords = _OBJ_KEYWORD.findall(text)
+    n_v, n_f = keywords.count(b"v"), keywords.count(b"f")
+    _check_counts(n_v, n_f, name, max_faces)
+    if _OBJ_HUGE_INDEX.search(text):
+        raise InputError(f"{name}: face indices out of range (corrupted file)")
+    simple = b"o" not in keywords and b"g" not in keywords and not _OBJ_RELATIVE_FACE.search(text)
+    return ObjText(text, n_v, n_f, simple, text is data)
+
+
+def _load_trimesh(path: Path, source=None) -> tuple[np.ndarray, np.ndarray]:
+    """trimesh's reading of :func:`prepared_source`'s ``source``: a glTF from its checked bytes and
+    buffers, an OBJ from its normalized text (never from a path), other formats from the file."""
+    import io
+
     import trimesh
 
-    if path.suffix.lower() == ".stl":
+    ext = path.suffix.lower()
+    if ext == ".stl":
         _check_stl(path)
-    kwargs = {"process": False}
-    if path.suffix.lower() == ".obj":
+    kwargs = {"process": False, "force": "scene"}
+    if ext == ".obj":
         kwargs.update(maintain_order=True, group_material=False, skip_materials=True)
-    loaded = trimesh.load(str(path), force="scene", **kwargs)
+    if isinstance(source, GltfFile):
+        loaded = trimesh.load(io.BytesIO(source.data), file_type=ext[1:], resolver=source.resolver(),
+                              skip_materials=True, **kwargs)
+    elif isinstance(source, ObjText):
+        loaded = trimesh.load(io.BytesIO(source.text), file_type="obj", resolver={}, **kwargs)
+    else:
+        loaded = trimesh.load(str(path), **kwargs)
     meshes = _scene_meshes(loaded)
     if not meshes:
         raise InputError(f"{path.name}: the mesh has no faces")
@@ -182,17 +278,17 @@ def _scene_meshes(scene) -> list:
     return out
 
 
-def _load_without_trimesh(path: Path) -> tuple[np.ndarray, np.ndarray] | None:
+def _load_without_trimesh(path: Path, source=None) -> tuple[np.ndarray, np.ndarray] | None:
     """The arrays trimesh's loader gives, read by libigl (OBJ, OFF) or pygltflib (glTF, GLB)
     without importing trimesh, for the files where the two agree exactly: OBJ and OFF files of
     triangles only, with no groups or objects; glTF scenes of triangle primitives under nodes
-    without transforms. None for every other file (and on any error), which trimesh then reads."""
-    ext = path.suffix.lower()
+    without transforms. None for every other file (and on any error), which trimesh then reads.
+    ``source``: :func:`prepared_source`'s."""
     try:
-        if ext in (".obj", ".off"):
-            return _triangles_by_igl(path)
-        if ext in (".glb", ".gltf"):
-            return _untransformed_gltf(path)
+        if isinstance(source, GltfFile):
+            return _untransformed_gltf(source)
+        if path.suffix.lower() in (".obj", ".off"):
+            return _triangles_by_igl(path, source)
     except Exception:  # trimesh reads it, and says what is wrong if it cannot
         return None
     return None
@@ -217,36 +313,42 @@ def obj_statement_counts(text: bytes) -> tuple[int, int] | None:
     return keywords.count(b"v"), keywords.count(b"f")
 
 
-def _triangles_by_igl(path: Path) -> tuple[np.ndarray, np.ndarray] | None:
+def _triangles_by_igl(path: Path, obj: ObjText | None = None) -> tuple[np.ndarray, np.ndarray] | None:
+    """libigl's reading of an OFF file, or of an OBJ's checked text (:func:`obj_text`). libigl's
+    own warnings on stderr (a line per line it skips) are silenced: trimesh then reads the file,
+    and volskel says in one line what is wrong with it."""
     import igl
 
-    text = path.read_bytes()
-    if path.suffix.lower() == ".obj":
-        counts = obj_statement_counts(text)
-        if counts is None:
+    if obj is not None:
+        if not obj.simple:
             return None  # objects or groups (trimesh splits them) or relative indices
-        n_v, n_f = counts
+        n_v, n_f = obj.vertices, obj.faces
     else:
-        head = text.split(None, 4)  # OFF V F E
+        head = path.read_bytes().split(None, 4)  # OFF V F E
         if len(head) < 4 or head[0] != b"OFF":
             return None
         n_v, n_f = int(head[1]), int(head[2])
-    V, F = igl.read_triangle_mesh(str(path))
+    with contextlib.ExitStack() as stack:
+        stack.enter_context(quiet_stderr())
+        if obj is not None and not obj.as_read:  # libigl reads only a path
+            path = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="volskel-obj-"))) / "mesh.obj"
+            path.write_bytes(obj.text)
+        V, F = igl.read_triangle_mesh(str(path))
     if len(V) != n_v or len(F) != n_f or not n_f:  # a polygon igl split, a vertex it dropped
         return None
     return np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64)
 
 
-def _untransformed_gltf(path: Path) -> tuple[np.ndarray, np.ndarray] | None:
+def _untransformed_gltf(gltf: GltfFile) -> tuple[np.ndarray, np.ndarray] | None:
     import pygltflib as gl
 
-    from .gltf import _accessor, _buffers
+    from .gltf import _accessor
 
-    doc = gl.GLTF2().load(str(path))
+    doc = gltf.doc
     if doc.extensionsRequired or not doc.scenes or any(node.camera is not None for node in doc.nodes):
         return None  # (trimesh leaves a camera node out of its scene graph)
     identity = (None, [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1], [0, 0, 0], [0, 0, 0, 1], [1, 1, 1])
-    buffers, verts, faces, count = _buffers(doc, path), [], [], 0
+    buffers, verts, faces, count = gltf.buffers, [], [], 0
     # trimesh walks the node tree depth first from the last root and last child (a stack),
     # each parent->child edge once; its meshes are in that order, a mesh's primitives in theirs
     stack, seen = [(-1, r, True) for r in doc.scenes[doc.scene or 0].nodes or []], set()

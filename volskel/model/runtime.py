@@ -246,7 +246,7 @@ class Predictor:
                 import torch
             except ImportError as exc:
                 raise MissingDependencyError("the torch backend needs PyTorch: pip install 'volskel[train]'") from exc
-            from ..train.loop import load_model
+            from .checkpoint import load_model
 
             if threads:
                 torch.set_num_threads(threads)

@@ -16,6 +16,7 @@ import scipy.sparse as sp
 import skfmm
 
 from ..arrays import unique_rows
+from ..errors import InputError
 from ..eval.metrics import sample_bones
 from ..features.grid import grid_for_bounds, trilinear
 from ..features.sdf import solid_voxels
@@ -183,9 +184,26 @@ def limit_influences(w: np.ndarray, k: int = 4, min_weight: float = 0.01) -> np.
     return np.divide(w, total, out=np.zeros_like(w), where=total > 0)
 
 
+def check_joints_near(vertices: np.ndarray, skeleton: Skeleton, reach: float = 2.0) -> None:
+    """Refuse (InputError) a skeleton with a joint more than ``reach`` times the mesh's size away
+    from the mesh's bounding box: a rig in another frame than the mesh (or a joint at 1e308),
+    whose binding grid would hold the whole mesh in a voxel or two."""
+    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    size = float((hi - lo).max())
+    with np.errstate(over="ignore", invalid="ignore"):
+        outside = np.linalg.norm(np.maximum(lo - skeleton.positions, 0) + np.maximum(skeleton.positions - hi, 0), axis=1)
+    far = ~(outside <= reach * size)  # NaN and Inf are far too
+    if far.any():
+        j = int(np.flatnonzero(far)[0])
+        away = f"{outside[j]:.3g} units" if np.isfinite(outside[j]) else "more than 1e308 units"
+        raise InputError(f"joint '{skeleton.names[j]}' is {away} from the mesh, which is {size:.3g} across: "
+                         "give the rig in the mesh's own frame")
+
+
 def skin_mesh(mesh: TriangleMesh, skeleton: Skeleton, features=None, settings: SkinSettings | None = None) -> Skeleton:
     """The skeleton with geodesic weights for ``mesh`` (both in the mesh's frame). ``features``
     of that mesh lend their face orientation."""
+    check_joints_near(np.asarray(mesh.vertices), skeleton)
     outward = winding = None
     if features is not None and features.faces is not None and features.source_vertex is not None:
         outward = features.source_vertex[features.faces]

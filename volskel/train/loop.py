@@ -24,9 +24,10 @@ from torch.nn.parallel import DistributedDataParallel
 from torch.utils.data import DataLoader, DistributedSampler
 
 from ..errors import InputError
+from ..model.checkpoint import save_checkpoint
 from ..model.hourglass import NetConfig, SkeletonNet, masked_bce, parameter_count
 from ..paths import HOME_VARIABLE
-from ..util import atomic_path, progress
+from ..util import progress
 from .config import TrainConfig
 from .data import ShardDataset
 
@@ -81,19 +82,6 @@ def optimizer_step(model, forward, opt, batch: tuple, device: torch.device, amp:
     torch.nn.utils.clip_grad_norm_(model.parameters(), 5.0)
     opt.step()
     return loss, per
-
-
-def save_checkpoint(path: Path, **state) -> None:
-    with atomic_path(path) as tmp:
-        torch.save(state, tmp)
-
-
-def load_model(path: str | os.PathLike, device="cpu") -> SkeletonNet:
-    """A SkeletonNet from a checkpoint or ``best.pt`` (eval mode)."""
-    state = torch.load(path, map_location=device, weights_only=False)
-    model = SkeletonNet(NetConfig(**state["net"]))
-    model.load_state_dict(state["model"])
-    return model.eval()
 
 
 class Trainer:

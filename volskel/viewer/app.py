@@ -39,6 +39,14 @@ from ..io.mesh import MESH_FORMATS, load_mesh
 STATIC = Path(__file__).with_name("static")
 MAX_UPLOAD_BYTES = 64 * 1024 * 1024
 MAX_SESSIONS = 8
+#: Memory the open models may hold together (meshes, features, cached rigs and skins): the
+#: least recently used are closed beyond it, and their memory given back to the system.
+MAX_SESSION_BYTES = 1 << 30
+#: A request's headers must arrive within this many seconds of the connection (or of the last
+#: response on a kept-alive one), and an upload's body within UPLOAD_SECONDS: a half-sent or
+#: trickling request is not held open forever.
+HEADER_SECONDS = 10.0
+UPLOAD_SECONDS = 120.0
 #: Granularity values whose prediction (and skin) each model keeps: the slider's recent positions.
 MAX_CACHED_PREDICTIONS = 16
 MAX_CACHED_SKINS = 4
@@ -55,6 +63,54 @@ class Session:
     skins: OrderedDict = field(default_factory=OrderedDict)         # granularity -> skinned Skeleton, LRU
 
 
+def footprint(obj, seen: set | None = None, depth: int = 0) -> int:
+    """Bytes of the numpy arrays and sparse matrices ``obj`` holds (dataclasses, dicts, lists,
+    tuples, at any depth; an array shared twice counted once), plus 128 bytes per face of a
+    features' mesh for the ray-casting and winding-number trees built over it, which numpy does
+    not see."""
+    import dataclasses
+
+    import scipy.sparse as sp
+
+    from ..features.volume import Features
+
+    seen = set() if seen is None else seen
+    if id(obj) in seen or depth > 8:
+        return 0
+    seen.add(id(obj))
+    if isinstance(obj, np.ndarray):
+        base = obj if obj.base is None or not isinstance(obj.base, np.ndarray) else obj.base
+        if base is not obj and id(base) in seen:
+            return 0
+        seen.add(id(base))
+        return int(base.nbytes)
+    if sp.issparse(obj):
+        return sum(footprint(getattr(obj, k, None), seen, depth + 1) for k in ("data", "indices", "indptr", "row", "col"))
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        total = sum(footprint(getattr(obj, f.name), seen, depth + 1) for f in dataclasses.fields(obj))
+        if isinstance(obj, Features) and obj.faces is not None:
+            total += 128 * len(obj.faces)
+        return total
+    if isinstance(obj, dict):
+        return sum(footprint(v, seen, depth + 1) for v in obj.values())
+    if isinstance(obj, (list, tuple)):
+        return sum(footprint(v, seen, depth + 1) for v in obj)
+    return 0
+
+
+def release_memory() -> None:
+    """Give freed memory back to the system: Python frees the arrays, but glibc keeps the pages
+    of a freed heap unless asked (``malloc_trim``)."""
+    import ctypes
+    import gc
+
+    gc.collect()
+    try:
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+    except (OSError, AttributeError):  # not glibc: nothing to ask
+        pass
+
+
 def _remember(cache: OrderedDict, key, value, limit: int):
     cache[key] = value
     cache.move_to_end(key)
@@ -67,28 +123,51 @@ class Viewer:
     def __init__(self, predictor):
         self.predictor = predictor
         self.sessions: OrderedDict[str, Session] = OrderedDict()
-        self.lock = threading.Lock()  # one computation at a time: the CPU is the bottleneck
+        # The network (and skinning) runs one call at a time: the CPU is the bottleneck. An upload's
+        # analysis takes its own lock, so a prediction on an open model never waits for one, and
+        # two analyses never hold two large meshes' intermediates at once.
+        self.lock = threading.Lock()
+        self.analysis_lock = threading.Lock()
+        self.sessions_lock = threading.Lock()
         self.initial: str | None = None
 
     # ------------------------------------------------------------------ model side
     def open_mesh(self, path: Path, name: str) -> str:
         from ..pipeline import analyse
 
-        mesh = load_mesh(path)
-        with self.lock:
+        with self.analysis_lock:
+            mesh = load_mesh(path, external_files=False)  # an upload is one file: no URI may name another
             feats, plane = analyse(mesh, self.predictor.grid)
         sid = uuid.uuid4().hex[:12]
-        with self.lock:
+        with self.sessions_lock:
             self.sessions[sid] = Session(name, mesh, feats, plane)
-            evictable = [k for k in self.sessions if k != self.initial]
-            while len(self.sessions) > MAX_SESSIONS and evictable:  # the model opened with `view FILE` stays
-                del self.sessions[evictable.pop(0)]
+        self.evict()
         return sid
 
+    def evict(self) -> None:
+        """Close the least recently used models beyond MAX_SESSIONS or MAX_SESSION_BYTES (never
+        the one opened with `view FILE`, nor the newest), and give their memory back."""
+        closed = False
+        with self.sessions_lock:
+            while True:
+                evictable = [k for k in list(self.sessions)[:-1] if k != self.initial]
+                if not evictable or (len(self.sessions) <= MAX_SESSIONS and self.held_bytes() <= MAX_SESSION_BYTES):
+                    break
+                del self.sessions[evictable[0]]
+                closed = True
+        if closed:
+            release_memory()
+
+    def held_bytes(self) -> int:
+        """The memory the open models hold (:func:`footprint`)."""
+        return sum(footprint(s) for s in list(self.sessions.values()))
+
     def session(self, sid: str) -> Session:
-        if sid not in self.sessions:
-            raise VolskelError("unknown or expired model: upload it again")
-        return self.sessions[sid]
+        with self.sessions_lock:
+            if sid not in self.sessions:
+                raise VolskelError("unknown or expired model: upload it again")
+            self.sessions.move_to_end(sid)
+            return self.sessions[sid]
 
     def prediction(self, sid: str, g: float):
         from ..pipeline import run_network_and_extract
@@ -111,7 +190,26 @@ class Viewer:
             return s.skins[key]
         pred = self.prediction(sid, g)
         with self.lock:
-            return _remember(s.skins, key, skin_mesh(s.mesh, pred.skeleton, s.features), MAX_CACHED_SKINS)
+            skinned = _remember(s.skins, key, skin_mesh(s.mesh, pred.skeleton, s.features), MAX_CACHED_SKINS)
+        self.evict()  # a skin adds (V,J) weights to what the models hold
+        return skinned
+
+
+async def _within(stream, seconds: float):
+    """The chunks of an async iterator, refused (VolskelError) once ``seconds`` have passed."""
+    import asyncio
+    import time
+
+    end = time.monotonic() + seconds
+    iterator = stream.__aiter__()
+    while True:
+        try:
+            chunk = await asyncio.wait_for(iterator.__anext__(), max(end - time.monotonic(), 0.0))
+        except StopAsyncIteration:
+            return
+        except asyncio.TimeoutError:
+            raise VolskelError(f"upload too slow: the file did not arrive within {seconds:g} s") from None
+        yield chunk
 
 
 def _granularity(request: Request) -> float:
@@ -192,7 +290,7 @@ def create_app(predictor, initial: Path | None = None) -> Starlette:
             raise too_large
         # count while streaming: a chunked upload has no Content-Length to trust
         chunks, total = [], 0
-        async for chunk in request.stream():
+        async for chunk in _within(request.stream(), UPLOAD_SECONDS):
             total += len(chunk)
             if total > MAX_UPLOAD_BYTES + 65536:
                 raise too_large
@@ -258,22 +356,69 @@ def create_app(predictor, initial: Path | None = None) -> Starlette:
     return app
 
 
-def port_is_free(port: int) -> bool:
+def check_port(port: int) -> None:
+    """Refuse (VolskelError) a port this process cannot listen on at 127.0.0.1, saying why: in use,
+    or not permitted (a port below 1024 without the privilege)."""
+    import errno
     import socket
 
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
         try:
             sock.bind(("127.0.0.1", port))
-        except OSError:
-            return False
-    return True
+        except PermissionError:
+            raise VolskelError(f"port {port} is not permitted for this user (ports below 1024 need privileges): "
+                               "pick another with --port") from None
+        except OSError as exc:
+            if exc.errno == errno.EADDRINUSE:
+                raise VolskelError(f"port {port} on 127.0.0.1 is in use: pick another with --port") from None
+            raise VolskelError(f"cannot listen on port {port} of 127.0.0.1: {exc.strerror or exc}") from None
+
+
+def timed_protocol():
+    """uvicorn's h11 protocol, closing a connection whose request headers have not all arrived
+    HEADER_SECONDS after it opened or after its last response (uvicorn has no such timeout: its
+    keep-alive timer stops at the first byte of the next request)."""
+    from uvicorn.protocols.http.h11_impl import H11Protocol
+
+    class TimedH11Protocol(H11Protocol):
+        def connection_made(self, transport):
+            super().connection_made(transport)
+            self._arm_header_timer()
+
+        def on_response_complete(self):
+            super().on_response_complete()
+            self._arm_header_timer()
+
+        def connection_lost(self, exc):
+            if getattr(self, "_header_timer", None) is not None:
+                self._header_timer.cancel()
+            super().connection_lost(exc)
+
+        def _arm_header_timer(self):
+            if getattr(self, "_header_timer", None) is not None:
+                self._header_timer.cancel()
+            waiting_for = self.cycle  # the request answered last (None: none yet)
+            self._header_timer = self.loop.call_later(HEADER_SECONDS, self._headers_late, waiting_for)
+
+        def _headers_late(self, answered):
+            if self.cycle is answered and not self.transport.is_closing():  # no new request's headers came
+                self.transport.close()
+
+    return TimedH11Protocol
+
+
+def server_config(app, port: int):
+    """The uvicorn configuration the viewer runs under: loopback only, header and keep-alive timeouts."""
+    import uvicorn
+
+    return uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning", http=timed_protocol(),
+                          timeout_keep_alive=5)
 
 
 def serve(predictor, initial: Path | None = None, port: int = 8765, open_browser: bool = True) -> None:
     import uvicorn
 
-    if not port_is_free(port):
-        raise VolskelError(f"port {port} on 127.0.0.1 is in use: pick another with --port")
+    check_port(port)
     app = create_app(predictor, initial)
     url = f"http://127.0.0.1:{port}/"
     print(f"volskel viewer at {url} (Ctrl-C to stop)", flush=True)
@@ -281,7 +426,7 @@ def serve(predictor, initial: Path | None = None, port: int = 8765, open_browser
         import webbrowser
 
         threading.Timer(1.0, lambda: webbrowser.open(url)).start()
-    uvicorn.run(app, host="127.0.0.1", port=port, log_level="warning")
+    uvicorn.Server(server_config(app, port)).run()
 
 
-__all__ = ["create_app", "serve"]
+__all__ = ["create_app", "serve", "server_config"]
