@@ -21,7 +21,7 @@ from scipy.spatial.transform import Rotation
 from ..errors import InputError
 from ..rig import Skeleton, bone_frames, reroot_forest, unique_names
 from ..util import write_bytes_atomic
-from .gltf_files import open_gltf
+from .gltf_files import COMPONENTS, open_gltf
 
 MAX_INFLUENCES = 4
 
@@ -156,13 +156,12 @@ def write_glb(path: str | os.PathLike, vertices: np.ndarray, faces: np.ndarray, 
 # ----------------------------------------------------------------------------- reading
 _DTYPES = {gl.BYTE: np.int8, gl.UNSIGNED_BYTE: np.uint8, gl.SHORT: np.int16, gl.UNSIGNED_SHORT: np.uint16,
            gl.UNSIGNED_INT: np.uint32, gl.FLOAT: np.float32}
-_WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 
 
 def _accessor(doc: gl.GLTF2, buffers: list[bytes], index: int) -> np.ndarray:
     acc = doc.accessors[index]
     dtype = np.dtype(_DTYPES[acc.componentType])
-    width = _WIDTH[acc.type]
+    width = COMPONENTS[acc.type]
     if acc.bufferView is None:
         return np.zeros((acc.count, width), dtype)
     view = doc.bufferViews[acc.bufferView]

@@ -36,7 +36,8 @@ from ..defaults import DEFAULT_MAX_FACES
 from ..errors import InputError
 
 _ITEMSIZE = {5120: 1, 5121: 1, 5122: 2, 5123: 2, 5125: 4, 5126: 4}
-_WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
+#: Components of each accessor type (a MAT4 is 16 numbers).
+COMPONENTS = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 _SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+.\-]*:")
 _GLB_MAGIC, _JSON_CHUNK, _BIN_CHUNK = b"glTF", 0x4E4F534A, 0x004E4942
 #: Mesh primitive modes and the triangles a primitive of n indices (or vertices) makes.
@@ -243,10 +244,10 @@ def check_accessors(tree: dict, buffer_lengths: list[int], name: str, max_faces:
     stored, bufferless = 0, []
     for i, acc in enumerate(accessors):
         what = f"accessor {i}"
-        if not isinstance(acc, dict) or acc.get("componentType") not in _ITEMSIZE or acc.get("type") not in _WIDTH:
+        if not isinstance(acc, dict) or acc.get("componentType") not in _ITEMSIZE or acc.get("type") not in COMPONENTS:
             raise InputError(f"{name}: {what} has an unknown component type or type (corrupted glTF)")
         count = _int(acc.get("count"), name, f"{what}'s count")
-        row = _ITEMSIZE[acc["componentType"]] * _WIDTH[acc["type"]]
+        row = _ITEMSIZE[acc["componentType"]] * COMPONENTS[acc["type"]]
         if acc.get("bufferView") is None:
             bufferless.append((i, count))
         else:
