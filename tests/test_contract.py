@@ -533,9 +533,11 @@ def test_a_privileged_port_says_not_permitted(tmp_path):
         if shutil.which("setpriv") is None:
             pytest.skip("root without setpriv: no unprivileged user to run as")
         cmd = ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", *cmd]
+        probe = subprocess.run([*cmd[:4], sys.executable, "-c", "import volskel.viewer.app"], capture_output=True,
+                               timeout=60, cwd="/")
+        if probe.returncode != 0:
+            pytest.skip("the unprivileged user cannot read this checkout or its environment")
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=60, cwd="/")
-    if "Permission denied" in r.stderr and "volskel" not in r.stderr:
-        pytest.skip("the unprivileged user cannot read this checkout")
     assert r.returncode != 0 and "not permitted" in r.stderr and "in use" not in r.stderr, r.stderr
 
 
