@@ -66,11 +66,16 @@ def test_huge_coordinates_are_refused_in_one_line(tmp_path, tiny_model, scale):
     assert not list(tmp_path.glob("*.glb"))
 
 
-def test_a_vertex_far_from_the_rest_is_refused(tmp_path, tiny_model):
-    s = trimesh.creation.icosphere(2)
+def sphere_with_a_far_vertex(path: Path, distance: float, subdivisions: int) -> Path:
+    """An icosphere OBJ (radius 1) whose first vertex is moved to x = ``distance``."""
+    s = trimesh.creation.icosphere(subdivisions)
     v = np.array(s.vertices)
-    v[0] = [1e30, 0, 0]
-    code, _, err = volskel("predict", write_obj(tmp_path / "far.obj", v, s.faces), "-o", tmp_path / "o.glb",
+    v[0] = [distance, 0, 0]
+    return write_obj(path, v, s.faces)
+
+
+def test_a_vertex_far_from_the_rest_is_refused(tmp_path, tiny_model):
+    code, _, err = volskel("predict", sphere_with_a_far_vertex(tmp_path / "far.obj", 1e30, 2), "-o", tmp_path / "o.glb",
                            "--weights", tiny_model)
     assert_one_line_error(code, err, "far from the rest")
 
@@ -449,10 +454,7 @@ def test_obj_with_a_byte_order_mark_or_cr_line_ends_is_read(tmp_path, tiny_model
 
 def test_a_vertex_far_but_finite_gives_a_rig(tmp_path, tiny_model):
     """Before: an internal ValueError (the curvature patches' thinning kept no point)."""
-    s = trimesh.creation.icosphere(3)
-    v = np.array(s.vertices)
-    v[0] = [1e5, 0, 0]
-    code, _, err = volskel("predict", write_obj(tmp_path / "far.obj", v, s.faces), "-o", tmp_path / "o.glb",
+    code, _, err = volskel("predict", sphere_with_a_far_vertex(tmp_path / "far.obj", 1e5, 3), "-o", tmp_path / "o.glb",
                            "--weights", tiny_model)
     assert code == 0 and (tmp_path / "o.glb").is_file(), err
 

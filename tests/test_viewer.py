@@ -119,6 +119,29 @@ def serving(app):
         thread.join(timeout=10)
 
 
+@contextlib.contextmanager
+def uploading(base: str, token: str, data: bytes):
+    """Upload ``data`` as big.ply on a thread; the block runs while the server analyses it.
+    Yields a dict whose "upload" is the upload's seconds once the block has ended."""
+    done = {}
+
+    def upload():
+        import httpx
+
+        t0 = time.perf_counter()
+        httpx.post(f"{base}/api/upload", files={"mesh": ("big.ply", data)}, headers={"X-Volskel-Token": token},
+                   timeout=300)
+        done["upload"] = time.perf_counter() - t0
+
+    worker = threading.Thread(target=upload)
+    worker.start()
+    time.sleep(1.0)  # the upload is being analysed now
+    try:
+        yield done
+    finally:
+        worker.join(timeout=300)
+
+
 @pytest.mark.skipif(shutil.which("node") is None or not Path("/usr/bin/chromium").exists(),
                     reason="needs node and Debian's chromium (.ci/run installs them)")
 def test_page_end_to_end_in_headless_chromium(stub_predictor, example, tmp_path):
@@ -267,24 +290,11 @@ def test_heavy_work_does_not_block_the_page(stub_predictor, example):
     with serving(create_app(stub_predictor, example)) as base:
         with urllib.request.urlopen(f"{base}/api/config", timeout=10) as r:
             token = json.loads(r.read())["token"]
-        done = {}
-
-        def upload():
-            import httpx
-
+        with uploading(base, token, data) as done:
             t0 = time.perf_counter()
-            httpx.post(f"{base}/api/upload", files={"mesh": ("big.ply", data)}, headers={"X-Volskel-Token": token},
-                       timeout=300)
-            done["upload"] = time.perf_counter() - t0
-
-        worker = threading.Thread(target=upload)
-        worker.start()
-        time.sleep(1.0)  # the upload is being analysed now
-        t0 = time.perf_counter()
-        with urllib.request.urlopen(f"{base}/", timeout=30) as r:
-            assert r.status == 200
-        page = time.perf_counter() - t0
-        worker.join(timeout=300)
+            with urllib.request.urlopen(f"{base}/", timeout=30) as r:
+                assert r.status == 200
+            page = time.perf_counter() - t0
         assert done["upload"] > 2.0 and page < 0.5 * done["upload"], (page, done)
 
 
@@ -423,23 +433,10 @@ def test_an_analysis_does_not_hold_up_predictions_on_other_models(stub_predictor
     with serving(app) as base:
         with urllib.request.urlopen(f"{base}/api/config", timeout=10) as r:
             cfg = json.loads(r.read())
-        done = {}
-
-        def upload():
-            import httpx
-
+        with uploading(base, cfg["token"], data) as done:
             t0 = time.perf_counter()
-            httpx.post(f"{base}/api/upload", files={"mesh": ("big.ply", data)}, headers={"X-Volskel-Token": cfg["token"]},
-                       timeout=300)
-            done["upload"] = time.perf_counter() - t0
-
-        worker = threading.Thread(target=upload)
-        worker.start()
-        time.sleep(1.0)  # the upload is being analysed now
-        t0 = time.perf_counter()
-        url = f"{base}/api/predict?id={cfg['initial']}&g=0.031&token={cfg['token']}"
-        with urllib.request.urlopen(url, timeout=60) as r:
-            assert json.loads(r.read())["count"] >= 2
-        waited = time.perf_counter() - t0
-        worker.join(timeout=300)
+            url = f"{base}/api/predict?id={cfg['initial']}&g=0.031&token={cfg['token']}"
+            with urllib.request.urlopen(url, timeout=60) as r:
+                assert json.loads(r.read())["count"] >= 2
+            waited = time.perf_counter() - t0
         assert done["upload"] > 2.0 and waited < 0.5 * done["upload"], (waited, done)

@@ -225,12 +225,10 @@ def obj_text(data: bytes, name: str = "mesh.obj", max_faces: int = DEFAULT_MAX_F
     text = data[3:] if data.startswith(b"\xef\xbb\xbf") else data
     if b"\r" in text:
         text = text.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
-    keywords = _OBJ_KEYWORD.findall(text)
-    n_v, n_f = keywords.count(b"v"), keywords.count(b"f")
+    n_v, n_f, simple = _obj_statements(text)
     _check_counts(n_v, n_f, name, max_faces)
     if _OBJ_HUGE_INDEX.search(text):
         raise InputError(f"{name}: face indices out of range (corrupted file)")
-    simple = b"o" not in keywords and b"g" not in keywords and not _OBJ_RELATIVE_FACE.search(text)
     return ObjText(text, n_v, n_f, simple, text is data)
 
 
@@ -300,17 +298,22 @@ _OBJ_KEYWORD = re.compile(rb"(?m)^[ \t\x0b\x0c]*([vfog])(?=[ \t\x0b\x0c\n]|\Z)")
 _OBJ_RELATIVE_FACE = re.compile(rb"(?m)^[ \t\x0b\x0c]*f[ \t\x0b\x0c][^\n]*-")
 
 
+def _obj_statements(text: bytes) -> tuple[int, int, bool]:
+    """(vertex statements, face statements, simple) of an OBJ text whose line breaks are all \\n;
+    ``simple``: no ``o`` or ``g`` statement and no face with a relative (negative) index."""
+    keywords = _OBJ_KEYWORD.findall(text)
+    simple = b"o" not in keywords and b"g" not in keywords and not _OBJ_RELATIVE_FACE.search(text)
+    return keywords.count(b"v"), keywords.count(b"f"), simple
+
+
 def obj_statement_counts(text: bytes) -> tuple[int, int] | None:
     """(vertex, face) statement counts of an OBJ file's text, or None when it has ``o`` or ``g``
     statements or a face with a relative (negative) index: the files libigl may not read as
     trimesh does. Lines and words as ``bytes.splitlines`` and ``bytes.split`` cut them, by regular
     expressions over the whole text (10-20 ms for a 21k-vertex file, against 60-100 ms for a
     Python loop over its lines)."""
-    text = text.replace(b"\r", b"\n")  # \r\n and a lone \r end a line too
-    keywords = _OBJ_KEYWORD.findall(text)
-    if b"o" in keywords or b"g" in keywords or _OBJ_RELATIVE_FACE.search(text):
-        return None
-    return keywords.count(b"v"), keywords.count(b"f")
+    n_v, n_f, simple = _obj_statements(text.replace(b"\r", b"\n"))  # \r\n and a lone \r end a line too
+    return (n_v, n_f) if simple else None
 
 
 def _triangles_by_igl(path: Path, obj: ObjText | None = None) -> tuple[np.ndarray, np.ndarray] | None:
