@@ -395,9 +395,13 @@ def test_slow_and_half_sent_requests_are_not_held_open(stub_predictor, example, 
         assert fast and b"too slow" in answer, answer
         # a request that completes in time is served, and a kept-alive connection answers twice
         with socket.create_connection(("127.0.0.1", port), timeout=10) as sock:
+            stream = sock.makefile("rb")
             for _ in range(2):
                 sock.sendall(b"GET /api/config HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n")
-                assert b"200 OK" in sock.recv(65536)
+                assert b"200 OK" in stream.readline()
+                head = b"".join(iter(stream.readline, b"\r\n"))  # the rest of the headers
+                length = int(next(ln.split(b":")[1] for ln in head.splitlines() if ln.lower().startswith(b"content-length")))
+                assert token.encode() in stream.read(length)  # the whole body, before the next request
 
 
 def test_open_models_are_bounded_in_memory_and_released(client, monkeypatch):
