@@ -160,7 +160,7 @@ def main() -> None:
             got = label_joints(pos, parents, pos[:, 0], mirror).label
             for t, g in zip(truth, got):
                 counts[0 if g == t else (1 if g == "" else 2)] += 1
-            new_names, _ = name_joints(pos, parents, pos[:, 0], mirror)
+            new_names, _, _ = name_joints(pos, parents, pos[:, 0], mirror)
             if "Hips" in new_names:
                 human += 1
                 ok, n = humanoid_truth(names, new_names)
@@ -178,7 +178,8 @@ def main() -> None:
 # generator name -> the humanoid bone it is
 HUMANOID_TRUTH = {"hips": "Hips", "head": "Head", "l_shoulder": "LeftShoulder", "l_upperarm": "LeftUpperArm",
                   "l_forearm": "LeftLowerArm", "l_hand": "LeftHand", "l_leg_hip": "LeftUpperLeg",
-                  "l_leg_knee": "LeftLowerLeg", "l_leg_ankle": "LeftFoot", "l_leg_toe_end": "LeftToes"}
+                  "l_leg_knee": "LeftLowerLeg", "l_leg_ankle": "LeftFoot", "l_leg_toe_end": "LeftToes_end",
+                  "head_end": "Head_end"}
 
 
 def humanoid_truth(true_names: list[str], got: list[str]) -> tuple[int, int]:

@@ -40,6 +40,10 @@ def test_recovers_known_skeleton_within_one_voxel(humanoid):
     jm, bm = joint_map(feats.grid, ref), bone_map(feats.grid, ref)
     plane = detect_symmetry(feats.samples.points)
     got = extract_skeleton(jm, bm, feats.mask, feats.grid, plane, GT_SETTINGS)
+    # naming inserts the clavicles this humanoid's tree lacks (between the chest and each upper arm)
+    clavicles = [got.index("LeftShoulder"), got.index("RightShoulder")]
+    assert all(got.parents[got.children(j)].size == 1 for j in clavicles)
+    got = got.without(clavicles)
     assert len(got) == len(ref)
     d = np.linalg.norm(got.positions[:, None] - ref.positions[None], axis=-1) / feats.grid.voxel_size
     match = d.argmin(axis=1)
@@ -64,7 +68,7 @@ def test_symmetric_input_gives_a_mirrored_rig(humanoid):
             np.testing.assert_allclose(mirrored[j], got.positions[twin], atol=1e-9)
         else:
             assert abs(plane.side(got.positions[j:j + 1])[0]) < 1e-9
-    assert sum(n.startswith("Left") for n in got.names) == sum(n.startswith("Right") for n in got.names) == 6
+    assert sum(n.startswith("Left") for n in got.names) == sum(n.startswith("Right") for n in got.names) == 7
 
 
 HUMANOID_TRUTH = {"hips": "Hips", "spine": "Spine", "chest": "Chest", "head": "Head", "l_shoulder": "LeftUpperArm",
@@ -77,12 +81,15 @@ def test_a_humanoid_gets_the_humanoid_profile_names_rooted_at_its_hips(humanoid)
     feats, ref = humanoid
     got = extract_skeleton(joint_map(feats.grid, ref), bone_map(feats.grid, ref), feats.mask, feats.grid,
                            detect_symmetry(feats.samples.points), GT_SETTINGS)
-    match = np.linalg.norm(got.positions[:, None] - ref.positions[None], axis=-1).argmin(axis=1)
-    assert [got.names[j] for j in range(len(got))] == [HUMANOID_TRUTH[ref.names[m]] for m in match]
+    parent = {got.names[c]: got.names[p] for p, c in got.bones}
+    # the tree has no clavicles: one is inserted between the chest and each upper arm
+    assert parent["LeftUpperArm"] == "LeftShoulder" and parent["LeftShoulder"] == "Chest"
+    found = got.without([got.index("LeftShoulder"), got.index("RightShoulder")])
+    match = np.linalg.norm(found.positions[:, None] - ref.positions[None], axis=-1).argmin(axis=1)
+    assert found.names == [HUMANOID_TRUTH[ref.names[m]] for m in match]
     assert got.names[got.root] == "Hips"
     assert got.positions[got.index("LeftHand"), 0] > 0.3  # the character's left is +x
-    parent = {got.names[c]: got.names[p] for p, c in got.bones}
-    assert parent["Spine"] == "Hips" and parent["LeftUpperLeg"] == "Hips" and parent["LeftUpperArm"] == "Chest"
+    assert parent["Spine"] == "Hips" and parent["LeftUpperLeg"] == "Hips"
 
 
 def test_generic_names_are_readable_unique_and_side_aware(humanoid):
@@ -91,8 +98,8 @@ def test_generic_names_are_readable_unique_and_side_aware(humanoid):
                            detect_symmetry(feats.samples.points), ExtractionSettings(**{**GT_SETTINGS.__dict__, "names": "generic"}))
     assert len(set(got.names)) == len(got.names)
     assert got.names[got.root] == "root"
-    assert {"l_arm_1", "l_arm_3", "r_arm_1", "l_leg_1", "r_leg_3", "head"} <= set(got.names), got.names
-    assert got.positions[got.index("l_arm_3"), 0] > 0.3  # left is +x
+    assert {"l_arm_1", "l_arm_2", "l_arm_end", "r_arm_1", "l_leg_1", "r_leg_end", "head"} <= set(got.names), got.names
+    assert got.positions[got.index("l_arm_end"), 0] > 0.3  # left is +x
     assert not any("_0" in n for n in got.names)  # no zero padding for importers to rewrite
 
 

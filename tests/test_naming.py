@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from volskel.skeleton.naming import HUMANOID_BONES, label_joints, name_joints, reroot
+from volskel.skeleton.naming import HUMANOID_BONES, HUMANOID_ENDS, label_joints, name_joints, reroot
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
 from naming import HUMANOID_PLANS, creature, humanoid_truth, mirror_of, true_part  # noqa: E402
@@ -39,18 +39,18 @@ def test_labels_are_right_or_unsure_on_every_body_plan(plan):
 def test_humanoids_get_the_humanoid_profile_and_its_true_bones(plan):
     for i in range(4):
         names, pos, parents, mirror, _ = labelled(plan, i)
-        got, new_parents = name_joints(pos, parents, pos[:, 0], mirror)
+        got, new_parents, new_pos = name_joints(pos, parents, pos[:, 0], mirror)
         right, checked = humanoid_truth(names, got)
         assert checked >= 17 and right == checked, (plan, i, [(a, b) for a, b in zip(names, got)])
         assert got[int(np.flatnonzero(new_parents < 0)[0])] == "Hips"
-        assert pos[got.index("LeftHand"), 0] > 0 > pos[got.index("RightHand"), 0]  # the character's left is +x
+        assert new_pos[got.index("LeftHand"), 0] > 0 > new_pos[got.index("RightHand"), 0]  # the character's left is +x
         assert set(got) & set(HUMANOID_BONES) >= {"Hips", "Spine", "Head", "LeftUpperArm", "LeftLowerArm",
                                                   "LeftHand", "LeftUpperLeg", "LeftLowerLeg", "LeftFoot"}
 
 
 def test_a_quadruped_is_not_named_as_a_humanoid_and_its_legs_are_front_and_back():
     names, pos, parents, mirror, _ = labelled("quadruped_long", 0)
-    got, new_parents = name_joints(pos, parents, pos[:, 0], mirror)
+    got, new_parents, _ = name_joints(pos, parents, pos[:, 0], mirror)
     assert not set(got) & set(HUMANOID_BONES)
     assert np.array_equal(new_parents, parents)
     for side, x in (("l", 1), ("r", -1)):
@@ -83,9 +83,9 @@ def test_names_mirror_exactly_and_survive_godot3s_renaming():
         pos = exactly_symmetric(names, pos)
         mirror = mirror_of(pos)
         for scheme in ("humanoid", "generic"):
-            got, _ = name_joints(pos, parents, pos[:, 0], mirror, scheme=scheme)
+            got, _, _ = name_joints(pos, parents, pos[:, 0], mirror, scheme=scheme)
             assert len(set(got)) == len(got)
-            generic = [n for n in got if n not in HUMANOID_BONES]
+            generic = [n for n in got if n not in HUMANOID_BONES + HUMANOID_ENDS]
             # Godot 3 snake-cases bone names, splits letters from digits and drops zero padding:
             # lowercase words and unpadded numbers between single underscores come through as they are
             assert all(GODOT3_FIXED_POINT.match(n) for n in generic), [n for n in generic if not GODOT3_FIXED_POINT.match(n)]
@@ -105,14 +105,14 @@ def test_an_unknown_shape_gets_neutral_names():
             pos.append([np.sin(a) * r, 0.3, np.cos(a) * r])
             parents.append(0 if r == 0.2 else len(pos) - 2)
     pos = np.array(pos)
-    got, _ = name_joints(pos, np.array(parents), pos[:, 0], side_tolerance=1e-9)
+    got, _, _ = name_joints(pos, np.array(parents), pos[:, 0], side_tolerance=1e-9)
     assert got[0] == "root"
     assert all("chain_" in n for n in got[1:]), got
 
 
 def test_generic_scheme_never_uses_humanoid_names_and_keeps_the_root():
     names, pos, parents, mirror, _ = labelled("humanoid", 0)
-    got, new_parents = name_joints(pos, parents, pos[:, 0], mirror, scheme="generic")
+    got, new_parents, _ = name_joints(pos, parents, pos[:, 0], mirror, scheme="generic")
     assert not set(got) & set(HUMANOID_BONES) and np.array_equal(new_parents, parents)
     assert {"l_arm_1", "r_arm_1", "l_leg_1", "r_leg_1", "head"} <= set(got)
 
@@ -121,3 +121,52 @@ def test_reroot_reverses_the_path_only():
     parents = np.array([-1, 0, 1, 2, 1, 0])
     new = reroot(parents, 3)
     assert new.tolist() == [1, 2, 3, -1, 1, 0]
+
+
+def posed_creature(plan, i, arms_down=0.0, stride=0.0, elbows=0.0):
+    """A generator's humanoid with its joints posed by forward kinematics: the upper arms turned
+    ``arms_down`` degrees down from the T-pose, the hips ``stride`` degrees forward and back, the
+    elbows bent ``elbows`` degrees forward."""
+    from scipy.spatial.transform import Rotation
+
+    from volskel.rig import Skeleton
+    from volskel.skin.pose import forward_kinematics, posed_joints
+
+    names, pos, parents = creature(plan, i)
+    s = Skeleton(names, pos, parents)
+    R = np.tile(np.eye(3), (len(s), 1, 1))
+    for side, sign in (("l", -1), ("r", 1)):
+        R[names.index(f"{side}_upperarm")] = Rotation.from_euler("z", sign * arms_down, degrees=True).as_matrix()
+        R[names.index(f"{side}_forearm")] = Rotation.from_euler("y", -sign * elbows, degrees=True).as_matrix()
+        R[names.index(f"{side}_leg_hip")] = Rotation.from_euler("x", sign * stride, degrees=True).as_matrix()
+    return names, posed_joints(s, forward_kinematics(s, R)), parents
+
+
+@pytest.mark.parametrize("pose", [dict(arms_down=40), dict(arms_down=60), dict(arms_down=60, elbows=50),
+                                  dict(arms_down=45, stride=15)], ids=["A-pose", "arms-down", "arms-forward", "stride"])
+def test_posed_humanoids_keep_the_profile_and_its_true_bones(pose):
+    for plan in ("humanoid", "robot_humanoid"):
+        for i in range(3):
+            names, pos, parents = posed_creature(plan, i, **pose)
+            # a posed character is not mirror-symmetric: extraction gives no mirror pairs, only the plane
+            got, new_parents, _ = name_joints(pos, parents, pos[:, 0], None, side_tolerance=0.01)
+            right, checked = humanoid_truth(names, got)
+            assert checked >= 17 and right == checked, (plan, i, [(a, b) for a, b in zip(names, got) if a != b])
+
+
+def test_a_humanoid_without_clavicles_gets_them_inserted_and_toes_at_the_ball_of_the_foot():
+    from volskel.rig import Skeleton
+
+    names, pos, parents = creature("humanoid", 0)
+    s = Skeleton(names, pos, parents).without([names.index("l_shoulder"), names.index("r_shoulder")])
+    got, new_parents, new_pos = name_joints(s.positions, s.parents, s.positions[:, 0], mirror_of(s.positions))
+    assert len(got) == len(s) + 4  # two clavicles, two toes
+    for side, x in (("Left", 1), ("Right", -1)):
+        sh, up, chest = got.index(side + "Shoulder"), got.index(side + "UpperArm"), got.index("UpperChest")
+        assert new_parents[up] == sh and new_parents[sh] == chest
+        assert 0 < x * new_pos[sh, 0] < x * new_pos[up, 0]  # between the midline and the shoulder
+        assert got[new_parents[got.index(side + "LowerArm")]] == side + "UpperArm"
+        toes, foot, tip = got.index(side + "Toes"), got.index(side + "Foot"), got.index(side + "Toes_end")
+        assert new_parents[toes] == foot and new_parents[tip] == toes
+        np.testing.assert_allclose(new_pos[toes], new_pos[foot] + 0.6 * (new_pos[tip] - new_pos[foot]))
+    Skeleton(got, new_pos, new_parents).validate()

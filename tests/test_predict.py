@@ -120,7 +120,11 @@ def test_names_option_and_bones_of_the_shipped_models_rig(tmp_path, run_cli, cap
     assert code == 0, err
     generic = read_rignet(tmp_path / "g.txt")
     assert not set(generic.names) & set(HUMANOID_BONES) and "root" in generic.names
-    assert len(generic) == len(skel)
+    # the same joints, but for the clavicles and toes the humanoid profile inserts where a tree lacks them
+    gap = np.linalg.norm(skel.positions[:, None] - generic.positions[None], axis=-1).min(axis=1)
+    added = {skel.names[j] for j in np.flatnonzero(gap > 1e-4)}
+    assert added <= {"LeftShoulder", "RightShoulder", "LeftToes", "RightToes"}
+    assert len(skel) == len(generic) + len(added)
     with pytest.raises(SystemExit) as stop:  # argparse's exit, as a process gets it
         run_cli("predict", example, "-o", tmp_path / "x.txt", "--names", "latin")
     err = capsys.readouterr().err

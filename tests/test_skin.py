@@ -3,7 +3,7 @@ import pytest
 import trimesh
 
 from rigs_util import validate_gltf
-from volskel.data.augment import pose
+from volskel.skin.pose import pose
 from volskel.data.synth.generate import generate_character
 from volskel.rig import Skeleton
 from volskel.skin import geodesic_weights, skin_mesh

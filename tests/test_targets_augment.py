@@ -3,7 +3,8 @@ import pytest
 import trimesh
 
 from rigs_util import biped
-from volskel.data.augment import augment, forward_kinematics, mirror_pairs, pose, random_rotations, self_intersection
+from volskel.data.augment import augment, mirror_pairs, random_rotations, self_intersection
+from volskel.skin.pose import forward_kinematics, pose
 from volskel.data.synth.generate import generate_character
 from volskel.data.targets import bone_map, granularity, joint_map
 from volskel.features.grid import grid_for_bounds

@@ -16,10 +16,16 @@ def cmd_eval(args) -> int:
     if not args.data:
         raise InputError("give a dataset folder (or --compare A.json B.json)")
     from ..eval.runner import BASELINES, REFERENCE, evaluate, markdown_table, write_report
+    from ..eval.skinning import SKIN_METHODS, evaluate_skinning, skin_table
     from ..io.dataset import RigDataset
 
     data = RigDataset(args.data)
-    methods = ["volskel", *BASELINES, REFERENCE] if args.method == "all" else args.method.split(",")
+    methods = [] if args.method == "none" else ["volskel", *BASELINES, REFERENCE] if args.method == "all" \
+        else args.method.split(",")
+    skin_methods = [] if args.skin == "none" else list(SKIN_METHODS) if args.skin == "all" else args.skin.split(",")
+    unknown = sorted(set(skin_methods) - set(SKIN_METHODS))
+    if unknown:
+        raise InputError(f"unknown skinning method {unknown[0]!r} (have: {', '.join(SKIN_METHODS)}, all, none)")
     predictor = None
     if any(m.startswith("volskel") for m in methods):
         from ..model.runtime import MANY_PASSES, Predictor
@@ -29,8 +35,13 @@ def cmd_eval(args) -> int:
     out = Path(args.out)
     results = evaluate(data, args.split, methods, out, predictor, args.granularity, args.timeout,
                        pictures=not args.no_pictures, names=names)
+    if skin_methods:
+        results["skinning"] = evaluate_skinning(data, args.split, skin_methods)
     write_report(results, out)
-    print(markdown_table(results))
+    if methods:
+        print(markdown_table(results))
+    if skin_methods:
+        print(skin_table(results["skinning"]))
     print(f"wrote {out / 'results.json'}, {out / 'results.md'}, the rigs in {out}/<method>/pred"
           + ("" if args.no_pictures else f" and pictures in {out}/<method>/png"))
     return 0
@@ -43,12 +54,17 @@ def register(sub, common) -> None:
     p = sub.add_parser("eval", parents=[common], help="evaluate volskel and baselines on a dataset",
                        description="Run methods (volskel, mcf, thinning, volskel-euclidean, reference) on every model "
                                    "of a RigNet-layout dataset, score them (joint metrics and the topology metrics "
-                                   "bone out, bad bones, detour), write results.json, results.md and pictures.")
+                                   "bone out, bad bones, detour), score skin weights on the reference skeleton "
+                                   "against the artists' (--skin), write results.json, results.md and pictures.")
     p.add_argument("data", nargs="?", help="dataset folder (obj/, rig_info/)")
     p.add_argument("--split", default="test", help="split to evaluate (default test; 'all' for every model)")
     p.add_argument("--method", default="volskel",
                    help="volskel, mcf, thinning, volskel-euclidean, reference (the reference rig itself: its own "
-                        "bone out and bad bones), a comma list, or all")
+                        "bone out and bad bones), a comma list, all, or none")
+    p.add_argument("--skin", default="volskel,bone-heat",
+                   help="skinning methods scored on the reference skeleton: volskel, bone-heat (Blender's automatic "
+                        "weights; skipped with a note when blender is not installed), reference (the artists' own "
+                        "weights), a comma list, all, or none (default volskel,bone-heat)")
     p.add_argument("--out", default="eval_out", help="output folder")
     p.add_argument("--weights", help="model for the volskel methods (default: the shipped one)")
     p.add_argument("--backend", choices=BACKENDS, default="auto", help=BACKEND_HELP)

@@ -6,19 +6,24 @@ import json
 from pathlib import Path
 
 
-def score_predictions(data, pred_dir: Path, split: str | None = None, progress=True, bones: bool = False) -> dict:
+def score_predictions(data, pred_dir: Path, split: str | None = None, progress=True, bones: bool = False,
+                      skin: bool = False) -> dict:
     """Score ``pred_dir/<id>.txt`` for every model of the RigDataset ``data`` (or one split).
 
     Returns {"mean": {metric: value}, "per_category": {category: {metric: value, "count"}},
     "per_model": {id: {...}}, "failures": [{"id", "reason"}], "reference": {"bone_out", "bad_bones"}
     (the reference rigs' own means)}; a missing or unreadable prediction is a failure scored with
     the worst values. With ``bones``, each model's row also lists its bad bones and detours
-    (:func:`flagged_bones`) under "bones".
+    (:func:`flagged_bones`) under "bones". A prediction with skin lines gets "stretch" (its own
+    weights under the skinning metrics' random poses; the mean under "stretch"). With ``skin``,
+    "skinning" holds volskel's weights on the reference skeletons against the artists'
+    (:func:`volskel.eval.skinning.evaluate_skinning`).
     """
     import numpy as np
 
     from ..errors import VolskelError
     from ..eval.metrics import METRICS, RigScore, bones_outside, score_rig
+    from ..eval.skinning import evaluate_skinning
     from ..io.rignet import read_rignet
     from ..util import progress as bar
 
@@ -33,9 +38,11 @@ def score_predictions(data, pred_dir: Path, split: str | None = None, progress=T
             continue
         p = pred_dir / f"{model_id}.txt"
         try:
-            pred = read_rignet(p)
+            pred = read_rignet(p, n_vertices=len(mesh.vertices))
             s = score_rig(pred, ref, mesh.vertices, mesh.faces)
             row = s.to_dict() | {"joints_pred": len(pred), "joints_ref": len(ref)}
+            if pred.weights is not None and pred.weights.nnz:  # its own weights: no reference to compare
+                row["stretch"] = posed_stretch(pred, mesh.vertices, mesh.faces)
             if bones:
                 row["bones"] = flagged_bones(pred, ref, mesh.vertices, mesh.faces)
         except VolskelError as exc:
@@ -45,6 +52,7 @@ def score_predictions(data, pred_dir: Path, split: str | None = None, progress=T
         row["ref_bone_out"], row["ref_bad_bones"] = bones_outside(ref, mesh.vertices, mesh.faces)
         per_model[model_id] = row
     rows = list(per_model.values())
+    stretched = [r["stretch"] for r in rows if "stretch" in r]
     mean = lambda rs, keys: {k: float(np.mean([r[k] for r in rs])) if rs else None for k in keys}  # noqa: E731
     cats = sorted({r["category"] for r in rows})
     return {"mean": mean(rows, METRICS),
@@ -52,7 +60,20 @@ def score_predictions(data, pred_dir: Path, split: str | None = None, progress=T
                              | {"count": sum(r["category"] == c for r in rows)} for c in cats},
             "reference": {k: v for k, v in zip(("bone_out", "bad_bones"),
                                                 mean(rows, ("ref_bone_out", "ref_bad_bones")).values())},
-            "per_model": per_model, "failures": failures, "broken_references": broken, "count": len(per_model)}
+            "per_model": per_model, "failures": failures, "broken_references": broken, "count": len(per_model),
+            "stretch": float(np.mean(stretched)) if stretched else None,
+            "skinning": evaluate_skinning(data, split, ["volskel"], show_progress=progress) if skin else None}
+
+
+def posed_stretch(skel, vertices, faces) -> float:
+    """Share of edges stretched > 2x by the skinning metrics' random poses of a rig's own weights."""
+    import numpy as np
+
+    from ..eval.metrics import edge_stretch, random_pose_transforms
+    from ..skin.pose import linear_blend
+
+    v = np.asarray(vertices, dtype=np.float64)
+    return edge_stretch(v, faces, linear_blend(v, skel.weights, random_pose_transforms(skel), fallback=skel.root))
 
 
 def flagged_bones(pred, ref, vertices, faces) -> list[dict]:
@@ -136,8 +157,14 @@ def cmd_score(args) -> int:
     pred_dir = resolve(args.pred_dir)
     if not pred_dir.is_dir():
         raise InputError(f"no such folder: {pred_dir}")
-    result = score_predictions(data, pred_dir, args.split, bones=args.bones)
+    result = score_predictions(data, pred_dir, args.split, bones=args.bones, skin=args.skin)
     print(format_table(result, per_model=not args.quiet))
+    if result["stretch"] is not None:
+        print(f"predicted weights: {100 * result['stretch']:.2f}% of edges stretched > 2x under random poses")
+    if result["skinning"]:
+        from ..eval.skinning import skin_table
+
+        print(skin_table(result["skinning"]))
     if args.bones:
         print(format_bones(result))
     if args.json:
@@ -161,4 +188,7 @@ def register(sub, common) -> None:
     p.add_argument("-q", "--quiet", action="store_true", help="print only the mean row")
     p.add_argument("--bones", action="store_true",
                    help="also list each model's bad bones and detours by joint names (and in --json)")
+    p.add_argument("--skin", action="store_true",
+                   help="also score volskel's skin weights on the reference skeletons against the artists' "
+                        "(influence precision/recall, L1, deformation under random poses, stretch, bleed)")
     p.set_defaults(func=cmd_score)

@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import igl
 import numpy as np
-import scipy.sparse as sp
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from ..rig import Skeleton
+from ..skin.pose import pose
 
 #: Angle range of the random joint rotations (degrees).
 POSE_ANGLES = (30.0, 50.0)
@@ -60,46 +60,6 @@ def random_rotations(skel: Skeleton, rng: np.random.Generator, fraction: float =
             sign = 1.0 if rng.random() < 0.5 else -1.0
             R[j] = Rotation.from_rotvec([sign * np.radians(rng.uniform(*angles)), 0.0, 0.0]).as_matrix()
     return R
-
-
-def forward_kinematics(skel: Skeleton, local_rotations: np.ndarray) -> np.ndarray:
-    """(J,4,4) world transforms: joint j rotates its subtree about its rest position by
-    ``local_rotations[j]`` (3,3), composed down the tree."""
-    J = len(skel)
-    G = np.zeros((J, 4, 4))
-    for j in skel.depth_first():
-        p = skel.positions[j]
-        L = np.eye(4)
-        L[:3, :3] = local_rotations[j]
-        L[:3, 3] = p - local_rotations[j] @ p
-        G[j] = (G[skel.parents[j]] @ L) if skel.parents[j] >= 0 else L
-    return G
-
-
-def pose(vertices: np.ndarray, skel: Skeleton, local_rotations: np.ndarray) -> tuple[np.ndarray, Skeleton]:
-    """Linear blend skinning: posed (V,3) vertices and the posed skeleton (same weights).
-
-    A joint moves with its parent's transform; a vertex with weights w_j moves to Σ w_j G_j v.
-    Vertices without weight follow the root."""
-    if skel.weights is None:
-        raise ValueError("posing needs skin weights")
-    G = forward_kinematics(skel, local_rotations)
-    W = sp.csr_matrix(skel.weights)[: len(vertices)]
-    if W.shape[0] < len(vertices):
-        W = sp.vstack([W, sp.csr_matrix((len(vertices) - W.shape[0], len(skel)))]).tocsr()
-    total = np.asarray(W.sum(axis=1)).ravel()
-    vh = np.c_[vertices, np.ones(len(vertices))]
-    out = np.zeros((len(vertices), 3))
-    for j in np.unique(W.indices):
-        col = W[:, j].toarray().ravel()
-        nz = col > 0
-        out[nz] += col[nz, None] * (vh[nz] @ G[j].T)[:, :3]
-    free = total <= 0
-    out[free] = (vh[free] @ G[skel.root].T)[:, :3]
-    out[~free] /= total[~free, None]
-    new_pos = np.array([(G[p] @ np.r_[skel.positions[j], 1.0])[:3] if p >= 0 else (G[j] @ np.r_[skel.positions[j], 1.0])[:3]
-                        for j, p in enumerate(skel.parents)])
-    return out, Skeleton(skel.names, new_pos, skel.parents, skel.weights)
 
 
 def self_intersection(vertices: np.ndarray, faces: np.ndarray, samples: int = 3000, seed: int = 0) -> float:

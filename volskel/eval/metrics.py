@@ -306,3 +306,138 @@ def score_rig(pred: Skeleton, ref: Skeleton, ref_vertices: np.ndarray, ref_faces
     bone_out, bad_bones = bones_outside(pred, v, ref_faces)
     return RigScore(cd_j2j(pred, ref, scale), cd_j2b(pred, ref, scale), cd_b2b(pred, ref, scale),
                     mr_pred, mr_ref, iou, prec, rec, bone_out, bad_bones, detour_rate(pred, ref, scale))
+
+
+# ---- skin weights: the reference skeleton as input, so only the weights differ ----
+
+#: An influence counts when its weight exceeds this (precision and recall of influences).
+INFLUENCE_WEIGHT = 0.01
+#: Random poses of the deformation error and the stretch share: every joint turned about a random
+#: axis by up to this many degrees, ``SKIN_POSES`` of them from ``SKIN_POSE_SEED``.
+SKIN_POSE_DEGREES = 30.0
+SKIN_POSES = 10
+SKIN_POSE_SEED = 0
+#: An edge is stretched when a pose makes it longer than this many times its rest length.
+STRETCH_FACTOR = 2.0
+#: Bleed: weight above BLEED_WEIGHT on a joint BLEED_HOPS or more tree hops from every joint
+#: the reference weights the vertex to.
+BLEED_WEIGHT = 0.1
+BLEED_HOPS = 3
+#: Limb bleed: a vertex the reference puts mostly on an arm (> 0.5) with more than HAND_LEG
+#: weight on a leg; a vertex with no reference arm weight (< 0.05, i.e. not the armpit's blend)
+#: with more than TORSO_ARM weight on an arm.
+HAND_LEG = 0.1
+TORSO_ARM = 0.2
+SKIN_METRICS = ("skin_prec", "skin_rec", "skin_l1", "deform_mean", "deform_max", "stretch", "bleed",
+                "hand_leg", "torso_arm", "unweighted", "influences", "top_weight")
+SKIN_WORST = {"skin_prec": 0.0, "skin_rec": 0.0, "skin_l1": 2.0, "deform_mean": 1.0, "deform_max": 1.0, "stretch": 1.0,
+              "bleed": 1.0, "hand_leg": 1.0, "torso_arm": 1.0, "unweighted": 1.0, "influences": 0.0, "top_weight": 0.0}
+
+
+def tree_hops(skel: Skeleton) -> np.ndarray:
+    """(J,J) number of bones between every two joints."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import shortest_path
+
+    b = skel.bones
+    g = coo_matrix((np.ones(len(b)), (b[:, 0], b[:, 1])), shape=(len(skel),) * 2)
+    return shortest_path(g.tocsr(), directed=False, unweighted=True)
+
+
+def _rows(weights, n_vertices: int) -> np.ndarray:
+    """(V,J) dense weights normalized per row (rows without weight stay zero)."""
+    W = np.asarray(weights.todense() if hasattr(weights, "todense") else weights, dtype=np.float64)[:n_vertices]
+    total = W.sum(axis=1, keepdims=True)
+    return np.divide(W, total, out=np.zeros_like(W), where=total > 0)
+
+
+def edge_stretch(vertices: np.ndarray, faces: np.ndarray, posed: np.ndarray, factor: float = STRETCH_FACTOR) -> float:
+    """Share of the mesh's edges (of non-zero rest length) that (P,V,3) ``posed`` copies make
+    longer than ``factor`` × their rest length, over all poses together."""
+    f = np.asarray(faces, dtype=np.int64)
+    e = np.unique(np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1), axis=0)
+    rest = np.linalg.norm(vertices[e[:, 0]] - vertices[e[:, 1]], axis=1)
+    e, rest = e[rest > 0], rest[rest > 0]
+    if not len(e):
+        return 0.0
+    now = np.linalg.norm(posed[:, e[:, 0]] - posed[:, e[:, 1]], axis=-1)
+    return float(np.mean(now > factor * rest))
+
+
+def random_pose_transforms(skel: Skeleton, n_poses: int = SKIN_POSES, degrees: float = SKIN_POSE_DEGREES,
+                           seed: int = SKIN_POSE_SEED) -> np.ndarray:
+    """(P,J,4,4) world transforms of the skinning metrics' fixed random poses."""
+    from ..skin.pose import forward_kinematics, random_local_rotations
+
+    R = random_local_rotations(len(skel), n_poses, degrees, seed)
+    return np.stack([forward_kinematics(skel, r) for r in R])
+
+
+def limb_joints(skel: Skeleton) -> tuple[np.ndarray, np.ndarray]:
+    """(J,) bool masks of the arm and leg joints of a rig in the canonical frame (+y up, +x the
+    character's left), by :func:`volskel.skeleton.naming.label_joints` with the joints' mirror
+    pairs; all False where it finds no arms or legs. The arm starts at the upper arm: the first
+    joint of an arm of four or more joints is its clavicle, which artists weight to the chest."""
+    from ..skeleton.naming import label_joints
+
+    p = skel.positions
+    size = max(float(np.ptp(p, axis=0).max()), 1e-12)
+    mid = 0.5 * (p[:, 0].min() + p[:, 0].max())
+    d, k = cKDTree(p).query(p * [-1.0, 1.0, 1.0] + [2 * mid, 0, 0])
+    pair = np.where(d < 0.03 * size, k, np.arange(len(p)))
+    mirror = np.where(pair[pair] == np.arange(len(p)), pair, np.arange(len(p)))
+    parts = label_joints(p, skel.parents, p[:, 0] - mid, mirror)
+    label = np.asarray(parts.label)
+    arm = label == "arm"
+    for first, _, members in parts.limbs:  # a clavicle (an arm of 4+ joints' first) belongs to the torso
+        if label[first] == "arm" and len(members) >= 4:
+            arm[first] = False
+    return arm, label == "leg"
+
+
+def skin_scores(weights, ref_weights, skel: Skeleton, vertices: np.ndarray, faces: np.ndarray,
+                transforms: np.ndarray | None = None) -> dict:
+    """Skin weights against the reference's on one skeleton: (V,J) ``weights`` (a method's, sparse
+    or dense; an all-zero row is an unweighted vertex) and ``ref_weights`` (the artist's), the
+    skeleton in the mesh's frame, (V,3) vertices and (F,3) faces.
+
+    Returns {skin_prec, skin_rec (influences above INFLUENCE_WEIGHT, per vertex, averaged over
+    weighted vertices), skin_l1 (mean per-vertex L1 of the weight rows, 0..2), deform_mean,
+    deform_max (vertex distance between the two skinnings under the fixed random poses, / the
+    longest bbox side), stretch and stretch_ref (edges stretched > 2x under those poses, by the
+    method's and by the reference weights), bleed, hand_leg, torso_arm (shares of vertices, see
+    the constants; hand_leg and torso_arm None on a rig without arms and legs), unweighted (share
+    of vertices), influences (mean count), top_weight (mean largest weight)}."""
+    from ..skin.pose import linear_blend
+
+    v = np.asarray(vertices, dtype=np.float64)
+    V = len(v)
+    W, R = _rows(weights, V), _rows(ref_weights, V)
+    scale = max(model_scale(v, faces), 1e-300)
+    on, ref_on = W > INFLUENCE_WEIGHT, R > INFLUENCE_WEIGHT
+    both = (on & ref_on).sum(axis=1)
+    weighted, ref_weighted = on.any(axis=1), ref_on.any(axis=1)
+    prec = float(np.mean(both[weighted] / on[weighted].sum(axis=1))) if weighted.any() else 0.0
+    rec = float(np.mean(both[ref_weighted] / ref_on[ref_weighted].sum(axis=1))) if ref_weighted.any() else 0.0
+    G = random_pose_transforms(skel) if transforms is None else transforms
+    posed = linear_blend(v, W, G, fallback=skel.root)
+    posed_ref = linear_blend(v, R, G, fallback=skel.root)
+    gap = np.linalg.norm(posed - posed_ref, axis=-1) / scale
+    hops = tree_hops(skel)
+    # hops from each vertex's nearest reference influence to every joint: min over its influences
+    near = np.full((V, len(skel)), np.inf)
+    rows, cols = np.nonzero(ref_on)
+    np.minimum.at(near, rows, hops[cols])
+    bleed = ((W > BLEED_WEIGHT) & (near >= BLEED_HOPS)).any(axis=1) & ref_weighted
+    arm, leg = limb_joints(skel)
+    hand_leg = torso_arm = None
+    if arm.any() and leg.any():
+        ref_arm = R[:, arm].sum(axis=1)
+        hand_leg = float(np.mean((ref_arm > 0.5) & (W[:, leg].sum(axis=1) > HAND_LEG)))
+        torso_arm = float(np.mean((ref_arm < 0.05) & ref_weighted & (W[:, arm].sum(axis=1) > TORSO_ARM)))
+    return {"skin_prec": prec, "skin_rec": rec, "skin_l1": float(np.abs(W - R).sum(axis=1).mean()),
+            "deform_mean": float(gap.mean()), "deform_max": float(gap.max()),
+            "stretch": edge_stretch(v, faces, posed), "stretch_ref": edge_stretch(v, faces, posed_ref),
+            "bleed": float(bleed.mean()), "hand_leg": hand_leg, "torso_arm": torso_arm,
+            "unweighted": float(np.mean(~W.any(axis=1))), "influences": float(on.sum(axis=1).mean()),
+            "top_weight": float(W.max(axis=1).mean())}

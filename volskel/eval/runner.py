@@ -170,11 +170,17 @@ def compare_table(paths: list[str]) -> str:
 
 def write_report(results: dict, out: Path) -> None:
     write_text_atomic(out / "results.json", json.dumps(results, indent=1))
-    md = [f"# Evaluation on {results['dataset']} ({results['split'] or 'all'} split)", "",
-          "Means over models; distances in % of the reference bounding box's longest side, rates in %.", "",
-          markdown_table(results), "", "Medians:", "", markdown_table(results, "median"), "",
-          "CD-J2J per category:", "", category_table(results), "", "MR-ref per category:", "",
-          category_table(results, "mr_ref"), "", "Bad bones per category:", "", category_table(results, "bad_bones"), ""]
+    md = [f"# Evaluation on {results['dataset']} ({results['split'] or 'all'} split)", ""]
+    if results["methods"]:
+        md += ["Means over models; distances in % of the reference bounding box's longest side, rates in %.", "",
+               markdown_table(results), "", "Medians:", "", markdown_table(results, "median"), "",
+               "CD-J2J per category:", "", category_table(results), "", "MR-ref per category:", "",
+               category_table(results, "mr_ref"), "", "Bad bones per category:", "", category_table(results, "bad_bones"),
+               ""]
+    if results.get("skinning"):
+        from .skinning import skin_report
+
+        md += skin_report(results["skinning"])
     for name, r in results["methods"].items():
         if r["failures"]:
             md.append(f"Failures of {name}: " + ", ".join(f"{x['id']} ({x['reason']})" for x in r["failures"]))

@@ -151,7 +151,7 @@ def extract_skeleton(joint_prob: np.ndarray, bone_prob: np.ndarray, mask: np.nda
         pos = centre_joints(pos, parents, shape, s.refine_shift * grid.voxel_size)
         if symmetric:
             pos = _resymmetrize(pos, mirror, plane)
-    names, parents = name_joints(pos, parents, plane.side(pos) if plane is not None else pos[:, 0],
+    names, parents, pos = name_joints(pos, parents, plane.side(pos) if plane is not None else pos[:, 0],
                                  mirror if symmetric else None, side_tolerance=0.5 * grid.voxel_size,
                                  scheme=s.names)
     return depth_first_order(Skeleton(names, pos, parents)).validate()

@@ -37,7 +37,7 @@ import numpy as np
 
 from ..rig import main_children
 
-GROUND = 0.06
+GROUND = 0.12
 LEG_DROP = 0.08
 ARM_RISE = 0.1
 ARM_UP = 0.7
@@ -56,6 +56,8 @@ HUMANOID_BONES = ("Hips", "Spine", "Chest", "UpperChest", "Neck", "Head",
                   "RightShoulder", "RightUpperArm", "RightLowerArm", "RightHand",
                   "LeftUpperLeg", "LeftLowerLeg", "LeftFoot", "LeftToes",
                   "RightUpperLeg", "RightLowerLeg", "RightFoot", "RightToes")
+#: The profile's tip markers past the head, the hands and the toes: no weight, by convention.
+HUMANOID_ENDS = ("Head_end", "LeftHand_end", "RightHand_end", "LeftToes_end", "RightToes_end")
 
 
 @dataclass
@@ -244,18 +246,26 @@ def _main_chain(main: np.ndarray, first: int) -> list[int]:
     return chain
 
 
-#: Where along an arm's main chain (arc length from its first joint, 0..1) the shoulder joint,
-#: the elbow and the wrist lie on a human (clavicle ~0.2, upper arm ~0.35, forearm ~0.3, hand).
-ARM_JOINTS_AT = (0.2, 0.55, 0.85)
+#: Where the shoulder joint, the elbow and the wrist lie along an arm, as fractions of the arc
+#: length from the chest joint on the midline it hangs from to the hand's end: between a human's
+#: (0.19, 0.52, 0.80) and the synthetic humanoids' (0.3, 0.6, 0.88). Measured from the midline,
+#: so an arm whose tree starts at the clavicle and one that starts at the shoulder read alike.
+ARM_JOINTS_AT = (0.24, 0.56, 0.84)
+#: Where an inserted clavicle sits between the chest joint and the upper arm.
+CLAVICLE_AT = 0.35
+#: Where inserted toes (the ball of the foot) sit between the ankle and the toe tip.
+TOES_AT = 0.6
 
 
-def _arm_joints(pos: np.ndarray, chain: list[int], kids: list[list[int]]) -> tuple[int, int, int] | None:
+def _arm_joints(pos: np.ndarray, chain: list[int], kids: list[list[int]], attach: int) -> tuple[int, int, int] | None:
     """Indices in ``chain`` of the upper arm, forearm and hand joints: the increasing triple
-    nearest :data:`ARM_JOINTS_AT` by arc length, the hand being the first joint past the elbow
-    where the chain branches (fingers) if there is one. None for a chain of fewer than 3 joints."""
+    nearest :data:`ARM_JOINTS_AT` by arc length from the chest joint ``attach``, the hand being
+    the first joint past the elbow where the chain branches (fingers) if there is one. None for a
+    chain of fewer than 3 joints."""
     if len(chain) < 3:
         return None
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pos[chain], axis=0), axis=1))])
+    path = pos[[attach] + chain]
+    arc = np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))
     triples = np.array(list(itertools.combinations(range(len(chain)), 3)))
     branching = [i for i in range(2, len(chain)) if len(kids[chain[i]]) > 1]
     if branching:
@@ -267,10 +277,27 @@ def _arm_joints(pos: np.ndarray, chain: list[int], kids: list[list[int]]) -> tup
     return tuple(int(x) for x in triples[int(np.argmin(cost))])
 
 
-def humanoid_bones(parts: BodyParts, positions: np.ndarray, parents: np.ndarray) -> dict[int, str] | None:
-    """{joint: humanoid bone name} when the rig is a humanoid (two legs hanging from one hips
-    joint, two arms from one chest joint above it on the way to the head), else None. The
-    mapping assumes the tree re-rooted at the hips (:func:`reroot`)."""
+@dataclass
+class Inserted:
+    """A joint the humanoid profile needs and the tree lacks: ``name`` at ``position`` (3,),
+    between ``parent`` and ``child`` (indices of existing joints)."""
+
+    name: str
+    position: np.ndarray
+    parent: int
+    child: int
+
+
+def humanoid_bones(parts: BodyParts, positions: np.ndarray, parents: np.ndarray
+                   ) -> tuple[dict[int, str], list[Inserted]] | None:
+    """({joint: humanoid bone name}, the joints to insert) when the rig is a humanoid (two legs
+    hanging from one hips joint, two arms from one chest joint above it on the way to the head),
+    else None. The mapping assumes the tree re-rooted at the hips (:func:`reroot`). The joints
+    are the anatomical ones: LowerArm at the elbow, Hand at the wrist, LowerLeg at the knee, Foot
+    at the ankle, Toes at the ball of the foot; a leaf past the hand, the toes or the head is its
+    end marker (``LeftHand_end``, ``LeftToes_end``, ``Head_end``). A clavicle (``LeftShoulder``)
+    missing between the chest and the upper arm, and toes missing between the ankle and the toe
+    tip, are to be inserted."""
     pos = np.asarray(positions, dtype=np.float64)
     kinds = [parts.label[first] for first, _, _ in parts.limbs]
     legs = [k for k, t in enumerate(kinds) if t == "leg"]
@@ -288,6 +315,7 @@ def humanoid_bones(parts: BodyParts, positions: np.ndarray, parents: np.ndarray)
     if chest == hips or chest not in axis:
         return None
     bones = {hips: "Hips"}
+    inserted: list[Inserted] = []
     spine = axis[1: axis.index(chest) + 1]
     if len(spine) >= 1:
         bones[spine[0]] = "Spine"
@@ -298,7 +326,10 @@ def humanoid_bones(parts: BodyParts, positions: np.ndarray, parents: np.ndarray)
     neck = axis[axis.index(chest) + 1:]
     if len(neck) >= 3:
         bones[neck[0]] = "Neck"
-    bones[neck[-2] if len(neck) >= 2 else neck[-1]] = "Head"
+    if len(neck) >= 2:
+        bones[neck[-2]], bones[neck[-1]] = "Head", "Head_end"
+    else:
+        bones[neck[-1]] = "Head"
     kids = _children(parents)
     main = main_children(pos, parents)
     for k in arms + legs:
@@ -306,22 +337,52 @@ def humanoid_bones(parts: BodyParts, positions: np.ndarray, parents: np.ndarray)
         chain = _main_chain(main, first)
         side = "Left" if parts.side[first] == "l" else "Right"
         if k in arms:
-            at = _arm_joints(pos, chain, kids)
+            at = _arm_joints(pos, chain, kids, attach)
             if at is None:
                 return None
             named = dict(zip(at, ("UpperArm", "LowerArm", "Hand")))
             if at[0] >= 1:
                 named[at[0] - 1] = "Shoulder"
+            else:
+                up = chain[at[0]]
+                inserted.append(Inserted(side + "Shoulder", pos[attach] + CLAVICLE_AT * (pos[up] - pos[attach]),
+                                         attach, up))
+            end = at[2]
         else:  # the foot is the first joint where the leg reaches the ground
             y = pos[chain, 1]
             low = np.flatnonzero(y - y.min() <= 0.15 * (y[0] - y.min()))
             if not len(low) or low[0] < 2:
                 return None
-            named = dict(zip(range(low[0] - 2, low[0] + 2), ("UpperLeg", "LowerLeg", "Foot", "Toes")))
+            named = dict(zip(range(low[0] - 2, low[0] + 1), ("UpperLeg", "LowerLeg", "Foot")))
+            foot = low[0]
+            if foot + 2 < len(chain):
+                named[foot + 1] = "Toes"
+                end = foot + 1
+            elif foot + 1 < len(chain):  # the foot's one child is the toe tip: toes go between
+                tip = chain[foot + 1]
+                inserted.append(Inserted(side + "Toes", pos[chain[foot]] + TOES_AT * (pos[tip] - pos[chain[foot]]),
+                                         chain[foot], tip))
+                named[foot + 1] = "Toes_end"
+                end = None
+            else:
+                end = None
+        if end is not None and end + 2 == len(chain) and len(kids[chain[end]]) == 1 and not kids[chain[-1]]:
+            named[end + 1] = named[end] + "_end"  # the hand's or the toes' one child, a tip: its marker
         for i, name in named.items():
             if i < len(chain):
                 bones[chain[i]] = side + name
-    return bones
+    return bones, inserted
+
+
+def insert_joints(positions: np.ndarray, parents: np.ndarray, inserted: list[Inserted]
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """(J+K,3) positions and (J+K,) parents with ``inserted`` joints appended, each between its
+    parent and child."""
+    pos = np.concatenate([positions, [i.position for i in inserted]]) if inserted else np.asarray(positions)
+    par = np.concatenate([parents, [i.parent for i in inserted]]) if inserted else np.asarray(parents)
+    for k, i in enumerate(inserted):
+        par[i.child] = len(positions) + k
+    return pos, par.astype(np.int64)
 
 
 def _letters(n: int, i: int) -> str:
@@ -329,12 +390,15 @@ def _letters(n: int, i: int) -> str:
 
 
 def name_joints(positions: np.ndarray, parents: np.ndarray, side: np.ndarray, mirror: np.ndarray | None = None,
-                side_tolerance: float = 0.0, scheme: str = "humanoid") -> tuple[list[str], np.ndarray]:
-    """Names for a rig (arguments as :func:`label_joints`) and its (J,) parents, re-rooted at
-    the hips when humanoid names are given. ``scheme``: "humanoid" (humanoid names when the rig
-    is a humanoid, the generic ones otherwise) or "generic" (``root``, ``spine_2``, ``neck_1``,
-    ``head``, ``head_end``, ``l_arm_3``, ``r_leg_front_2``, ``tail_4``, ``l_arm_branch_1_2``,
-    neutral ``chain_2_1``)."""
+                side_tolerance: float = 0.0, scheme: str = "humanoid") -> tuple[list[str], np.ndarray, np.ndarray]:
+    """Names for a rig (arguments as :func:`label_joints`), its parents and positions: (J',)
+    names, (J',) parents re-rooted at the hips when humanoid names are given, (J',3) positions,
+    where J' - J joints the humanoid profile needs were appended (a clavicle, the toes; see
+    :func:`humanoid_bones`). ``scheme``: "humanoid" (humanoid names when the rig is a humanoid,
+    the generic ones otherwise) or "generic" (``root``, ``spine_2``, ``neck_1``, ``head``,
+    ``head_end``, ``l_arm_3``, ``l_arm_end``, ``r_leg_front_2``, ``tail_4``, ``tail_end``,
+    ``l_arm_branch_1_2``, neutral ``chain_2_1``). A leaf at the end of a limb's or a tail's main
+    chain is its tip marker, named ``*_end``: skinning gives such joints no weight."""
     if scheme not in ("humanoid", "generic"):
         raise ValueError(f"unknown naming scheme {scheme!r}")
     pos = np.asarray(positions, dtype=np.float64)
@@ -348,6 +412,7 @@ def name_joints(positions: np.ndarray, parents: np.ndarray, side: np.ndarray, mi
         human = humanoid_bones(parts, pos, candidate)
         if human is not None:
             parents = candidate
+            human, inserted = human
     kids = _children(parents)
     main = main_children(pos, parents)
     root = int(np.flatnonzero(parents < 0)[0])
@@ -376,7 +441,7 @@ def name_joints(positions: np.ndarray, parents: np.ndarray, side: np.ndarray, mi
             continue
         if parts.limb[j] < 0:
             if j in tail_of:
-                names[j] = number(tail_of[j])
+                names[j] = f"{tail_of[j]}_end" if not kids[j] else number(tail_of[j])
             elif label[j] in ("torso", "head"):
                 names[j] = number("spine" if label[j] == "torso" else "neck")
             else:  # a neutral run of core joints: one number per run
@@ -399,7 +464,7 @@ def name_joints(positions: np.ndarray, parents: np.ndarray, side: np.ndarray, mi
             else:
                 base = f"{s}_{kind}" + (("_front", "_back")[i] if front_back else _letters(len(members), i))
             for n, j in enumerate(_main_chain(main, first)):
-                names[j] = f"{base}_{n + 1}"
+                names[j] = f"{base}_{n + 1}" if kids[j] or n == 0 else f"{base}_end"
             branch: dict[int, str] = {}
             for j in _depth_first(kids, first):
                 if not names[j]:  # off the main chain: a branch (a finger, a toe) of its own
@@ -424,7 +489,10 @@ def name_joints(positions: np.ndarray, parents: np.ndarray, side: np.ndarray, mi
             n += 1
             names[j] = f"{base}_dup_{n}"
         seen.add(names[j])
-    return names, parents
+    if human is not None and inserted:
+        names += [i.name for i in inserted]
+        pos, parents = insert_joints(pos, parents, inserted)
+    return names, parents, pos
 
 
 def _depth_first(kids: list[list[int]], root: int) -> list[int]:

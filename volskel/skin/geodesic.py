@@ -1,14 +1,18 @@
-"""Geodesic voxel binding: weights fall off with the distance from each bone measured through
-the character's interior voxels, so an arm never pulls the torso beside it.
+"""Geodesic voxel binding: weights fall off with the distance from each joint's bones measured
+through the character's interior voxels, so an arm never pulls the torso beside it.
 
-For every joint that moves geometry (it has children) the voxels along its bones seed a fast
-marching travel-time field (scikit-fmm): speed 1 inside the shape, ``outside_speed`` outside,
-so parts disconnected from the body still bind to their nearest bone, at a penalty. Weights are
-(1 / distance)^falloff, at most 4 per vertex, smoothed over the surface a few times, renormalized.
+Every joint owns geometry as artists weight it (:func:`bone_seeds`): its bones to its children,
+or for a leaf what lies beyond it (the hand at the wrist, the head); end markers own nothing.
+Those voxels seed a fast marching travel-time field (scikit-fmm): speed 1 inside the shape,
+``outside_speed`` outside, so parts disconnected from the body still bind to their nearest bone,
+at a penalty. Weights are (1 / distance)^falloff (sharp: a blend only where two joints' parts
+meet), kept to joints near the vertex's strongest one in the tree, at most 4 per vertex, smoothed
+over the surface, renormalized.
 """
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,7 +21,7 @@ import skfmm
 
 from ..arrays import unique_rows
 from ..errors import InputError
-from ..eval.metrics import sample_bones
+from ..eval.metrics import tree_hops
 from ..features.grid import grid_for_bounds, trilinear
 from ..features.sdf import solid_voxels
 from ..io.mesh import TriangleMesh
@@ -31,16 +35,19 @@ MAX_GRID = 64
 @dataclass
 class SkinSettings:
     """falloff: exponent of 1/d; max_influences: joints per vertex; smooth_iterations and
-    smooth_amount: Laplacian smoothing over the surface; outside_speed: travel speed through
+    smooth_amount: Laplacian smoothing over the surface; max_hops: a vertex's joints lie
+    at most this many bones from its strongest one (touching parts, crossed hands, do not
+    share it); outside_speed: travel speed through
     empty space (1/penalty); min_weight: smaller weights are dropped; grid: the voxel grid."""
 
-    falloff: float = 2.0
+    falloff: float = 12.0
     max_influences: int = 4
-    smooth_iterations: int = 3
+    smooth_iterations: int = 1
     smooth_amount: float = 0.5
     outside_speed: float = 0.1
-    min_weight: float = 0.01
+    min_weight: float = 0.05
     grid: int = 56
+    max_hops: int = 2
 
 
 def skin_available() -> bool:
@@ -93,8 +100,9 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
     solid = solid_voxels(v, f_ok, grid, outward=outward_faces, winding=unit_winding)
     speed = np.where(solid, 1.0, s.outside_speed)
     J = len(skel)
-    movers = np.flatnonzero(np.isin(np.arange(J), skel.parents[skel.parents >= 0]))
-    if not len(movers):  # a lone joint: it carries every vertex
+    seeds_of = bone_seeds(skel, grid, solid)
+    owners = np.flatnonzero([len(x) > 0 for x in seeds_of])
+    if not len(owners):  # only end markers: the root carries every vertex
         return sp.csr_matrix((np.ones(len(v)), (np.arange(len(v)), np.full(len(v), skel.root))), shape=(len(v), J))
     dist = np.full((len(v), J), np.inf)
     vox_v = grid.to_voxel(v)
@@ -103,12 +111,8 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
     solid_box = np.stack([solid_idx.min(0), solid_idx.max(0)]) if len(solid_idx) else None
 
     def travel_time(m: int) -> np.ndarray:
-        """(V,) travel time in voxels from mover ``movers[m]``'s bones to every vertex."""
-        j = movers[m]
-        kids = skel.children(j)
-        seg = Skeleton(["a"] + [f"c{k}" for k in range(len(kids))], np.vstack([skel.positions[j], skel.positions[kids]]),
-                       [-1] + [0] * len(kids))
-        seeds = unique_rows(grid.voxel_index(sample_bones(seg, 0.5 * grid.voxel_size)))
+        """(V,) travel time in voxels from owner ``owners[m]``'s seed voxels to every vertex."""
+        seeds = seeds_of[owners[m]]
         phi = np.ones(grid.shape)
         phi[tuple(seeds.T)] = -1.0
         box = march_box(grid.shape, seeds, solid_box, band, s.outside_speed)
@@ -126,19 +130,19 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
         return trilinear(np.minimum(t, 1e6), vox_v)
 
     # scikit-fmm holds the GIL for a whole march, so the marches share the cores as processes
-    dist[:, movers] = forked_rows(travel_time, len(movers), len(v), processes).T
-    lost = ~np.isfinite(dist[:, movers]).any(axis=1) | (dist[:, movers].min(axis=1) >= 1e5)
+    dist[:, owners] = forked_rows(travel_time, len(owners), len(v), processes).T
+    lost = ~np.isfinite(dist[:, owners]).any(axis=1) | (dist[:, owners].min(axis=1) >= 1e5)
     if lost.any():  # beyond the band (a part floating far from the body): straight through the air
         from ..eval.metrics import point_segment_distance
 
-        for j in movers:
-            kids = skel.children(j)
-            a = np.repeat(skel.positions[j][None], len(kids), axis=0)
-            dist[lost, j] = point_segment_distance(v[lost], a, skel.positions[kids]) / grid.voxel_size / s.outside_speed
+        for j in owners:
+            pts = grid.to_canonical(seeds_of[j].astype(np.float64))
+            dist[lost, j] = point_segment_distance(v[lost], pts, pts) / grid.voxel_size / s.outside_speed
     w = np.zeros((len(v), J))
-    d = np.maximum(dist[:, movers], 0.5)  # voxels: a vertex on a bone is half a voxel from it
-    w[:, movers] = d ** (-s.falloff)
-    w = limit_influences(w, s.max_influences, s.min_weight)
+    d = np.maximum(dist[:, owners], 0.5)  # voxels: a vertex on a bone is half a voxel from it
+    w[:, owners] = d ** (-s.falloff)
+    near = tree_hops(skel) <= s.max_hops  # (J,J): the joints a vertex's strongest one may share it with
+    w = limit_influences(w * near[w.argmax(axis=1)], s.max_influences, s.min_weight)
     A, P = _vertex_adjacency(v, f)
     # smooth on unique positions (so seams and soups move together), then back to vertices
     counts = np.asarray(P.sum(axis=0)).ravel()
@@ -147,6 +151,59 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
         u = (1 - s.smooth_amount) * u + s.smooth_amount * (A @ u)
     w = limit_influences(P @ u, s.max_influences, s.min_weight)
     return sp.csr_matrix(w)
+
+
+#: A leaf's part ends where the body is this many times as thick as at the joint.
+LEAF_THICKER = 1.5
+#: Joint names that mark the end of a part (artists' and volskel's own): they own no geometry.
+END_NAME = re.compile(r"(?i)(^|[^a-z])(end|nub|tip)$|nub$")
+
+
+def _segment_points(a: np.ndarray, b: np.ndarray, step: float) -> np.ndarray:
+    """(P,3) points every ``step`` (or closer) from a to b, both included."""
+    n = max(int(np.ceil(np.linalg.norm(b - a) / step)), 1)
+    return a + np.linspace(0.0, 1.0, n + 1)[:, None] * (b - a)
+
+
+def bone_seeds(skel: Skeleton, grid, solid: np.ndarray) -> list[np.ndarray]:
+    """Per joint, the (S,3) voxel indices of the geometry it owns the start of, as artists weight:
+    a joint owns its bones to its children; a leaf owns what lies beyond it, along its parent
+    bone's direction, as far as the parent bone is long (or three times the body's depth at the
+    joint, if more) or until the path leaves the solid (a hand
+    joint at the wrist owns the hand, a head joint the head). End markers own nothing (empty): a
+    leaf named as one (``*_end``, ``*nub``, ``*_tip``) or with less solid beyond it than between
+    it and the surface (a tip at the very end of a part)."""
+    from scipy import ndimage
+
+    depth = ndimage.distance_transform_edt(solid)  # voxels to the nearest empty voxel
+    step = 0.5 * grid.voxel_size
+    p = skel.positions
+    out = []
+    for j in range(len(skel)):
+        kids, parent = skel.children(j), skel.parents[j]
+        if len(kids):
+            pts = np.concatenate([_segment_points(p[j], p[c], step) for c in kids])
+        elif parent < 0:  # a lone joint
+            pts = p[j][None]
+        elif END_NAME.search(skel.names[j]):
+            pts = np.zeros((0, 3))
+        else:
+            bone = p[j] - p[parent]
+            at = depth[tuple(grid.voxel_index(p[j][None])[0])]
+            # as far as the parent bone is long, and through the part's thickness at least (a head
+            # joint on a short neck bone still reaches the top of the head)
+            reach = max(np.linalg.norm(bone), 3 * at * grid.voxel_size)
+            ray = _segment_points(p[j], p[j] + reach * bone / max(np.linalg.norm(bone), 1e-300), step)
+            idx = grid.voxel_index(ray)
+            # the part beyond a leaf ends where the solid does, or where it grows much thicker than
+            # at the joint (a hand resting on a thigh: the voxels join, the thigh is no hand's)
+            inside = solid[tuple(idx.T)] & (depth[tuple(idx.T)] <= LEAF_THICKER * depth[tuple(idx[0])] + 1)
+            run = len(ray) if inside.all() else int(np.argmin(inside))  # the solid run from the joint
+            beyond = run * reach / max(len(ray) - 1, 1) / grid.voxel_size
+            own = beyond >= at
+            pts = ray[: max(run, 1)] if own else np.zeros((0, 3))
+        out.append(unique_rows(grid.voxel_index(pts)) if len(pts) else np.zeros((0, 3), np.int64))
+    return out
 
 
 def march_box(shape: tuple, seeds: np.ndarray, solid_box: np.ndarray | None, band: float, outside_speed: float

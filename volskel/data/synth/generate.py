@@ -113,7 +113,8 @@ def drop_outside_leaves(skel: Skeleton, V: np.ndarray, F: np.ndarray) -> Skeleto
 def generate_character(index: int, seed: int = 0, plan: str | None = None):
     """Character ``index`` of the set drawn with ``seed``: (vertices (V,3), faces (F,3),
     Skeleton with (V,J) weights, meta dict). Deterministic in (seed, index)."""
-    from ..augment import pose, random_rotations
+    from ...skin.pose import pose
+    from ..augment import random_rotations
 
     rng = np.random.default_rng([seed, index])
     plan = plan or PLAN_NAMES[int(rng.integers(len(PLAN_NAMES)))]
