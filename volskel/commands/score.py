@@ -22,7 +22,7 @@ def score_predictions(data, pred_dir: Path, split: str | None = None, progress=T
     import numpy as np
 
     from ..errors import VolskelError
-    from ..eval.metrics import METRICS, RigScore, bones_outside, score_rig
+    from ..eval.metrics import METRICS, RigScore, bones_outside, own_stretch, score_rig
     from ..eval.skinning import evaluate_skinning
     from ..io.rignet import read_rignet
     from ..util import progress as bar
@@ -42,7 +42,7 @@ def score_predictions(data, pred_dir: Path, split: str | None = None, progress=T
             s = score_rig(pred, ref, mesh.vertices, mesh.faces)
             row = s.to_dict() | {"joints_pred": len(pred), "joints_ref": len(ref)}
             if pred.weights is not None and pred.weights.nnz:  # its own weights: no reference to compare
-                row["stretch"] = posed_stretch(pred, mesh.vertices, mesh.faces)
+                row["stretch"] = own_stretch(pred, mesh.vertices, mesh.faces)
             if bones:
                 row["bones"] = flagged_bones(pred, ref, mesh.vertices, mesh.faces)
         except VolskelError as exc:
@@ -64,16 +64,6 @@ def score_predictions(data, pred_dir: Path, split: str | None = None, progress=T
             "stretch": float(np.mean(stretched)) if stretched else None,
             "skinning": evaluate_skinning(data, split, ["volskel"], show_progress=progress) if skin else None}
 
-
-def posed_stretch(skel, vertices, faces) -> float:
-    """Share of edges stretched > 2x by the skinning metrics' random poses of a rig's own weights."""
-    import numpy as np
-
-    from ..eval.metrics import edge_stretch, random_pose_transforms
-    from ..skin.pose import linear_blend
-
-    v = np.asarray(vertices, dtype=np.float64)
-    return edge_stretch(v, faces, linear_blend(v, skel.weights, random_pose_transforms(skel), fallback=skel.root))
 
 
 def flagged_bones(pred, ref, vertices, faces) -> list[dict]:

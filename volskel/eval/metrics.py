@@ -351,13 +351,20 @@ def _rows(weights, n_vertices: int) -> np.ndarray:
     return np.divide(W, total, out=np.zeros_like(W), where=total > 0)
 
 
-def edge_stretch(vertices: np.ndarray, faces: np.ndarray, posed: np.ndarray, factor: float = STRETCH_FACTOR) -> float:
-    """Share of the mesh's edges (of non-zero rest length) that (P,V,3) ``posed`` copies make
-    longer than ``factor`` × their rest length, over all poses together."""
+def rest_edges(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(E,2) the mesh's unique edges of non-zero length and (E,) their lengths."""
     f = np.asarray(faces, dtype=np.int64)
     e = np.unique(np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1), axis=0)
     rest = np.linalg.norm(vertices[e[:, 0]] - vertices[e[:, 1]], axis=1)
-    e, rest = e[rest > 0], rest[rest > 0]
+    return e[rest > 0], rest[rest > 0]
+
+
+def edge_stretch(vertices: np.ndarray, faces: np.ndarray, posed: np.ndarray, factor: float = STRETCH_FACTOR,
+                 edges: tuple[np.ndarray, np.ndarray] | None = None) -> float:
+    """Share of the mesh's edges (of non-zero rest length) that (P,V,3) ``posed`` copies make
+    longer than ``factor`` × their rest length, over all poses together. ``edges``: the mesh's
+    :func:`rest_edges`, when the caller has them."""
+    e, rest = rest_edges(vertices, faces) if edges is None else edges
     if not len(e):
         return 0.0
     now = np.linalg.norm(posed[:, e[:, 0]] - posed[:, e[:, 1]], axis=-1)
@@ -373,19 +380,26 @@ def random_pose_transforms(skel: Skeleton, n_poses: int = SKIN_POSES, degrees: f
     return np.stack([forward_kinematics(skel, r) for r in R])
 
 
+def own_stretch(skel: Skeleton, vertices: np.ndarray, faces: np.ndarray) -> float:
+    """:func:`edge_stretch` of a rig's own weights (``skel.weights``, e.g. a prediction's, with no
+    reference to compare) under the skinning metrics' random poses."""
+    from ..skin.pose import linear_blend
+
+    v = np.asarray(vertices, dtype=np.float64)
+    return edge_stretch(v, faces, linear_blend(v, skel.weights, random_pose_transforms(skel), fallback=skel.root))
+
+
 def limb_joints(skel: Skeleton) -> tuple[np.ndarray, np.ndarray]:
     """(J,) bool masks of the arm and leg joints of a rig in the canonical frame (+y up, +x the
     character's left), by :func:`volskel.skeleton.naming.label_joints` with the joints' mirror
     pairs; all False where it finds no arms or legs. The arm starts at the upper arm: the first
     joint of an arm of four or more joints is its clavicle, which artists weight to the chest."""
+    from ..data.augment import mirror_pairs
     from ..skeleton.naming import label_joints
 
     p = skel.positions
-    size = max(float(np.ptp(p, axis=0).max()), 1e-12)
     mid = 0.5 * (p[:, 0].min() + p[:, 0].max())
-    d, k = cKDTree(p).query(p * [-1.0, 1.0, 1.0] + [2 * mid, 0, 0])
-    pair = np.where(d < 0.03 * size, k, np.arange(len(p)))
-    mirror = np.where(pair[pair] == np.arange(len(p)), pair, np.arange(len(p)))
+    mirror = mirror_pairs(skel.with_positions(p - [mid, 0.0, 0.0]), tolerance=0.03)  # across the rig's middle
     parts = label_joints(p, skel.parents, p[:, 0] - mid, mirror)
     label = np.asarray(parts.label)
     arm = label == "arm"
@@ -423,6 +437,7 @@ def skin_scores(weights, ref_weights, skel: Skeleton, vertices: np.ndarray, face
     posed = linear_blend(v, W, G, fallback=skel.root)
     posed_ref = linear_blend(v, R, G, fallback=skel.root)
     gap = np.linalg.norm(posed - posed_ref, axis=-1) / scale
+    edges = rest_edges(v, faces)
     hops = tree_hops(skel)
     # hops from each vertex's nearest reference influence to every joint: min over its influences
     near = np.full((V, len(skel)), np.inf)
@@ -437,7 +452,7 @@ def skin_scores(weights, ref_weights, skel: Skeleton, vertices: np.ndarray, face
         torso_arm = float(np.mean((ref_arm < 0.05) & ref_weighted & (W[:, arm].sum(axis=1) > TORSO_ARM)))
     return {"skin_prec": prec, "skin_rec": rec, "skin_l1": float(np.abs(W - R).sum(axis=1).mean()),
             "deform_mean": float(gap.mean()), "deform_max": float(gap.max()),
-            "stretch": edge_stretch(v, faces, posed), "stretch_ref": edge_stretch(v, faces, posed_ref),
+            "stretch": edge_stretch(v, faces, posed, edges=edges), "stretch_ref": edge_stretch(v, faces, posed_ref, edges=edges),
             "bleed": float(bleed.mean()), "hand_leg": hand_leg, "torso_arm": torso_arm,
             "unweighted": float(np.mean(~W.any(axis=1))), "influences": float(on.sum(axis=1).mean()),
             "top_weight": float(W.max(axis=1).mean())}

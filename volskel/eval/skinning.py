@@ -51,7 +51,7 @@ def available_skin_methods(methods) -> tuple[list[str], list[str]]:
 
 
 def summarize_skin(per_model: dict, failures: list) -> dict:
-    rows = [r for r in per_model.values()]
+    rows = list(per_model.values())
 
     def agg(rs):
         out = {}

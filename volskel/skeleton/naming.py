@@ -405,14 +405,14 @@ def name_joints(positions: np.ndarray, parents: np.ndarray, side: np.ndarray, mi
     parents = np.asarray(parents, dtype=np.int64)
     J = len(pos)
     parts = label_joints(pos, parents, side, mirror, side_tolerance)
-    human = None
+    human, inserted = None, []
     if scheme == "humanoid":
         hips = next((a for f, a, _ in parts.limbs if parts.label[f] == "leg"), -1)
         candidate = reroot(parents, hips) if hips >= 0 else parents
-        human = humanoid_bones(parts, pos, candidate)
-        if human is not None:
+        found = humanoid_bones(parts, pos, candidate)
+        if found is not None:
             parents = candidate
-            human, inserted = human
+            human, inserted = found
     kids = _children(parents)
     main = main_children(pos, parents)
     root = int(np.flatnonzero(parents < 0)[0])
@@ -489,7 +489,7 @@ def name_joints(positions: np.ndarray, parents: np.ndarray, side: np.ndarray, mi
             n += 1
             names[j] = f"{base}_dup_{n}"
         seen.add(names[j])
-    if human is not None and inserted:
+    if inserted:
         names += [i.name for i in inserted]
         pos, parents = insert_joints(pos, parents, inserted)
     return names, parents, pos

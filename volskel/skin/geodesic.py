@@ -133,11 +133,11 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
     dist[:, owners] = forked_rows(travel_time, len(owners), len(v), processes).T
     lost = ~np.isfinite(dist[:, owners]).any(axis=1) | (dist[:, owners].min(axis=1) >= 1e5)
     if lost.any():  # beyond the band (a part floating far from the body): straight through the air
-        from ..eval.metrics import point_segment_distance
+        from scipy.spatial import cKDTree
 
         for j in owners:
-            pts = grid.to_canonical(seeds_of[j].astype(np.float64))
-            dist[lost, j] = point_segment_distance(v[lost], pts, pts) / grid.voxel_size / s.outside_speed
+            seeds = cKDTree(grid.to_canonical(seeds_of[j].astype(np.float64)))
+            dist[lost, j] = seeds.query(v[lost])[0] / grid.voxel_size / s.outside_speed
     w = np.zeros((len(v), J))
     d = np.maximum(dist[:, owners], 0.5)  # voxels: a vertex on a bone is half a voxel from it
     w[:, owners] = d ** (-s.falloff)
@@ -197,7 +197,7 @@ def bone_seeds(skel: Skeleton, grid, solid: np.ndarray) -> list[np.ndarray]:
             idx = grid.voxel_index(ray)
             # the part beyond a leaf ends where the solid does, or where it grows much thicker than
             # at the joint (a hand resting on a thigh: the voxels join, the thigh is no hand's)
-            inside = solid[tuple(idx.T)] & (depth[tuple(idx.T)] <= LEAF_THICKER * depth[tuple(idx[0])] + 1)
+            inside = solid[tuple(idx.T)] & (depth[tuple(idx.T)] <= LEAF_THICKER * at + 1)
             run = len(ray) if inside.all() else int(np.argmin(inside))  # the solid run from the joint
             beyond = run * reach / max(len(ray) - 1, 1) / grid.voxel_size
             own = beyond >= at
