@@ -170,3 +170,58 @@ def test_a_humanoid_without_clavicles_gets_them_inserted_and_toes_at_the_ball_of
         assert new_parents[toes] == foot and new_parents[tip] == toes
         np.testing.assert_allclose(new_pos[toes], new_pos[foot] + 0.6 * (new_pos[tip] - new_pos[foot]))
     Skeleton(got, new_pos, new_parents).validate()
+
+
+def test_every_frame_of_a_walk_names_the_walker_by_the_profile():
+    """The walker (a stride, arms swinging, elbows bent, pelvis turned) posed frame by frame: its
+    own Mixamo-style names say which joint is which, and each frame's profile names land on them."""
+    from volskel.motion.walk import walk
+    from volskel.skeleton.aliases import profile_joints
+
+    motion = walk()
+    skel = motion.skeleton
+    truth = profile_joints(skel.names)
+    for frame in range(0, len(motion.motion), 5):
+        pos = motion.joint_positions()[frame]
+        got, _, new_pos = name_joints(pos, skel.parents, pos[:, 0], None, side_tolerance=0.5)
+        for role, j in truth.items():
+            if role in got and role not in ("Spine", "Chest", "UpperChest"):
+                np.testing.assert_allclose(new_pos[got.index(role)], pos[j], err_msg=f"{role} at frame {frame}")
+        assert {"LeftLowerArm", "RightLowerLeg", "Head", "LeftFoot"} <= set(got), (frame, got)
+
+
+def test_legs_in_a_dress_get_hips_and_thighs_inserted():
+    """A dress joins the thighs: the tree has one midline joint at the knees that both shins hang
+    from. The hips are the torso joint at hip height; each leg gets its hip joint above its knee."""
+    from volskel.rig import Skeleton
+
+    names = ["pelvis", "skirt", "l_shin", "l_ankle", "l_tip", "r_shin", "r_ankle", "r_tip", "chest", "head",
+             "l_arm", "l_elbow", "l_hand", "r_arm", "r_elbow", "r_hand"]
+    pos = np.array([[0, 0.55, 0], [0, 0.3, 0], [0.08, 0.28, 0], [0.09, 0.05, 0], [0.09, 0.0, 0.1],
+                    [-0.08, 0.28, 0], [-0.09, 0.05, 0], [-0.09, 0.0, 0.1], [0, 0.82, 0], [0, 1.0, 0],
+                    [0.12, 0.8, 0], [0.35, 0.8, 0], [0.55, 0.8, 0], [-0.12, 0.8, 0], [-0.35, 0.8, 0], [-0.55, 0.8, 0]])
+    parents = [-1, 0, 1, 2, 3, 1, 5, 6, 0, 8, 8, 10, 11, 8, 13, 14]
+    got, new_parents, new_pos = name_joints(pos, np.array(parents), pos[:, 0], None, side_tolerance=0.01)
+    Skeleton(got, new_pos, new_parents).validate()
+    assert got[0] == "Hips"
+    for side, x in (("Left", 1), ("Right", -1)):
+        thigh, knee, ankle = (got.index(side + p) for p in ("UpperLeg", "LowerLeg", "Foot"))
+        np.testing.assert_allclose(new_pos[thigh], [x * 0.08, 0.55, 0])
+        assert new_parents[thigh] == 0 and new_parents[knee] == thigh and new_parents[ankle] == knee
+        np.testing.assert_allclose(new_pos[knee], pos[names.index(("l" if x > 0 else "r") + "_shin")])
+    assert got[1] not in ("LeftUpperLeg", "RightUpperLeg")  # the skirt stays, a generic joint
+
+
+def test_a_tree_that_reaches_the_chest_through_the_head_is_put_upright():
+    """Hips, top of the head, neck, chest (both arms): the stretch is reversed so the chest carries
+    the neck and the head ends it."""
+    names = ["hips", "headtop", "neck", "chest", "l_thigh", "l_knee", "l_ankle", "r_thigh", "r_knee", "r_ankle",
+             "l_arm", "l_elbow", "l_hand", "r_arm", "r_elbow", "r_hand"]
+    pos = np.array([[0, 0.55, 0], [0, 1.0, 0], [0, 0.92, 0], [0, 0.82, 0], [0.08, 0.5, 0], [0.08, 0.28, 0],
+                    [0.08, 0.05, 0], [-0.08, 0.5, 0], [-0.08, 0.28, 0], [-0.08, 0.05, 0],
+                    [0.12, 0.8, 0], [0.35, 0.8, 0], [0.55, 0.8, 0], [-0.12, 0.8, 0], [-0.35, 0.8, 0], [-0.55, 0.8, 0]])
+    parents = [-1, 0, 1, 2, 0, 4, 5, 0, 7, 8, 3, 10, 11, 3, 13, 14]
+    got, new_parents, _ = name_joints(pos, np.array(parents), pos[:, 0], None, side_tolerance=0.01)
+    assert (got[1], got[2]) == ("Head_end", "Head") and got[3] in ("Chest", "UpperChest", "Spine")
+    assert new_parents[1] == 2 and new_parents[2] == 3 and new_parents[3] == 0
+    assert got[names.index("l_elbow")] == "LeftLowerArm"

@@ -18,6 +18,7 @@ from rigs_util import validate_gltf
 torch = pytest.importorskip("torch")
 ROOT = Path(__file__).resolve().parents[1]
 BROWSER_TOOL = ROOT / "tools" / "browser-test"
+EXAMPLE_GLB = ROOT / "examples" / "soup_humanoid.glb"
 
 
 @pytest.fixture(scope="module")
@@ -444,3 +445,29 @@ def test_an_analysis_does_not_hold_up_predictions_on_other_models(stub_predictor
                 assert json.loads(r.read())["count"] >= 2
             waited = time.perf_counter() - t0
         assert done["upload"] > 2.0 and waited < 0.5 * done["upload"], (waited, done)
+
+
+def test_the_page_plays_the_walk_on_a_predicted_humanoid(example, tmp_path):
+    """The shipped model rigs the humanoid; "play walk" retargets volskel's walk onto it and the
+    skinned mesh walks: the elbow bends and straightens as the source's does (122-168°)."""
+    from volskel.model.runtime import Predictor
+    from volskel.viewer.app import create_app
+
+    if not (BROWSER_TOOL / "node_modules" / "playwright-core").is_dir():
+        pytest.fail("playwright-core is not installed: npm ci --prefix tools/browser-test (make test does)")
+    with serving(create_app(Predictor(None), EXAMPLE_GLB)) as base:
+        r = subprocess.run(["node", str(BROWSER_TOOL / "viewer.mjs"), f"{base}/", str(tmp_path), "walk"],
+                           capture_output=True, text=True, timeout=600)
+        assert r.returncode == 0, r.stderr[-3000:]
+        out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert out["pageError"] == "" and not out["errors"], out
+    elbow = [s["elbow"] for s in out["samples"]]
+    assert 115 < min(elbow) and max(elbow) < 175 and max(elbow) - min(elbow) > 15, elbow
+    assert len({round(s["hips"], 4) for s in out["samples"]}) > 3  # the hips bob
+    assert (tmp_path / "walk.png").stat().st_size > 10_000
+
+
+def test_the_motion_api_refuses_a_rig_without_the_profile(client):
+    sid = client.get("/api/config").json()["initial"]
+    r = client.get(f"/api/motion?id={sid}&g=0.02", headers={"X-Volskel-Token": client.token})
+    assert r.status_code == 400 and "no humanoid profile" in r.json()["error"]

@@ -16,3 +16,7 @@ class InputError(VolskelError):
 
 class MissingDependencyError(VolskelError):
     """An optional library (assimp, torch, ...) is needed but not installed."""
+
+
+class NoSkinError(InputError):
+    """A mesh file read as a rig has no skin (no bones): a caller may rig it instead."""

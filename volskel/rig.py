@@ -124,6 +124,25 @@ class Skeleton:
         return Skeleton([self.names[j] for j in keep], self.positions[keep], parents, weights)
 
 
+@dataclass
+class Animation:
+    """A motion of a skeleton, frame by frame, in pose.py's convention.
+
+    local_rotations: (F,J,3,3) each joint's rotation about its own rest position relative to its
+    parent's, in the rig's (rest) axes: the world rotation of joint j is its parent's times this.
+    root_translation: (F,3) how far the root has moved from its rest position, in the rig's frame.
+    frame_time: seconds between frames. name: the clip's name.
+    """
+
+    local_rotations: np.ndarray
+    root_translation: np.ndarray
+    frame_time: float
+    name: str = "motion"
+
+    def __len__(self) -> int:
+        return len(self.local_rotations)
+
+
 def reroot_forest(parents: np.ndarray, positions: np.ndarray) -> np.ndarray:
     """Make a forest of joints one tree: the root with most descendants stays the root; every
     other root (largest subtree first) is attached to its nearest joint of the growing tree.

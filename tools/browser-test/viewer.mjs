@@ -1,11 +1,12 @@
 // Drive the volskel viewer in headless Chromium: open the preloaded example, move the granularity
-// slider, wait for the joint count to change, take a screenshot, download the GLB.
-// usage: node viewer.mjs URL OUT_DIR   -> prints a JSON summary on stdout
+// slider, wait for the joint count to change, take a screenshot, download the GLB; or, with
+// "walk", play the walk on the preloaded humanoid and sample its elbow over a second.
+// usage: node viewer.mjs URL OUT_DIR [walk]   -> prints a JSON summary on stdout
 import { chromium } from "playwright-core";
 import { statSync } from "node:fs";
 import { join } from "node:path";
 
-const [url, out] = process.argv.slice(2);
+const [url, out, mode] = process.argv.slice(2);
 const browser = await chromium.launch({
   executablePath: process.env.CHROMIUM || "/usr/bin/chromium",
   headless: true,
@@ -28,6 +29,24 @@ process.on("uncaughtException", async (e) => {
 await page.goto(url);
 const count = async () => Number(await page.textContent("#joint-count"));
 await page.waitForFunction(() => /^\d+$/.test(document.querySelector("#joint-count").textContent), null, { timeout: 120000 });
+if (mode === "walk") {
+  await page.click("#walk");
+  await page.waitForFunction(() => document.querySelector("#walk").textContent === "stop walk", null, { timeout: 120000 });
+  // the left elbow's angle (degrees) and the hips' height, ten times over a second of the walk
+  const samples = [];
+  for (let i = 0; i < 10; i++) {
+    await page.waitForTimeout(100);
+    samples.push(await page.evaluate(() => {
+      const s = window.volskel, at = (n) => s.bones[s.joints.names.indexOf(n)].getWorldPosition(new s.THREE.Vector3());
+      const a = at("LeftUpperArm"), b = at("LeftLowerArm"), c = at("LeftHand");
+      return { elbow: a.sub(b).angleTo(c.sub(b)) * 180 / Math.PI, hips: at("Hips").y };
+    }));
+  }
+  await page.screenshot({ path: join(out, "walk.png") });
+  console.log(JSON.stringify({ samples, pageError: await page.textContent("#error"), errors }));
+  await browser.close();
+  process.exit(0);
+}
 const counts = [await count()];
 for (const value of [0, 100, 70]) {
   const before = await count();

@@ -1,6 +1,6 @@
 """The subcommands; each module has ``register(subparsers, common_parent)``, in help order."""
 
-from . import data, evaluate, features, predict, score, skin, train, tune, view
+from . import data, evaluate, features, predict, retarget, score, skin, train, tune, view
 
-REGISTRY: list = [predict.register, view.register, skin.register, features.register, score.register,
+REGISTRY: list = [predict.register, view.register, skin.register, retarget.register, features.register, score.register,
                   evaluate.register, tune.register, data.register, train.register]

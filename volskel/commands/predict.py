@@ -100,19 +100,29 @@ def predict_one(src: Path, targets: list[Path], predictor, args, timer=None) -> 
         if skin_available():
             with timer("skinning"):
                 skel = skin_mesh(mesh, skel, pred.features)
+    animation, note = None, None
+    if getattr(args, "motion_data", None) is not None:
+        from ..errors import InputError
+        from ..motion.retarget import retarget
+
+        with timer("retarget"):
+            try:
+                animation = retarget(skel, args.motion_data)
+            except InputError as exc:  # a creature: its rig, without the motion
+                note = str(exc).split(":")[0] + ": written without the motion"
     check_interrupted()  # a swallowed Ctrl-C: write nothing more
     with timer("write"), atomic_paths(_outputs(src, targets, args.preview)) as temporary:
         # every file or none: a failure or Ctrl-C while writing leaves no rig without its preview
         for t in temporary[:len(targets)]:
             write_rig(t, skel, mesh.vertices, mesh.faces, name=src.stem,
-                      character=pred.features.normalization.rotation)
+                      character=pred.features.normalization.rotation, animation=animation)
         if args.preview:
             from ..viz import save_rig_preview
 
             canon_v = pred.features.normalization.to_canonical(mesh.vertices)
             save_rig_preview(temporary[-1], canon_v, mesh.faces, pred.canonical,
                              title=f"{src.name}: {len(skel)} joints (g = {args.granularity:g})")
-    return {"joints": len(skel), "seconds": dict(timer.seconds)}
+    return {"joints": len(skel), "seconds": dict(timer.seconds), "note": note}
 
 
 _PREDICTOR = None  # one per process: the batch's worker state
@@ -142,8 +152,9 @@ def _start_worker(args, meshes: int, threads: int | None) -> None:
     _PREDICTOR = Predictor(args.weights, backend=args.backend, device=args.device, threads=threads, meshes=meshes)
 
 
-def _rig_one(item) -> tuple[str, str | None]:
-    """(mesh name, None or the one-line reason it failed): one broken file never stops a batch."""
+def _rig_one(item) -> tuple[str, str | None, str | None]:
+    """(mesh name, None or the one-line reason it failed, None or a note): one broken file never
+    stops a batch."""
     from ..errors import VolskelError
 
     from ..util import check_interrupted
@@ -151,12 +162,11 @@ def _rig_one(item) -> tuple[str, str | None]:
     src, targets = item
     check_interrupted()
     try:
-        predict_one(src, targets, _PREDICTOR, _ARGS)
-        return src.name, None
+        return src.name, None, predict_one(src, targets, _PREDICTOR, _ARGS)["note"]
     except VolskelError as exc:
-        return src.name, str(exc)
+        return src.name, str(exc), None
     except Exception as exc:
-        return src.name, f"internal error: {type(exc).__name__}: {exc}"
+        return src.name, f"internal error: {type(exc).__name__}: {exc}", None
 
 
 def worker_pool(args, jobs: int, meshes: int):
@@ -202,6 +212,11 @@ def cmd_predict(args) -> int:
     from ..paths import resolve
     from ..util import Timer, progress, shown
 
+    args.motion_data = None
+    if args.motion:
+        from ..motion import load_motion
+
+        args.motion_data = load_motion(args.motion)  # a bad motion: one line, before any work
     src = resolve(args.input)
     if not src.exists():
         raise InputError(f"no such file or folder: {shown(src)}")
@@ -231,6 +246,8 @@ def cmd_predict(args) -> int:
             info = predict_one(src, targets, predictor, args, timer)
         print(f"{src.name}: {info['joints']} joints -> " + ", ".join(str(t) for t in targets)
               + (f" (+ {targets[0].with_suffix('.png')})" if args.preview else ""))
+        if info["note"]:
+            print(f"note: {info['note']}", file=sys.stderr)
         if args.verbose:
             timer.report()
         return 0
@@ -253,11 +270,16 @@ def cmd_predict(args) -> int:
     else:
         Predictor(args.weights, backend=args.backend, device=args.device)  # a bad model: one line, here
         results = _in_processes(work, args, jobs)
-    for name, error in progress(results, total=len(work), desc="rigging", unit="mesh"):
+    notes = []
+    for name, error, note in progress(results, total=len(work), desc="rigging", unit="mesh"):
         if error:
             failed.append((name, error))
+        elif note:
+            notes.append((name, note))
     done = len(meshes) - len(failed)
     print(f"rigged {done}/{len(meshes)} meshes into {out} in {time.perf_counter() - t0:.1f} s")
+    for name, note in notes:
+        print(f"  note: {name}: {note}", file=sys.stderr)
     for name, why in failed:
         print(f"  failed: {name}: {why}", file=sys.stderr)
     return 1 if failed else 0
@@ -282,6 +304,9 @@ def register(sub, common) -> None:
     p.add_argument("--backend", choices=BACKENDS, default="auto", help=BACKEND_HELP)
     p.add_argument("--device", choices=["cpu", "cuda"], default="cpu")
     p.add_argument("--no-skin", dest="skin", action="store_false", help="write the GLB without skin weights")
+    p.add_argument("--motion", metavar="BVH",
+                   help="retarget a motion onto a humanoid rig: a .bvh file or 'walk' (volskel's own); the .glb "
+                        "gets it as a clip, the .bvh as frames (see volskel retarget)")
     p.add_argument("--jobs", type=int_at_least(1),
                    help="for a folder: meshes rigged at once in separate processes, the cores shared among them "
                         "(default: one per core, with at least 2 meshes each)")

@@ -377,7 +377,7 @@ def random_pose_transforms(skel: Skeleton, n_poses: int = SKIN_POSES, degrees: f
     from ..skin.pose import forward_kinematics, random_local_rotations
 
     R = random_local_rotations(len(skel), n_poses, degrees, seed)
-    return np.stack([forward_kinematics(skel, r) for r in R])
+    return forward_kinematics(skel, R)
 
 
 def own_stretch(skel: Skeleton, vertices: np.ndarray, faces: np.ndarray) -> float:
@@ -456,3 +456,84 @@ def skin_scores(weights, ref_weights, skel: Skeleton, vertices: np.ndarray, face
             "bleed": float(bleed.mean()), "hand_leg": hand_leg, "torso_arm": torso_arm,
             "unweighted": float(np.mean(~W.any(axis=1))), "influences": float(on.sum(axis=1).mean()),
             "top_weight": float(W.max(axis=1).mean())}
+
+
+# ----------------------------------------------------------------------------- retargeting
+#: The hinge joints whose angle a retargeted motion must keep: (joint, the joint above, below).
+HINGES = tuple((f"{s}Lower{p}", f"{s}Upper{p}", f"{s}{end}") for s in ("Left", "Right")
+               for p, end in (("Arm", "Hand"), ("Leg", "Foot")))
+
+
+def hinge_angles(positions: np.ndarray, joints: dict[str, int]) -> np.ndarray:
+    """(F,4) degrees at the elbows and knees (:data:`HINGES`) of (F,J,3) joint positions; 180 is
+    a straight limb. ``joints``: {profile joint: index}."""
+    def at(role):
+        return positions[:, joints[role]]
+
+    out = []
+    for mid, above, below in HINGES:
+        u, w = at(above) - at(mid), at(below) - at(mid)
+        cos = (u * w).sum(-1) / np.maximum(np.linalg.norm(u, axis=-1) * np.linalg.norm(w, axis=-1), 1e-300)
+        out.append(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+    return np.stack(out, axis=1)
+
+
+def stance_runs(feet: np.ndarray, frame_time: float, leg: float) -> list[np.ndarray]:
+    """Frame index runs (2+ frames) in which a foot of (F,3) positions stays put (see
+    :func:`volskel.motion.retarget.stance`)."""
+    from ..motion.retarget import stance
+
+    still = stance(feet, frame_time, leg)
+    runs, start = [], None
+    for f, s in enumerate(still):  # F booleans: a loop over frames, not over vertices
+        if s and start is None:
+            start = f
+        elif not s and start is not None:
+            runs.append(np.arange(start, f + 1))
+            start = None
+    return runs
+
+
+def retarget_scores(source, target: Skeleton, animation, vertices: np.ndarray | None = None,
+                    faces: np.ndarray | None = None) -> dict:
+    """How faithfully ``animation`` (:class:`volskel.rig.Animation`, a retargeting of the
+    :class:`volskel.io.bvh.BVHMotion` ``source`` onto ``target``) plays the source.
+
+    Returns {hinge_error (the largest per-frame difference of an elbow or knee angle, degrees),
+    foot_slide (the largest horizontal drift of a target foot while the source's foot is in
+    stance, in target leg lengths), stretch (share of edges stretched > 2x over all frames, by
+    the target's skin weights; None without a skinned mesh)}."""
+    from ..motion.retarget import character_axes, humanoid_joints, leg_length
+    from ..skin.pose import forward_kinematics, linear_blend, posed_joints
+
+    t_joints, s_joints = humanoid_joints(target), humanoid_joints(source.skeleton, "motion")
+    G = forward_kinematics(target, animation.local_rotations, animation.root_translation)
+    P_t = posed_joints(target, G)
+    P_s = source.joint_positions()
+    hinge = float(np.abs(hinge_angles(P_t, t_joints) - hinge_angles(P_s, s_joints)).max())
+    up = character_axes(target.positions, t_joints)[1]
+    leg_t, leg_s = leg_length(target.positions, t_joints), leg_length(source.skeleton.positions, s_joints)
+    slide = 0.0
+    for side in ("Left", "Right"):
+        foot_t = P_t[:, t_joints[f"{side}Foot"]]
+        for run in stance_runs(P_s[:, s_joints[f"{side}Foot"]], animation.frame_time, leg_s):
+            drift = foot_t[run] - foot_t[run[0]]
+            drift -= np.outer(drift @ up, up)
+            slide = max(slide, float(np.linalg.norm(drift, axis=1).max()) / leg_t)
+    stretch = None
+    if vertices is not None and target.weights is not None:
+        posed = linear_blend(vertices, target.weights[: len(vertices)], G, fallback=target.root)
+        stretch = edge_stretch(np.asarray(vertices, dtype=np.float64), faces, posed)
+    return {"hinge_error": hinge, "foot_slide": slide, "stretch": stretch}
+
+
+# ----------------------------------------------------------------------------- humanoid profile
+def profile_distances(pred: Skeleton, ref: Skeleton, height: float) -> dict[str, float]:
+    """{profile joint: distance from the predicted joint of that name to the reference's joint of
+    the same role, / ``height``} for the profile joints (not end markers) both rigs name
+    (:func:`volskel.skeleton.aliases.profile_joints` reads the reference's own names)."""
+    from ..skeleton.aliases import profile_joints
+
+    mine, theirs = profile_joints(pred.names, pred.parents), profile_joints(ref.names, ref.parents)
+    return {role: float(np.linalg.norm(pred.positions[j] - ref.positions[theirs[role]]) / height)
+            for role, j in mine.items() if role in theirs and not role.endswith("_end")}

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import scipy.sparse as sp
 
-from ..errors import InputError
+from ..errors import InputError, NoSkinError
 from ..rig import Skeleton, reroot_forest, unique_names
 from . import assimp
 
@@ -52,7 +52,7 @@ def read_assimp_rig(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, Sk
     if not verts:
         raise InputError(f"{path.name}: the mesh has no faces")
     if not bind:
-        raise InputError(f"{path.name}: the file has no bones")
+        raise NoSkinError(f"{path.name}: the file has no bones")
     names = list(bone_index)
     positions = np.array([b[:3, 3] for b in bind])
     node_of = {n.name: i for i, n in enumerate(scene.nodes)}

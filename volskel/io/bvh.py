@@ -17,8 +17,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..errors import InputError
-from ..rig import Skeleton
-from ..util import write_text_atomic
+from ..rig import Animation, Skeleton
+from ..util import shown, write_text_atomic
 
 
 def format_bvh(skel: Skeleton, precision: int = 12, frame_time: float = 1 / 30) -> str:
@@ -57,6 +57,57 @@ def write_bvh(skel: Skeleton, path: str | os.PathLike) -> None:
     write_text_atomic(path, format_bvh(skel))
 
 
+def format_bvh_motion(motion: "BVHMotion", precision: int = 6) -> str:
+    """A BVH file of a whole :class:`BVHMotion` (its hierarchy, channels and frames); joints made
+    from End Sites (no channels, no children) are written as End Sites again."""
+    skel = motion.skeleton
+    kids = [list(skel.children(j)) for j in range(len(skel))]
+    site = [not motion.channels[j] and not kids[j] for j in range(len(skel))]
+    lines: list[str] = ["HIERARCHY"]
+
+    def emit(j: int, depth: int) -> None:
+        pad = "  " * depth
+        off = " ".join(f"{x:.{precision}g}" for x in motion.offsets[j])
+        if site[j]:
+            lines.extend([f"{pad}End Site", f"{pad}{{", f"{pad}  OFFSET {off}", f"{pad}}}"])
+            return
+        lines.extend([f"{pad}{'ROOT' if skel.parents[j] < 0 else 'JOINT'} {skel.names[j]}", f"{pad}{{",
+                      f"{pad}  OFFSET {off}",
+                      f"{pad}  CHANNELS {len(motion.channels[j])} {' '.join(motion.channels[j])}"])
+        for c in kids[j]:
+            emit(int(c), depth + 1)
+        if not kids[j]:
+            lines.extend([f"{pad}  End Site", f"{pad}  {{", f"{pad}    OFFSET 0 0 0", f"{pad}  }}"])
+        lines.append(f"{pad}}}")
+
+    emit(skel.root, 0)
+    # the frames' columns go in the file's joint order, which need not be the skeleton's
+    start = np.cumsum([0] + [len(c) for c in motion.channels])
+    columns = np.concatenate([np.arange(start[j], start[j + 1]) for j in skel.depth_first()]).astype(np.int64)
+    lines += ["MOTION", f"Frames: {len(motion.motion)}", f"Frame Time: {motion.frame_time:.9g}"]
+    lines += [" ".join(f"{x:.{precision}g}" for x in row) for row in motion.motion[:, columns]]
+    return "\n".join(lines) + "\n"
+
+
+def animation_bvh(skel: Skeleton, animation: Animation) -> "BVHMotion":
+    """A :class:`BVHMotion` of ``skel`` playing ``animation``: BVH's rest pose is the rig's, its
+    joint frames the rig's axes, so a joint's channels are its local rotation as it is."""
+    skel.validate()
+    offsets = skel.positions - np.where((skel.parents >= 0)[:, None], skel.positions[np.maximum(skel.parents, 0)], 0.0)
+    euler = Rotation.from_matrix(np.asarray(animation.local_rotations).reshape(-1, 3, 3)).as_euler("ZXY", degrees=True)
+    euler = euler.reshape(len(animation), len(skel), 3)
+    rotation = ["Zrotation", "Xrotation", "Yrotation"]
+    channels = [(["Xposition", "Yposition", "Zposition"] if skel.parents[j] < 0 else []) + rotation
+                for j in range(len(skel))]
+    columns = [np.c_[skel.positions[j] + animation.root_translation, euler[:, j]] if skel.parents[j] < 0
+               else euler[:, j] for j in range(len(skel))]
+    return BVHMotion(skel, offsets, channels, np.concatenate(columns, axis=1), float(animation.frame_time))
+
+
+def write_bvh_motion(motion: "BVHMotion", path: str | os.PathLike) -> None:
+    write_text_atomic(path, format_bvh_motion(motion))
+
+
 @dataclass
 class BVHMotion:
     """A BVH file's hierarchy and frames.
@@ -73,10 +124,11 @@ class BVHMotion:
     motion: np.ndarray
     frame_time: float
 
-    def joint_positions(self) -> np.ndarray:
-        """(F,J,3) every joint's position in every frame: rotations in each joint's channel order
-        (intrinsic, ``Zrotation Xrotation Yrotation`` = Rz·Rx·Ry), the root's position channels
-        its absolute position (the offset where it has none)."""
+    def world_transforms(self) -> tuple[np.ndarray, np.ndarray]:
+        """(F,J,3,3) every joint's world rotation and (F,J,3) its position in every frame:
+        rotations in each joint's channel order (intrinsic, ``Zrotation Xrotation Yrotation`` =
+        Rz·Rx·Ry), the root's position channels its absolute position (the offset where it has
+        none). At the rest pose (all channels zero) every world rotation is the identity."""
         skel, F = self.skeleton, len(self.motion)
         J = len(skel)
         start = np.cumsum([0] + [len(c) for c in self.channels])
@@ -99,7 +151,11 @@ class BVHMotion:
             else:
                 world_pos[:, j] = world_pos[:, p] + np.einsum("fab,fb->fa", world_rot[:, p], trans[:, j])
                 world_rot[:, j] = world_rot[:, p] @ rot[:, j]
-        return world_pos
+        return world_rot, world_pos
+
+    def joint_positions(self) -> np.ndarray:
+        """(F,J,3) every joint's position in every frame (see :meth:`world_transforms`)."""
+        return self.world_transforms()[1]
 
 
 def parse_bvh_motion(text: str, source: str = "bvh") -> BVHMotion:
@@ -188,12 +244,12 @@ def parse_bvh(text: str, source: str = "bvh") -> Skeleton:
 def read_bvh_motion(path: str | os.PathLike) -> BVHMotion:
     path = Path(path)
     if not path.is_file():
-        raise InputError(f"no such file: {path}")
+        raise InputError(f"no such file: {shown(path)}")
     return parse_bvh_motion(path.read_text(errors="replace"), path.name)
 
 
 def read_bvh(path: str | os.PathLike) -> Skeleton:
     path = Path(path)
     if not path.is_file():
-        raise InputError(f"no such file: {path}")
+        raise InputError(f"no such file: {shown(path)}")
     return parse_bvh(path.read_text(errors="replace"), path.name)

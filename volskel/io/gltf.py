@@ -18,8 +18,8 @@ import pygltflib as gl
 import scipy.sparse as sp
 from scipy.spatial.transform import Rotation
 
-from ..errors import InputError
-from ..rig import Skeleton, bone_frames, reroot_forest, unique_names
+from ..errors import InputError, NoSkinError
+from ..rig import Animation, Skeleton, bone_frames, reroot_forest, unique_names
 from ..util import write_bytes_atomic
 from .gltf_files import COMPONENTS, open_gltf
 
@@ -87,12 +87,46 @@ class _Builder:
         return len(self.doc.accessors) - 1
 
 
+def _quaternions(rotations: np.ndarray) -> np.ndarray:
+    """(F,...,4) x, y, z, w of (F,...,3,3) rotations, each track's sign kept continuous from frame
+    to frame (q and -q are one rotation; a flip between keys would make an engine's slerp spin)."""
+    q = Rotation.from_matrix(rotations.reshape(-1, 3, 3)).as_quat().reshape(rotations.shape[:-2] + (4,))
+    flip = np.cumsum(np.r_[np.zeros((1,) + q.shape[1:-1]), (q[1:] * q[:-1]).sum(-1) < 0], axis=0) % 2
+    return np.where(flip[..., None] == 1, -q, q)
+
+
+def _add_animation(doc: gl.GLTF2, b: "_Builder", skeleton: Skeleton, frames: np.ndarray, base: int,
+                   animation: Animation) -> None:
+    """One clip: every joint node's rotation and the root's translation, a key per frame (LINEAR).
+    A node's local rotation is its parent's rest frame⁻¹ · the joint's local rotation · its own rest
+    frame (:func:`volskel.skin.pose.forward_kinematics`'s rotations are in the rig's axes)."""
+    R = np.asarray(animation.local_rotations, dtype=np.float64)
+    parents = skeleton.parents
+    parent_frames = np.where((parents >= 0)[:, None, None], frames[np.maximum(parents, 0)], np.eye(3))
+    local = np.swapaxes(parent_frames, -1, -2)[None] @ R @ frames[None]  # (F,J,3,3)
+    quats = _quaternions(local).astype(np.float32)
+    times = (np.arange(len(R)) * animation.frame_time).astype(np.float32)
+    t_acc = b.add(times, gl.FLOAT, gl.SCALAR, minmax=True)
+    samplers, channels = [], []
+    for j in range(len(skeleton)):
+        samplers.append(gl.AnimationSampler(input=t_acc, output=b.add(quats[:, j], gl.FLOAT, gl.VEC4),
+                                            interpolation="LINEAR"))
+        channels.append(gl.AnimationChannel(sampler=len(samplers) - 1,
+                                            target=gl.AnimationChannelTarget(node=base + j, path="rotation")))
+    root = skeleton.root
+    moved = (skeleton.positions[root] + np.asarray(animation.root_translation)).astype(np.float32)
+    samplers.append(gl.AnimationSampler(input=t_acc, output=b.add(moved, gl.FLOAT, gl.VEC3), interpolation="LINEAR"))
+    channels.append(gl.AnimationChannel(sampler=len(samplers) - 1,
+                                        target=gl.AnimationChannelTarget(node=base + root, path="translation")))
+    doc.animations.append(gl.Animation(name=animation.name, samplers=samplers, channels=channels))
+
+
 def gltf_document(vertices: np.ndarray, faces: np.ndarray, skeleton: Skeleton | None, name: str = "character",
-                  character: np.ndarray | None = None) -> gl.GLTF2:
+                  character: np.ndarray | None = None, animation: Animation | None = None) -> gl.GLTF2:
     """A glTF document (with its binary blob set) of a mesh (V,3)/(F,3) and its skeleton, both in
     the same frame. The skin is written only when the skeleton has weights. ``character`` (3,3):
     rows are the character's left, up and front axes in that frame (default +x, +y, +z), for
-    the bones' roll."""
+    the bones' roll. ``animation``: a clip of the skeleton's joints, written with it."""
     vertices = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
     doc = gl.GLTF2(asset=gl.Asset(version="2.0", generator="volskel"))
@@ -140,6 +174,8 @@ def gltf_document(vertices: np.ndarray, faces: np.ndarray, skeleton: Skeleton | 
             doc.skins.append(gl.Skin(name=f"{name}_skin", joints=list(range(base, base + len(skeleton))),
                                      skeleton=base + skeleton.root, inverseBindMatrices=acc))
             mesh_node.skin = 0
+        if animation is not None:
+            _add_animation(doc, b, skeleton, frames, base, animation)
     doc.scenes.append(gl.Scene(name=name, nodes=roots))
     doc.buffers.append(gl.Buffer(byteLength=len(b.blob)))
     doc.set_binary_blob(bytes(b.blob))
@@ -147,9 +183,9 @@ def gltf_document(vertices: np.ndarray, faces: np.ndarray, skeleton: Skeleton | 
 
 
 def write_glb(path: str | os.PathLike, vertices: np.ndarray, faces: np.ndarray, skeleton: Skeleton | None,
-              name: str = "character", character: np.ndarray | None = None) -> None:
+              name: str = "character", character: np.ndarray | None = None, animation: Animation | None = None) -> None:
     """Write a GLB (binary glTF) atomically; see :func:`gltf_document`."""
-    doc = gltf_document(vertices, faces, skeleton, name, character)
+    doc = gltf_document(vertices, faces, skeleton, name, character, animation)
     write_bytes_atomic(path, b"".join(doc.save_to_bytes()))
 
 
@@ -249,7 +285,7 @@ def read_gltf_rig(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, Skel
         raise InputError(f"could not read {path.name}: {exc.strerror or exc}") from None
     doc, buffers = gltf.doc, gltf.buffers
     if not doc.skins:
-        raise InputError(f"{path.name}: the glTF file has no skin")
+        raise NoSkinError(f"{path.name}: the glTF file has no skin")
     world, node_parent = _global_matrices(doc)
     skin_index = next((n.skin for n in doc.nodes if n.skin is not None and n.mesh is not None), 0)
     skin = doc.skins[skin_index]

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..rig import Skeleton
+from ..rig import Animation, Skeleton
 from .mesh import ASSIMP_FORMATS
 
 RIG_WRITE_FORMATS = {".txt": "RigNet text", ".glb": "skinned glTF binary", ".bvh": "BVH"}
@@ -48,10 +48,12 @@ def read_skinned(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, Skele
 
 
 def write_rig(path: str | os.PathLike, skeleton: Skeleton, vertices: np.ndarray | None = None,
-              faces: np.ndarray | None = None, name: str = "character", character: np.ndarray | None = None) -> None:
+              faces: np.ndarray | None = None, name: str = "character", character: np.ndarray | None = None,
+              animation: Animation | None = None) -> None:
     """Write a rig by the extension of ``path``: .txt, .bvh, or .glb (needs the mesh; ``character``
     (3,3), rows the character's left, up and front axes, orients its bones, see
-    :func:`volskel.io.gltf.gltf_document`)."""
+    :func:`volskel.io.gltf.gltf_document`). ``animation``: a motion of the skeleton, written
+    into a .glb (a clip) or a .bvh (its frames); a .txt has no place for one."""
     path = Path(path)
     ext = path.suffix.lower()
     if ext == ".txt":
@@ -59,14 +61,17 @@ def write_rig(path: str | os.PathLike, skeleton: Skeleton, vertices: np.ndarray 
 
         write_rignet(skeleton, path)
     elif ext == ".bvh":
-        from .bvh import write_bvh
+        from .bvh import animation_bvh, write_bvh, write_bvh_motion
 
-        write_bvh(skeleton, path)
+        if animation is None:
+            write_bvh(skeleton, path)
+        else:
+            write_bvh_motion(animation_bvh(skeleton, animation), path)
     elif ext == ".glb":
         if vertices is None or faces is None:
             raise InputError("writing a .glb rig needs the mesh")
         from .gltf import write_glb
 
-        write_glb(path, vertices, faces, skeleton, name=name, character=character)
+        write_glb(path, vertices, faces, skeleton, name=name, character=character, animation=animation)
     else:
         raise InputError(f"unknown rig format '{ext}' (write: {' '.join(RIG_WRITE_FORMATS)})")

@@ -19,6 +19,9 @@ canonical positions (+y up, +z front, +x the character's left):
   unless it ends on the ground like a leg (an octopus's arm on the plane);
 - the **torso** is the core path from the root to every limb, the head and the tails.
 
+A humanoid the plane leaves unnamed is tried again with a looser plane, with an upside-down neck
+put right (:func:`upright_head`), and from its extremities alone (:func:`landmark_parts`).
+
 Everything else (a jaw, wings, fins, antennae, a trunk, a second head) gets a neutral name
 (``chain_3_2``, ``l_chain_1_4``). Lengths are fractions of the rig's largest extent.
 
@@ -255,6 +258,22 @@ ARM_JOINTS_AT = (0.24, 0.56, 0.84)
 CLAVICLE_AT = 0.35
 #: Where inserted toes (the ball of the foot) sit between the ankle and the toe tip.
 TOES_AT = 0.6
+#: A leg's hip joint is the last one before its first segment that drops more than this share
+#: of the leg's height (a joint before it is a pelvis offset); its knee the joint nearest
+#: ``KNEE_AT`` of the arc length from hip to ankle (a thigh about as long as the shin).
+HIP_DROP = 0.15
+KNEE_AT = 0.5
+#: Where the hips sit between the ground and the top of the head when the thighs are not in the
+#: tree (a dress): a human's hip joints at about half the height.
+HIP_HEIGHT = 0.53
+#: Legs hanging from a midline joint lower than this share of that height hang from the knees.
+MERGED_BELOW = 0.75
+#: When the symmetry plane leaves the humanoid unnamed (a character not mirror-symmetric, in a
+#: pose), joints this close to the plane, as a share of the rig's size, count as on it.
+LOOSE_PLANE = 0.03
+#: A foot found from the extremities may be lifted (a stride): its tip within this share of the
+#: rig's size above the lowest joint.
+FOOT_LIFT = 0.25
 
 
 def _arm_joints(pos: np.ndarray, chain: list[int], kids: list[list[int]], attach: int) -> tuple[int, int, int] | None:
@@ -277,6 +296,23 @@ def _arm_joints(pos: np.ndarray, chain: list[int], kids: list[list[int]], attach
     return tuple(int(x) for x in triples[int(np.argmin(cost))])
 
 
+def _leg_joints(pos: np.ndarray, chain: list[int]) -> tuple[int, int, int] | None:
+    """Indices in ``chain`` of the hip, knee and ankle joints: the ankle is the first joint where
+    the leg reaches the ground, the hip and knee as :data:`HIP_DROP` and :data:`KNEE_AT` say.
+    None when the chain reaches the ground before its third joint."""
+    y = pos[chain, 1]
+    low = np.flatnonzero(y - y.min() <= 0.15 * (y[0] - y.min()))
+    if not len(low) or low[0] < 2:
+        return None
+    foot = int(low[0])
+    steep = np.flatnonzero(y[:foot - 1] - y[1:foot] > HIP_DROP * (y[0] - y[foot]))
+    hip = int(steep[0]) if len(steep) else 0
+    arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(pos[chain[hip:foot + 1]], axis=0), axis=1))]
+    inner = np.arange(1, foot - hip)
+    knee = hip + int(inner[np.argmin(np.abs(arc[inner] / max(arc[-1], 1e-300) - KNEE_AT))])
+    return hip, knee, foot
+
+
 @dataclass
 class Inserted:
     """A joint the humanoid profile needs and the tree lacks: ``name`` at ``position`` (3,),
@@ -288,16 +324,24 @@ class Inserted:
     child: int
 
 
+def _far_path(parents: np.ndarray, kids: list[list[int]], pos: np.ndarray, first: int, key) -> list[int]:
+    """From ``first`` to the leaf of its subtree with the largest ``key(position)``: a limb's
+    bones along the way to its foot or hand, past any spur the main chain would take."""
+    leaves = [j for j in _subtree(kids, first) if not kids[j]]
+    return _path(parents, first, max(leaves, key=lambda j: (key(pos[j]), -j)))
+
+
 def humanoid_bones(parts: BodyParts, positions: np.ndarray, parents: np.ndarray
-                   ) -> tuple[dict[int, str], list[Inserted]] | None:
-    """({joint: humanoid bone name}, the joints to insert) when the rig is a humanoid (two legs
-    hanging from one hips joint, two arms from one chest joint above it on the way to the head),
-    else None. The mapping assumes the tree re-rooted at the hips (:func:`reroot`). The joints
-    are the anatomical ones: LowerArm at the elbow, Hand at the wrist, LowerLeg at the knee, Foot
-    at the ankle, Toes at the ball of the foot; a leaf past the hand, the toes or the head is its
-    end marker (``LeftHand_end``, ``LeftToes_end``, ``Head_end``). A clavicle (``LeftShoulder``)
-    missing between the chest and the upper arm, and toes missing between the ankle and the toe
-    tip, are to be inserted."""
+                   ) -> tuple[dict[int, str], list[Inserted], np.ndarray] | None:
+    """({joint: humanoid bone name}, the joints to insert, (J,) parents re-rooted at the hips)
+    when the rig is a humanoid (two legs hanging from one joint, two arms from one joint above it
+    on the way to the head), else None. The joints are the anatomical ones: LowerArm at the
+    elbow, Hand at the wrist, LowerLeg at the knee, Foot at the ankle, Toes at the ball of the
+    foot; a leaf past the hand, the toes or the head is its end marker (``LeftHand_end``,
+    ``LeftToes_end``, ``Head_end``). A clavicle (``LeftShoulder``) missing between the chest and
+    the upper arm, and toes missing between the ankle and the toe tip, are to be inserted; so are
+    the hips' joints of legs that hang, as in a dress or a robe, from a joint at the knees on
+    the midline (the hips are then the torso joint at :data:`HIP_HEIGHT`)."""
     pos = np.asarray(positions, dtype=np.float64)
     kinds = [parts.label[first] for first, _, _ in parts.limbs]
     legs = [k for k, t in enumerate(kinds) if t == "leg"]
@@ -314,6 +358,25 @@ def humanoid_bones(parts: BodyParts, positions: np.ndarray, parents: np.ndarray
     axis = _path(parents, hips, parts.head)
     if chest == hips or chest not in axis:
         return None
+    kids = _children(parents)
+    ground = pos[:, 1].min()
+    leg_paths = {k: _far_path(parents, kids, pos, parts.limbs[k][0], lambda p: -p[1]) for k in legs}
+    target = ground + HIP_HEIGHT * (pos[axis, 1].max() - ground)
+    # one joint above the ankle (a knee, no hip) on a leg hung low: the thighs are not in the tree
+    kneeless = all((pos[leg_paths[k], 1] - ground > 0.15 * (target - ground)).sum() <= 1 for k in legs)
+    merged = ((kneeless and pos[hips, 1] - ground < MERGED_BELOW * (target - ground))
+              or any(_leg_joints(pos, leg_paths[k]) is None for k in legs))
+    if merged:  # the legs leave the midline at the knees: the thighs run inside one shape
+        torso = axis[1: axis.index(chest)]
+        if not torso:
+            return None
+        top = torso[int(np.argmin(np.abs(pos[torso, 1] - target)))]
+        if pos[top, 1] <= pos[hips, 1]:
+            return None
+        hips = top
+    parents = reroot(parents, hips)
+    kids = _children(parents)
+    axis = _path(parents, hips, parts.head)
     bones = {hips: "Hips"}
     inserted: list[Inserted] = []
     spine = axis[1: axis.index(chest) + 1]
@@ -330,13 +393,11 @@ def humanoid_bones(parts: BodyParts, positions: np.ndarray, parents: np.ndarray
         bones[neck[-2]], bones[neck[-1]] = "Head", "Head_end"
     else:
         bones[neck[-1]] = "Head"
-    kids = _children(parents)
-    main = main_children(pos, parents)
     for k in arms + legs:
         first, attach, _ = parts.limbs[k]
-        chain = _main_chain(main, first)
         side = "Left" if parts.side[first] == "l" else "Right"
         if k in arms:
+            chain = _far_path(parents, kids, pos, first, lambda p, a=pos[attach]: np.linalg.norm(p - a))
             at = _arm_joints(pos, chain, kids, attach)
             if at is None:
                 return None
@@ -348,13 +409,23 @@ def humanoid_bones(parts: BodyParts, positions: np.ndarray, parents: np.ndarray
                 inserted.append(Inserted(side + "Shoulder", pos[attach] + CLAVICLE_AT * (pos[up] - pos[attach]),
                                          attach, up))
             end = at[2]
-        else:  # the foot is the first joint where the leg reaches the ground
-            y = pos[chain, 1]
-            low = np.flatnonzero(y - y.min() <= 0.15 * (y[0] - y.min()))
-            if not len(low) or low[0] < 2:
-                return None
-            named = dict(zip(range(low[0] - 2, low[0] + 1), ("UpperLeg", "LowerLeg", "Foot")))
-            foot = low[0]
+        else:
+            chain = leg_paths[k]
+            if merged:  # a hip joint above the leg, at the hips' height; the knee by arc length below it
+                hip_at = np.array([pos[first, 0], pos[hips, 1], pos[hips, 2]])
+                inserted.append(Inserted(side + "UpperLeg", hip_at, hips, first))
+                y = pos[chain, 1]
+                low = np.flatnonzero(y - y.min() <= 0.15 * (hip_at[1] - y.min()))
+                if not len(low) or low[0] < 1:
+                    return None
+                foot = int(low[0])
+                arc = np.cumsum(np.linalg.norm(np.diff(np.vstack([hip_at, pos[chain[:foot + 1]]]), axis=0), axis=1))
+                knee = int(np.argmin(np.abs(arc[:foot] / max(arc[-1], 1e-300) - KNEE_AT)))
+                named = {knee: "LowerLeg", foot: "Foot"}
+            else:
+                at = _leg_joints(pos, chain)
+                named = dict(zip(at, ("UpperLeg", "LowerLeg", "Foot")))
+                foot = at[2]
             if foot + 2 < len(chain):
                 named[foot + 1] = "Toes"
                 end = foot + 1
@@ -371,7 +442,29 @@ def humanoid_bones(parts: BodyParts, positions: np.ndarray, parents: np.ndarray
         for i, name in named.items():
             if i < len(chain):
                 bones[chain[i]] = side + name
-    return bones, inserted
+    return bones, inserted, parents
+
+
+def upright_head(parts: BodyParts, positions: np.ndarray, parents: np.ndarray) -> np.ndarray | None:
+    """(J,) parents with an upside-down neck put right, or None where there is none: when the
+    tree reaches the joint both arms hang from only through a joint above it (the top of the
+    head: the tree runs hips, head, neck, chest), that stretch is reversed so that the chest
+    carries the neck and the head ends it."""
+    arms = {a for f, a, _ in parts.limbs if parts.label[f] == "arm"}
+    if parts.head >= 0 or len(arms) != 1:
+        return None
+    chest = arms.pop()
+    root = int(np.flatnonzero(parents < 0)[0])
+    path = _path(parents, root, chest)
+    top = path[1 + int(np.argmax(np.asarray(positions)[path[1:], 1]))] if len(path) > 1 else chest
+    if top == chest:
+        return None
+    stretch = path[path.index(top):]
+    parents = parents.copy()
+    parents[chest] = parents[top]
+    for a, b in zip(stretch[:-1], stretch[1:]):
+        parents[a] = b
+    return parents
 
 
 def insert_joints(positions: np.ndarray, parents: np.ndarray, inserted: list[Inserted]
@@ -387,6 +480,107 @@ def insert_joints(positions: np.ndarray, parents: np.ndarray, inserted: list[Ins
 
 def _letters(n: int, i: int) -> str:
     return "" if n == 1 else f"_{chr(ord('a') + i)}" if n <= 26 else f"_{i + 1}"
+
+
+def _lca(parents: np.ndarray, a: int, b: int) -> int:
+    """The lowest common ancestor of joints a and b of a tree."""
+    up = set()
+    while a >= 0:
+        up.add(a)
+        a = parents[a]
+    while b >= 0 and b not in up:
+        b = parents[b]
+    return b
+
+
+def landmark_parts(positions: np.ndarray, parents: np.ndarray) -> tuple[np.ndarray, BodyParts] | None:
+    """A humanoid found from its extremities alone, for a rig the symmetry plane cannot label (a
+    character in a pose, whose tree hangs one leg from the other): (J,) parents made humanoid and
+    its :class:`BodyParts`, or None. The feet are the lowest leaf on either side of the joints'
+    median x, the head the highest leaf; the hips the first joint near the midline on the way
+    from where the feet's paths meet to the head (the tree is re-rooted there); the hands the
+    leaves reaching furthest from the spine (hips to head) on either side, above the hips. A leg
+    or an arm that hangs from its twin is moved to the hips or to the spine joint the arms leave
+    the spine from (the chest)."""
+    pos = np.asarray(positions, dtype=np.float64)
+    parents = np.asarray(parents, dtype=np.int64)
+    J = len(pos)
+    extent = max(float(np.ptp(pos, axis=0).max()), 1e-12)
+    mid = float(np.median(pos[:, 0]))
+    kids = _children(parents)
+    leaves = [j for j in range(J) if not kids[j] and parents[j] >= 0]
+    ground = pos[:, 1].min()
+    low = [j for j in leaves if pos[j, 1] - ground <= FOOT_LIFT * extent]
+    feet = [min((j for j in low if (pos[j, 0] - mid) * s > 0), key=lambda j: pos[j, 1], default=-1) for s in (1, -1)]
+    others = [j for j in leaves if j not in feet]
+    if min(feet) < 0 or not others:
+        return None
+    head = max(others, key=lambda j: pos[j, 1])
+    central = [j for j in _path(parents, _lca(parents, *feet), head) if abs(pos[j, 0] - mid) <= LOOSE_PLANE * extent]
+    if not central:
+        return None
+    hips = central[0]
+    parents = reroot(parents, hips)
+
+    def untwin(tips, base):
+        """The first joints of the two limbs ending at ``tips`` off ``base``; where both run
+        through one joint off it, the limb on the other side is moved onto ``base``."""
+        shared = _lca(parents, *tips)
+        if shared != base:
+            own = 0 if (pos[shared, 0] - mid) * (pos[tips[0], 0] - mid) > 0 else 1
+            parents[_path(parents, shared, tips[1 - own])[1]] = base
+        return [_path(parents, base, t)[1] for t in tips]
+
+    if hips in feet or _lca(parents, *feet) in feet:
+        return None
+    leg_firsts = untwin(feet, hips)
+    spine = _path(parents, hips, head)
+    on_spine = set(spine)
+    kids = _children(parents)
+    in_legs = set(_subtree(kids, leg_firsts[0])) | set(_subtree(kids, leg_firsts[1]))
+
+    def attach(j):
+        while j not in on_spine:
+            j = parents[j]
+        return j
+
+    hands = []
+    for s in (1, -1):
+        best, reach = -1, ARM_REACH * extent
+        for j in others:
+            if j == head or j in in_legs or (pos[j, 0] - mid) * s <= 0:
+                continue
+            a = attach(j)
+            d = pos[j] - pos[a]
+            if pos[a, 1] < pos[hips, 1] + ARM_RISE * extent or d[1] > ARM_UP * np.linalg.norm(d):
+                continue
+            if np.linalg.norm(d) > reach:
+                best, reach = j, float(np.linalg.norm(d))
+        hands.append(best)
+    if min(hands) < 0:
+        return None
+    chest = attach(_lca(parents, *hands))
+    if chest == head:
+        return None
+    arm_firsts = untwin(hands, chest)
+    for first in arm_firsts:  # the neck hangs from a shoulder: it goes to the chest
+        if first in on_spine:
+            parents[spine[spine.index(first) + 1]] = chest
+    spine = _path(parents, hips, head)
+    kids = _children(parents)
+    label, side = [""] * J, [""] * J
+    limb = np.full(J, -1, np.int64)
+    limbs = []
+    for first, kind, s in ((leg_firsts[0], "leg", "l"), (leg_firsts[1], "leg", "r"),
+                           (arm_firsts[0], "arm", "l"), (arm_firsts[1], "arm", "r")):
+        members = _subtree(kids, first)
+        limb[members] = len(limbs)
+        limbs.append((first, int(parents[first]), members))
+        for j in members:
+            label[j], side[j] = kind, s
+    for i, j in enumerate(spine):
+        label[j] = "head" if i > spine.index(chest) else "torso"
+    return parents, BodyParts(label, side, limb, limbs, head, [])
 
 
 def name_joints(positions: np.ndarray, parents: np.ndarray, side: np.ndarray, mirror: np.ndarray | None = None,
@@ -407,12 +601,27 @@ def name_joints(positions: np.ndarray, parents: np.ndarray, side: np.ndarray, mi
     parts = label_joints(pos, parents, side, mirror, side_tolerance)
     human, inserted = None, []
     if scheme == "humanoid":
-        hips = next((a for f, a, _ in parts.limbs if parts.label[f] == "leg"), -1)
-        candidate = reroot(parents, hips) if hips >= 0 else parents
-        found = humanoid_bones(parts, pos, candidate)
-        if found is not None:
-            parents = candidate
-            human, inserted = found
+        # the tree as it is; with the neck put right; with a looser symmetry plane; with both
+        loose = max(side_tolerance, LOOSE_PLANE * float(np.ptp(pos, axis=0).max()))
+        planes = ((mirror, side_tolerance), (None, loose))
+        for plane in planes:
+            tried = parts if plane is planes[0] else label_joints(pos, parents, side, *plane)
+            fixed = upright_head(tried, pos, parents)
+            for tree in [parents] + ([fixed] if fixed is not None else []):
+                attempt = tried if tree is parents else label_joints(pos, tree, side, *plane)
+                found = humanoid_bones(attempt, pos, tree)
+                if found is not None:
+                    break
+            if found is not None:
+                human, inserted, parents = found
+                parts, mirror = attempt, plane[0]
+                break
+        if human is None:  # the plane cannot tell: the extremities may
+            marked = landmark_parts(pos, parents)
+            found = humanoid_bones(marked[1], pos, marked[0]) if marked is not None else None
+            if found is not None:
+                human, inserted, parents = found
+                parts, mirror = marked[1], None
     kids = _children(parents)
     main = main_children(pos, parents)
     root = int(np.flatnonzero(parents < 0)[0])

@@ -17,25 +17,28 @@ from ..rig import Skeleton
 def forward_kinematics(skel: Skeleton, local_rotations: np.ndarray, root_translation=None) -> np.ndarray:
     """(J,4,4) world transforms (rest → posed): joint j turns its subtree about its rest position
     by ``local_rotations[j]`` ((J,3,3), in the rest frame's axes), composed down the tree; the
-    root also moves by ``root_translation`` ((3,) or None)."""
+    root also moves by ``root_translation`` ((3,) or None). With (F,J,3,3) rotations and (F,3)
+    translations, (F,J,4,4): F frames at once."""
     J = len(skel)
-    R = np.asarray(local_rotations, dtype=np.float64).reshape(J, 3, 3)
-    L = np.tile(np.eye(4), (J, 1, 1))
-    L[:, :3, :3] = R
-    L[:, :3, 3] = skel.positions - np.einsum("jab,jb->ja", R, skel.positions)
+    R = np.asarray(local_rotations, dtype=np.float64)
+    single = R.ndim == 3
+    R = R.reshape(-1, J, 3, 3)
+    L = np.tile(np.eye(4), (len(R), J, 1, 1))
+    L[..., :3, :3] = R
+    L[..., :3, 3] = skel.positions - np.einsum("fjab,jb->fja", R, skel.positions)
     if root_translation is not None:
-        L[skel.root, :3, 3] += np.asarray(root_translation, dtype=np.float64)
+        L[:, skel.root, :3, 3] += np.asarray(root_translation, dtype=np.float64).reshape(-1, 3)
     G = np.empty_like(L)
-    for j in skel.depth_first():  # J small matrix products: the tree order is the loop
+    for j in skel.depth_first():  # J small matrix products over all frames: the tree order is the loop
         p = skel.parents[j]
-        G[j] = G[p] @ L[j] if p >= 0 else L[j]
-    return G
+        G[:, j] = G[:, p] @ L[:, j] if p >= 0 else L[:, j]
+    return G[0] if single else G
 
 
 def posed_joints(skel: Skeleton, transforms: np.ndarray) -> np.ndarray:
     """(J,3) joint positions under (J,4,4) ``transforms`` (a joint moves with its own transform,
-    which leaves its rest position where its parent's puts it)."""
-    return np.einsum("jab,jb->ja", transforms[:, :3, :3], skel.positions) + transforms[:, :3, 3]
+    which leaves its rest position where its parent's puts it); (F,J,3) under (F,J,4,4)."""
+    return np.einsum("...jab,jb->...ja", transforms[..., :3, :3], skel.positions) + transforms[..., :3, 3]
 
 
 def linear_blend(vertices: np.ndarray, weights, transforms: np.ndarray, fallback: int = 0) -> np.ndarray:

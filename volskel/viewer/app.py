@@ -334,6 +334,11 @@ def create_app(predictor, initial: Path | None = None) -> Starlette:
         idx, w = top_influences(skel.weights)
         return JSONResponse({"skin_index": idx.ravel().tolist(), "skin_weight": np.round(w, 4).ravel().tolist()})
 
+    async def motion(request):
+        sid = request.query_params.get("id", "")
+        pred = await run_in_threadpool(viewer.prediction, sid, _granularity(request))
+        return JSONResponse(await run_in_threadpool(walk_clip, pred.canonical))
+
     async def glb(request):
         from ..io.gltf import gltf_document
 
@@ -349,11 +354,29 @@ def create_app(predictor, initial: Path | None = None) -> Starlette:
     routes = [Route("/", index), Route("/api/config", guarded(config, needs_token=False)),
               Route("/api/model", guarded(model)),
               Route("/api/upload", guarded(upload), methods=["POST"]), Route("/api/predict", guarded(predict)),
-              Route("/api/skin", guarded(skin)), Route("/api/glb", guarded(glb)),
+              Route("/api/skin", guarded(skin)), Route("/api/glb", guarded(glb)), Route("/api/motion", guarded(motion)),
               Mount("/static", StaticFiles(directory=STATIC), name="static")]
     app = Starlette(routes=routes, middleware=[Middleware(TrustedHostMiddleware, allowed_hosts=LOOPBACK_HOSTS)])
     app.state.viewer = viewer  # for tests and debugging
     return app
+
+
+def walk_clip(canonical) -> dict:
+    """volskel's walk retargeted onto a predicted skeleton in the viewer's (canonical) frame, as
+    three.js keyframes: per frame and joint the bone's local quaternion (x, y, z, w; the viewer's
+    bones rest unrotated, so a joint's local rotation in the rig's axes is its bone's) and the
+    root's position. A rig without the humanoid profile: VolskelError (one line)."""
+    from scipy.spatial.transform import Rotation
+
+    from ..motion.retarget import retarget
+    from ..motion.walk import walk
+
+    clip = retarget(canonical, walk())
+    F, J = clip.local_rotations.shape[:2]
+    quats = Rotation.from_matrix(clip.local_rotations.reshape(-1, 3, 3)).as_quat().reshape(F, J, 4)
+    root = canonical.positions[canonical.root] + clip.root_translation
+    return {"frame_time": clip.frame_time, "frames": F, "names": canonical.names, "root": canonical.root,
+            "quaternions": np.round(quats, 6).ravel().tolist(), "root_positions": np.round(root, 5).ravel().tolist()}
 
 
 def check_port(port: int) -> None:

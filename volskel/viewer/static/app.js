@@ -18,7 +18,9 @@ sun.position.set(2, 3, 2);
 scene.add(sun);
 scene.add(new THREE.GridHelper(2, 20, 0x445566, 0x2a323c));
 
-const state = { id: null, model: null, joints: null, mesh: null, overlay: null, skinned: null, bones: null, selected: -1 };
+const state = { id: null, model: null, joints: null, mesh: null, overlay: null, skinned: null, bones: null, selected: -1,
+                mixer: null };
+const clock = new THREE.Clock();
 const gFromSlider = (v) => (v <= 0 ? 0 : 0.002 * Math.pow(10, (v / 100) * 2.5)); // 0.002 .. ~0.63, log scale
 const sliderFromG = (g) => Math.round((Math.log10(g / 0.002) / 2.5) * 100);
 
@@ -44,10 +46,16 @@ async function api(path, opts = {}) {
   return body;
 }
 
+function stopMotion() {
+  if (state.mixer) { state.mixer.stopAllAction(); state.mixer = null; }
+  $("walk").textContent = "play walk";
+}
+
 function clearModel() {
+  stopMotion();
   for (const o of [state.mesh, state.overlay, state.skinned]) if (o) scene.remove(o);
   state.mesh = state.overlay = state.skinned = state.bones = null;
-  $("pose").disabled = $("reset").disabled = true;
+  $("pose").disabled = $("reset").disabled = $("walk").disabled = true;
   $("joint-panel").hidden = true;
 }
 
@@ -90,6 +98,7 @@ function showJoints(j) {
   $("joint-count").textContent = String(j.count);
   $("timing").textContent = `(network ${j.seconds.network ?? "?"} s, extraction ${j.seconds.extraction ?? "?"} s)`;
   $("pose").disabled = false;
+  $("walk").disabled = false;
   $("download").disabled = false;
 }
 
@@ -105,7 +114,7 @@ async function updateSkeleton() {
     status("predicting…");
     const j = await api(`/api/predict?id=${state.id}&g=${g}`);
     if (ticket !== pending) return;
-    if (state.skinned) { scene.remove(state.skinned); state.skinned = null; state.mesh.visible = true; $("joint-panel").hidden = true; }
+    if (state.skinned) { stopMotion(); scene.remove(state.skinned); state.skinned = null; state.mesh.visible = true; $("joint-panel").hidden = true; }
     showJoints(j);
     showError("");
     status("");
@@ -139,7 +148,7 @@ async function posePreview() {
     status("skinning…");
     const s = await api(`/api/skin?id=${state.id}&g=${granularity()}`);
     const j = state.joints, pos = j.positions;
-    const bones = j.names.map((name) => { const b = new THREE.Bone(); b.name = name; return b; });
+    const bones = j.names.map((name) => { const b = new THREE.Bone(); b.name = THREE.PropertyBinding.sanitizeNodeName(name); return b; });
     let root = null;
     j.parents.forEach((p, i) => {
       const x = pos[3 * i], y = pos[3 * i + 1], z = pos[3 * i + 2];
@@ -153,7 +162,7 @@ async function posePreview() {
     const sk = new THREE.SkinnedMesh(geo, mat);
     sk.add(root);
     sk.bind(new THREE.Skeleton(bones));
-    if (state.skinned) scene.remove(state.skinned);
+    if (state.skinned) { stopMotion(); scene.remove(state.skinned); }
     scene.add(sk);
     state.skinned = sk;
     state.bones = bones;
@@ -179,7 +188,36 @@ for (const axis of ["x", "y", "z"]) {
     state.bones[state.selected].rotation[axis] = THREE.MathUtils.degToRad(Number(e.target.value));
   });
 }
-$("reset").addEventListener("click", () => { (state.bones || []).forEach((b) => b.rotation.set(0, 0, 0)); selectJoint(state.selected); });
+// --- the walk: volskel's own motion retargeted onto the predicted humanoid, played on the skinned mesh
+async function playWalk() {
+  if (state.mixer) { stopMotion(); $("reset").click(); return; }
+  try {
+    if (!state.skinned) await posePreview();
+    if (!state.skinned) return;
+    status("retargeting the walk…");
+    const m = await api(`/api/motion?id=${state.id}&g=${granularity()}`);
+    const times = Array.from({ length: m.frames }, (_, f) => f * m.frame_time);
+    const J = m.names.length, tracks = [];
+    state.bones.forEach((bone, j) => {
+      const q = [];
+      for (let f = 0; f < m.frames; f++) for (let k = 0; k < 4; k++) q.push(m.quaternions[4 * (f * J + j) + k]);
+      tracks.push(new THREE.QuaternionKeyframeTrack(`${bone.name}.quaternion`, times, q));
+    });
+    // the walk moves forward: the viewer plays it on the spot, around the root's mean position
+    const rp = m.root_positions, n = m.frames, mean = [0, 1, 2].map((k) => rp.filter((_, i) => i % 3 === k).reduce((a, b) => a + b, 0) / n);
+    const root = state.bones[m.root], rest = state.joints.positions;
+    const local = rp.map((v, i) => (i % 3 === 1 ? v : v - mean[i % 3] + rest[3 * m.root + (i % 3)]));
+    tracks.push(new THREE.VectorKeyframeTrack(`${root.name}.position`, times, local));
+    state.mixer = new THREE.AnimationMixer(state.skinned);
+    state.mixer.clipAction(new THREE.AnimationClip("walk", -1, tracks)).play();
+    clock.getDelta();
+    $("walk").textContent = "stop walk";
+    status("");
+  } catch (e) { showError(e.message); status(""); }
+}
+$("walk").addEventListener("click", playWalk);
+
+$("reset").addEventListener("click", () => { stopMotion(); (state.bones || []).forEach((b) => b.rotation.set(0, 0, 0)); selectJoint(state.selected); });
 $("pose").addEventListener("click", posePreview);
 
 const raycaster = new THREE.Raycaster();
@@ -221,6 +259,7 @@ function loop() {
     const v = new THREE.Vector3();
     state.overlay.children.forEach((c) => { if (c.userData.joint !== undefined) c.position.copy(state.bones[c.userData.joint].getWorldPosition(v)); });
   }
+  if (state.mixer) state.mixer.update(clock.getDelta());
   controls.update();
   renderer.render(scene, camera);
   requestAnimationFrame(loop);
@@ -237,3 +276,4 @@ loop();
   } catch (e) { showError(e.message); }
 })();
 window.volskel = state; // for tests and the console
+state.THREE = THREE;

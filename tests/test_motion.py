@@ -1,0 +1,286 @@
+"""Motions: volskel's procedural walk, joint names read as the humanoid profile, retargeting onto
+rigs in other frames, units and rest poses, and the clip in every format and client."""
+
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from rigs_util import gltf_posed_vertices, validate_gltf
+from volskel.errors import InputError
+from volskel.eval.metrics import hinge_angles, retarget_scores, stance_runs
+from volskel.io.bvh import BVHMotion, format_bvh_motion, parse_bvh_motion
+from volskel.motion.retarget import character_axes, humanoid_joints, retarget
+from volskel.motion.walk import STANCE, walk, walker
+from volskel.rig import Skeleton
+from volskel.skeleton.aliases import profile_joints, profile_role
+from volskel.skin.pose import forward_kinematics, linear_blend, posed_joints
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "soup_humanoid.glb"
+
+
+@pytest.fixture(scope="module")
+def motion():
+    return walk()
+
+
+@pytest.fixture(scope="module")
+def example_rig(tmp_path_factory):
+    """The bundled example rigged by the shipped model: (vertices, faces, skinned skeleton)."""
+    from volskel.cli import main
+    from volskel.io.gltf import read_gltf_rig
+
+    out = tmp_path_factory.mktemp("rig") / "example.glb"
+    assert main(["predict", str(EXAMPLE), "-o", str(out)]) == 0
+    return (out,) + read_gltf_rig(out)
+
+
+# ---------------------------------------------------------------------------------------- walk
+def test_walk_plants_each_foot_for_its_stance_and_bends_elbows_and_knees(motion):
+    P = motion.joint_positions()
+    names = motion.skeleton.names
+    t = np.arange(len(P)) * motion.frame_time
+    for side, lag in (("Left", 0.0), ("Right", 0.5)):
+        ankle = P[:, names.index(f"{side}Foot")]
+        runs = stance_runs(ankle, motion.frame_time, leg=82.0)
+        assert len(runs) >= 2
+        for run in runs:
+            assert np.ptp(ankle[run], axis=0).max() < 0.1  # cm: planted (the last frame may be lift-off)
+        phase = (t / 1.0 - lag) % 1.0
+        assert np.all(phase[np.concatenate(runs)] <= STANCE + 1e-9)
+    hinges = hinge_angles(P, profile_joints(names))
+    elbow, knee = hinges[:, 0], hinges[:, 1]
+    assert 115 < elbow.min() < 130 and 160 < elbow.max() < 175
+    assert knee.min() < 135 and knee.max() > 170
+    half = int(round(0.5 / motion.frame_time))  # the right side lags the left by half a cycle
+    np.testing.assert_allclose(hinges[half:, 2:], hinges[:-half, :2], atol=1e-6)
+    assert P[:, 0, 2].max() - P[:, 0, 2].min() == pytest.approx(80.0 * 2.0, rel=1e-6)  # 2 s at 80 cm/s
+
+
+def test_walk_survives_a_bvh_round_trip(motion):
+    again = parse_bvh_motion(format_bvh_motion(motion))
+    kept = [i for i, n in enumerate(again.skeleton.names) if n in motion.skeleton.names]
+    order = [motion.skeleton.names.index(again.skeleton.names[i]) for i in kept]
+    np.testing.assert_allclose(again.joint_positions()[:, kept], motion.joint_positions()[:, order], atol=1e-3)
+    assert len(again.motion) == len(motion.motion) and again.frame_time == pytest.approx(motion.frame_time)
+
+
+# ------------------------------------------------------------------------------------- aliases
+@pytest.mark.parametrize("name,role", [
+    ("mixamorig:LeftForeArm", "LeftLowerArm"), ("mixamorig_RightUpLeg", "RightUpperLeg"), ("LeftLeg", "LeftLowerLeg"),
+    ("LeftToeBase", "LeftToes"), ("HeadTop_End", "Head_end"), ("LHipJoint", None), ("LowerBack", "Spine"),
+    ("lShldr", "LeftUpperArm"), ("rThigh", "RightUpperLeg"), ("lCollar", "LeftShoulder"), ("bip01_l_calf", "LeftLowerLeg"),
+    ("Bip01 R UpperArm", "RightUpperArm"), ("bip01_pelvis", "Hips"), ("bip01", None), ("thigh.R", "RightUpperLeg"),
+    ("upper_arm.L", "LeftUpperArm"), ("forearm_L", "LeftLowerArm"), ("LeftHandIndex1", None), ("LeftKnee", "LeftLowerLeg"),
+    ("LeftHip", "LeftUpperLeg"), ("hip", "Hips"), ("LeftElbow", "LeftLowerArm"), ("RightWrist", "RightHand"),
+    ("Chest", "Chest"), ("l_arm_2", None), ("finger_L", None)])
+def test_names_are_read_as_the_profile(name, role):
+    assert profile_role(name) == role
+
+
+def test_spine_joints_are_ordered_up_the_tree_where_names_collide():
+    # 0 A.D.'s humans: hip, spine, spine1, chest (spine1 and chest would both be a Chest)
+    names = ["hip", "chest", "spine1", "spine"]
+    found = profile_joints(names, np.array([-1, 2, 3, 0]))
+    assert (found["Spine"], found["Chest"], found["UpperChest"]) == (3, 2, 1)
+
+
+def test_a_rig_named_by_the_profile_takes_no_aliases():
+    # volskel's generic spine_2 between Spine and Chest is no Mixamo Spine2 (an UpperChest)
+    names = ["Hips", "Spine", "spine_2", "Chest", "LeftUpperArm", "l_arm_2", "LeftUpperLeg"]
+    found = profile_joints(names)
+    assert "UpperChest" not in found and found["Chest"] == 3
+    assert profile_joints(["Hips", "Spine", "Spine2", "LeftArm"])["UpperChest"] == 2  # Mixamo's
+
+
+# ----------------------------------------------------------------------------------- retarget
+def _posed(skel, animation):
+    return posed_joints(skel, forward_kinematics(skel, animation.local_rotations, animation.root_translation))
+
+
+def test_the_walker_retargeted_onto_itself_walks_exactly_as_the_source(motion):
+    skel, _ = walker()
+    a = retarget(skel, motion)
+    # to 0.05 cm: planting the feet also holds the last stance frame, where the source lifts off
+    np.testing.assert_allclose(_posed(skel, a), motion.joint_positions(), atol=0.05)
+
+
+def test_another_frame_units_and_names_change_nothing(motion):
+    """The walker in metres, z up, facing -x, with Mixamo's prefixed names, walks the same walk."""
+    skel, _ = walker()
+    turn = Rotation.from_euler("xz", [90, -90], degrees=True).as_matrix()  # +y → +z, +z front → -x
+    other = Skeleton(["mixamorig:" + n for n in skel.names], skel.positions @ turn.T * 0.01 + [3, 1, 2], skel.parents)
+    a = retarget(other, motion)
+    expect = (_posed(skel, retarget(skel, motion)) - skel.positions[0]) @ turn.T * 0.01 + other.positions[0]
+    np.testing.assert_allclose(_posed(other, a), expect, atol=1e-9)
+    np.testing.assert_allclose(character_axes(other.positions, humanoid_joints(other)), turn.T, atol=1e-12)
+
+
+def test_an_a_posed_longer_legged_target_keeps_the_source_hinges_and_feet(motion):
+    skel, _ = walker()
+    n = skel.names
+    R = np.tile(np.eye(3), (len(skel), 1, 1))
+    R[n.index("LeftArm")] = Rotation.from_euler("z", -45, degrees=True).as_matrix()
+    R[n.index("RightArm")] = Rotation.from_euler("z", 45, degrees=True).as_matrix()
+    pos = posed_joints(skel, forward_kinematics(skel, R)) * [1, 1.2, 1]  # A-pose, 20% taller
+    target = Skeleton(n, pos, skel.parents)
+    a = retarget(target, motion)
+    scores = retarget_scores(motion, target, a)
+    assert scores["hinge_error"] < 1e-6 and scores["foot_slide"] < 0.01
+    # in the source's T-pose rest frame the A-posed arms are raised to the T: at frame 0 (arms
+    # hanging 78° in the walk) they hang as the source's do
+    P = _posed(target, a)
+    arm = P[0, n.index("LeftForeArm")] - P[0, n.index("LeftArm")]
+    src = motion.joint_positions()[0]
+    src_arm = src[n.index("LeftForeArm")] - src[n.index("LeftArm")]
+    assert arm @ src_arm / np.linalg.norm(arm) / np.linalg.norm(src_arm) > 1 - 1e-9
+    # the root moved about 1.2x as far: the legs are 1.2x as long
+    assert a.root_translation[-1, 2] == pytest.approx(1.2 * 160.0, rel=0.02)
+
+
+def test_retargeting_needs_a_humanoid_on_both_sides(motion):
+    skel, _ = walker()
+    creature = Skeleton([f"j{i}" for i in range(len(skel))], skel.positions, skel.parents)
+    with pytest.raises(InputError, match="no humanoid profile"):
+        retarget(creature, motion)
+    with pytest.raises(InputError, match="motion has no humanoid profile"):
+        retarget(skel, BVHMotion(creature, motion.offsets, motion.channels, motion.motion, motion.frame_time))
+
+
+def test_the_example_rig_walks_with_its_source_hinges_planted_feet_and_no_tearing(example_rig, motion):
+    _, v, f, skel = example_rig
+    a = retarget(skel, motion)
+    scores = retarget_scores(motion, skel, a, v, f)
+    assert scores["hinge_error"] < 0.01  # degrees
+    assert scores["foot_slide"] < 0.05  # of the leg's length
+    assert scores["stretch"] < 0.01  # of the edges, over all frames (0 at rest)
+
+
+# ------------------------------------------------------------------------------------- formats
+def test_the_glb_clip_plays_what_forward_kinematics_says(example_rig, motion, tmp_path):
+    from volskel.io.gltf import write_glb
+
+    _, v, f, skel = example_rig
+    a = retarget(skel, motion)
+    out = tmp_path / "walk.glb"
+    write_glb(out, v, f, skel, animation=a)
+    issues = validate_gltf(out)
+    assert issues["numErrors"] == 0 and issues["numWarnings"] == 0, issues["messages"][:3]
+    G = forward_kinematics(skel, a.local_rotations, a.root_translation)
+    for frame in (0, 13, 30, len(a) - 1):
+        ours = linear_blend(v, skel.weights, G[frame], fallback=skel.root)
+        np.testing.assert_allclose(gltf_posed_vertices(out, frame * a.frame_time), ours, atol=2e-5)
+
+
+def test_the_bvh_of_a_retargeted_rig_plays_its_frames(example_rig, motion, tmp_path):
+    from volskel.io.bvh import read_bvh_motion
+    from volskel.io.rigs import write_rig
+
+    _, _, _, skel = example_rig
+    a = retarget(skel, motion)
+    write_rig(tmp_path / "walk.bvh", skel, animation=a)
+    played = read_bvh_motion(tmp_path / "walk.bvh")
+    order = [played.skeleton.names.index(n) for n in skel.names]
+    np.testing.assert_allclose(played.joint_positions()[:, order], _posed(skel, a), atol=1e-4)
+
+
+# ----------------------------------------------------------------------------------- commands
+def test_motion_and_retarget_commands(run_cli, example_rig, tmp_path):
+    rig = example_rig[0]
+    code, out, _ = run_cli("motion", "walk", "-o", tmp_path / "walk.bvh", "--seconds", 1)
+    assert code == 0 and "31 frames" in out
+    code, out, _ = run_cli("retarget", rig, tmp_path / "walk.bvh", "-o", tmp_path / "walking.glb")
+    assert code == 0 and "31 frames" in out
+    from volskel.io.gltf_files import open_gltf
+
+    doc = open_gltf(tmp_path / "walking.glb").doc
+    assert len(doc.animations) == 1 and len(doc.animations[0].channels) == len(example_rig[3]) + 1
+    code, _, _ = run_cli("retarget", rig, "walk", "-o", tmp_path / "walking.bvh")
+    assert code == 0 and "Frames: 61" in (tmp_path / "walking.bvh").read_text()
+    code, out, _ = run_cli("retarget", EXAMPLE, "walk", "-o", tmp_path / "meshed.glb")  # a mesh: rigged first
+    assert code == 0 and f"on {len(example_rig[3])} joints" in out
+
+
+@pytest.mark.parametrize("args,message", [
+    (["{rig}", "nothing.bvh", "-o", "{tmp}/x.glb"], "no such file"),
+    (["{rig}", "run", "-o", "{tmp}/x.glb"], "a motion is a .bvh file or one of: walk"),
+    (["{rig}", "walk", "-o", "{tmp}/x.txt"], "retarget writes a .glb"),
+    (["{donkey}", "walk", "-o", "{tmp}/x.glb"], "no humanoid profile"),
+    (["{rig}", "{tmp}/bad.bvh", "-o", "{tmp}/x.glb"], "malformed BVH"),
+])
+def test_retarget_refuses_on_one_line(run_cli, example_rig, tmp_path, args, message):
+    from volskel.io.gltf import write_glb
+    from volskel.rig import Skeleton
+
+    (tmp_path / "bad.bvh").write_text("HIERARCHY\nROOT Hips\n{\nOFFSET 0 x 0\n}\n")
+    v, f = example_rig[1], example_rig[2]
+    donkey = tmp_path / "creature.glb"  # a rig without the profile
+    skel = example_rig[3]
+    write_glb(donkey, v, f, Skeleton([f"j{i}" for i in range(len(skel))], skel.positions, skel.parents, skel.weights))
+    fill = {"rig": example_rig[0], "tmp": tmp_path, "donkey": donkey}
+    code, out, err = run_cli("retarget", *[a.format(**fill) for a in args])
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "x.glb").exists()
+
+
+def test_predict_with_a_motion_writes_the_clip_and_notes_a_creature(run_cli, tmp_path):
+    from volskel.data.primitives import soup_humanoid
+
+    code, out, err = run_cli("predict", EXAMPLE, "-o", tmp_path / "a.glb", "--motion", "walk")
+    assert code == 0 and not err
+    from volskel.io.gltf_files import open_gltf
+
+    assert open_gltf(tmp_path / "a.glb").doc.animations[0].name == "retargeted"
+    import trimesh
+
+    trimesh.creation.capsule(height=1.0, radius=0.1).export(tmp_path / "worm.obj")
+    code, out, err = run_cli("predict", tmp_path / "worm.obj", "-o", tmp_path / "worm.glb", "--motion", "walk")
+    assert code == 0 and "written without the motion" in err
+    assert not open_gltf(tmp_path / "worm.glb").doc.animations
+    del soup_humanoid
+
+
+# ------------------------------------------------------------------------------------- clients
+BLENDER_SCRIPT = r'''
+import sys, json
+import numpy as np
+np.bool = bool  # Blender 3.4's glTF importer on numpy >= 1.24
+import bpy
+path, out = sys.argv[sys.argv.index("--") + 1:]
+bpy.ops.wm.read_factory_settings(use_empty=True)
+bpy.ops.import_scene.gltf(filepath=path)
+arm = next(o for o in bpy.data.objects if o.type == "ARMATURE")
+scene = bpy.context.scene
+rows = []
+for f in range(0, 49, 4):
+    scene.frame_set(f)
+    P = {b.name: list(arm.matrix_world @ b.head) for b in arm.pose.bones}
+    rows.append({"time": f / scene.render.fps, "joints": P})
+json.dump(rows, open(out, "w"))
+'''
+
+
+@pytest.mark.skipif(shutil.which("blender") is None, reason="Blender is not installed (apt-get install blender)")
+def test_blender_plays_the_clip_with_the_source_elbows(example_rig, motion, tmp_path):
+    from volskel.io.gltf import write_glb
+
+    _, v, f, skel = example_rig
+    a = retarget(skel, motion)
+    write_glb(tmp_path / "walk.glb", v, f, skel, animation=a)
+    (tmp_path / "read.py").write_text(BLENDER_SCRIPT)
+    subprocess.run(["blender", "-b", "--python-exit-code", "1", "--python", str(tmp_path / "read.py"), "--",
+                    str(tmp_path / "walk.glb"), str(tmp_path / "out.json")], check=True, capture_output=True, timeout=300)
+    rows = json.loads((tmp_path / "out.json").read_text())
+    source = hinge_angles(motion.joint_positions(), profile_joints(motion.skeleton.names))
+    for row in rows:
+        names = list(row["joints"])
+        P = np.array([row["joints"][n] for n in names])[None]
+        played = hinge_angles(P, profile_joints(names))[0]
+        frame = row["time"] / motion.frame_time
+        k = int(np.floor(frame))
+        expect = source[k] if frame == k else source[k] + (frame - k) * (source[min(k + 1, len(source) - 1)] - source[k])
+        np.testing.assert_allclose(played, expect, atol=3.0)  # Blender resamples the clip at 24 fps

@@ -1,0 +1,125 @@
+"""Which humanoid profile joint an artist's or a motion file's joint name means.
+
+One table serves every naming scheme volskel meets: its own profile (Unity's / Godot's
+``LeftUpperArm``), Mixamo's (``mixamorig:LeftForeArm``, ``LeftUpLeg``, ``LeftToeBase``), the
+common BVH ones (CMU's ``LowerBack``, ``LeftHip``/``LeftKnee``/``LeftAnkle``, Poser's
+``lShldr``/``lThigh``/``lShin``), 3ds Max's biped (0 A.D.'s ``bip01_l_calf``), Blender's
+``thigh.L``/``forearm_l`` and the second artist set's ``arm.upper.L``. A name is reduced to its side and its
+part word; the part's table says the profile joint. Used to retarget motions (source and target
+alike) and to score where volskel puts the profile against the artists' own joints.
+"""
+
+from __future__ import annotations
+
+import re
+
+from .naming import HUMANOID_BONES, HUMANOID_ENDS
+
+PROFILE = HUMANOID_BONES + HUMANOID_ENDS
+
+#: part word (lower case, no separators) → profile joint without its side; sided parts get
+#: ``Left``/``Right`` in front. A part not listed means no profile joint (a finger, a twist bone).
+_CENTRE = {
+    "hips": "Hips", "hip": "Hips", "pelvis": "Hips",
+    "spine": "Spine", "abdomen": "Spine", "spine0": "Spine", "spine01": "Spine", "lowerback": "Spine",
+    "spine1": "Chest", "chest": "Chest", "spine02": "Chest", "upperback": "Chest", "torso": "Chest",
+    "spine2": "UpperChest", "chest2": "UpperChest", "upperchest": "UpperChest", "spine03": "UpperChest",
+    "thorax": "UpperChest",
+    "neck": "Neck", "lowerneck": "Neck", "neck01": "Neck",
+    "head": "Head",
+    "headend": "Head_end", "headtopend": "Head_end", "headtop": "Head_end", "headnub": "Head_end",
+    "headsite": "Head_end",
+}
+_SIDED = {
+    "shoulder": "Shoulder", "clavicle": "Shoulder", "collar": "Shoulder", "collarbone": "Shoulder",
+    "arm": "UpperArm", "upperarm": "UpperArm", "uparm": "UpperArm", "armupper": "UpperArm", "humerus": "UpperArm",
+    "shldr": "UpperArm",
+    "forearm": "LowerArm", "lowerarm": "LowerArm", "loarm": "LowerArm", "armlower": "LowerArm", "elbow": "LowerArm",
+    "radius": "LowerArm",
+    "hand": "Hand", "wrist": "Hand",
+    "handend": "Hand_end", "handnub": "Hand_end", "handtip": "Hand_end",
+    "upleg": "UpperLeg", "thigh": "UpperLeg", "upperleg": "UpperLeg", "legupper": "UpperLeg", "femur": "UpperLeg",
+    "hip": "UpperLeg",
+    "leg": "LowerLeg", "lowerleg": "LowerLeg", "loleg": "LowerLeg", "leglower": "LowerLeg", "calf": "LowerLeg",
+    "shin": "LowerLeg", "knee": "LowerLeg", "tibia": "LowerLeg",
+    "foot": "Foot", "ankle": "Foot",
+    "toebase": "Toes", "toe": "Toes", "toes": "Toes", "toe0": "Toes", "ball": "Toes",
+    "toeend": "Toes_end", "toebaseend": "Toes_end", "toesend": "Toes_end", "toe0nub": "Toes_end",
+    "toenub": "Toes_end", "toetip": "Toes_end",
+}
+#: namespace and rig prefixes that carry no meaning: ``mixamorig:``, ``Armature|``, ``bip01_``, ``DEF-``
+_PREFIX = re.compile(r"^(?:.*[:|])?(?:mixamorig\d*[_:]?|bip0*1[_ ]?|biped[_ ]?|def[-_.]|org[-_.]|armature[_.])?",
+                     re.IGNORECASE)
+_SIDE_WORDS = (("left", "Left"), ("right", "Right"))
+
+
+def _side_and_part(name: str) -> tuple[str, str]:
+    """("Left"/"Right"/"", the part word in lower case without separators) of a joint name."""
+    core = _PREFIX.sub("", name, count=1)
+    words = [w for w in re.split(r"[\s_.\-]+|(?<=[a-z0-9])(?=[A-Z])", core) if w]
+    low = [w.lower() for w in words]
+    side = ""
+    for word, said in _SIDE_WORDS:
+        if word in low:
+            side = said
+            low.remove(word)
+            break
+        if low and low[0].startswith(word):  # "leftarm" written as one word
+            side, low[0] = said, low[0][len(word):]
+            break
+    if not side and low:
+        if low[0] in ("l", "r") and len(low) > 1:  # l_thigh, L Forearm, lShldr
+            side, low = ("Left" if low[0] == "l" else "Right"), low[1:]
+        elif low[-1] in ("l", "r") and len(low) > 1:  # thigh.L, forearm_r
+            side, low = ("Left" if low[-1] == "l" else "Right"), low[:-1]
+    return side, "".join(low)
+
+
+def profile_role(name: str) -> str | None:
+    """The profile joint (:data:`PROFILE`) ``name`` means, or None: ``mixamorig:LeftForeArm`` →
+    ``LeftLowerArm``, ``bip01_l_calf`` → ``LeftLowerLeg``, ``thigh.R`` → ``RightUpperLeg``,
+    ``HeadTop_End`` → ``Head_end``, ``LeftHandIndex1`` → None."""
+    if name in PROFILE:
+        return name
+    side, part = _side_and_part(name)
+    if side:
+        role = _SIDED.get(part)
+        return side + role if role else None
+    return _CENTRE.get(part)
+
+
+#: names only the profile itself uses (Mixamo says ``LeftArm``, ``LeftUpLeg``): a rig with one
+#: is named by the profile (volskel's own rigs), and its other names are generic, not aliases
+#: (volskel's ``spine_2`` is no Mixamo ``Spine2``)
+PROFILE_ONLY = ("LeftUpperArm", "RightUpperArm", "LeftUpperLeg", "RightUpperLeg")
+
+
+SPINE = ("Spine", "Chest", "UpperChest")
+
+
+def profile_joints(names: list[str], parents=None) -> dict[str, int]:
+    """{profile joint: index into ``names``} for the names that mean one. Where two names mean the
+    same joint, one spelled exactly as the profile wins, else the first; except along the spine,
+    where schemes disagree (Mixamo's ``Spine1`` is a chest, 0 A.D.'s ``spine, spine1, chest`` are
+    three joints): with the tree's ``parents`` ((J,) array), spine joints whose names collide are
+    ordered from the hips up and given Spine, Chest, UpperChest in turn."""
+    exact = any(n in PROFILE_ONLY for n in names)
+    roles = [(n if n in PROFILE else None) if exact else profile_role(n) for n in names]
+    found: dict[str, int] = {}
+    for i, (n, role) in enumerate(zip(names, roles)):
+        if role is None:
+            continue
+        if role not in found or (n == role and names[found[role]] != role):
+            found[role] = i
+    spine = [i for i, r in enumerate(roles) if r in SPINE]
+    if parents is not None and len(spine) > len({roles[i] for i in spine}):
+        def depth(i):
+            d = 0
+            while parents[i] >= 0:
+                i, d = parents[i], d + 1
+            return d
+
+        for r in SPINE:
+            found.pop(r, None)
+        found.update(zip(SPINE, sorted(spine, key=depth)))
+    return found
