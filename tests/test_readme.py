@@ -54,7 +54,8 @@ def test_the_readmes_commands_run_in_order_on_a_fresh_checkout(tmp_path):
                            timeout=600)
         assert r.returncode == 0, (command, r.stderr)
     for made in ("rigs/hero.glb", "rigs/hero.txt", "rigs/hero.png", "rigs/hero.bvh", "rigs/all/soup_humanoid.glb",
-                 "rigs/skinned.glb", "rigs/hero.npz", "rigs/slices.png", "rigs/walking.glb", "rigs/hero_walk.glb"):
+                 "rigs/skinned.glb", "rigs/hero.npz", "rigs/slices.png", "rigs/walking.glb", "rigs/hero_walk.glb",
+                 "rigs/library/soup_humanoid.glb", "rigs/library/results.parquet"):
         assert (tmp_path / made).is_file(), made
 
 

@@ -204,6 +204,21 @@ def _in_processes(work: list, args, jobs: int):
     pool.shutdown()
 
 
+def _library(args) -> int:
+    """``--engine ray``: a library from a folder, glob, manifest or URL prefix into DEST."""
+    from ..errors import InputError
+    from ..library.engine import run_library
+
+    if not args.output:
+        raise InputError("--engine needs -o DEST: a folder or a URL prefix (s3://bucket/rigs/)")
+    fmt = args.format or "glb"
+    args.formats = FORMATS if fmt == "all" else (fmt,)
+    s = run_library(args.input, args.output, args, address=args.address, jobs=args.jobs, timeout=args.timeout)
+    print(f"rigged {s.ok}/{s.total - s.skipped} meshes into {args.output} in {s.seconds:.1f} s "
+          f"({s.skipped} done before, {s.failed} failed); the record: {args.output.rstrip('/')}/results.parquet")
+    return 1 if s.failed else 0
+
+
 def cmd_predict(args) -> int:
     from ..errors import InputError
     from ..io.mesh import MESH_FORMATS
@@ -217,6 +232,10 @@ def cmd_predict(args) -> int:
         from ..motion import load_motion
 
         args.motion_data = load_motion(args.motion)  # a bad motion: one line, before any work
+    if args.engine:
+        return _library(args)
+    if args.timeout is not None or args.address is not None:
+        raise InputError("--timeout and --address go with --engine ray")
     src = resolve(args.input)
     if not src.exists():
         raise InputError(f"no such file or folder: {shown(src)}")
@@ -293,8 +312,10 @@ def register(sub, common) -> None:
     p = sub.add_parser("predict", parents=[common], help="predict the skeleton of a mesh (or a folder of meshes)",
                        description="Predict an animation skeleton and write it as a rig in the input's own frame: "
                                    "skinned GLB (Blender, three.js, Unity, Godot), RigNet text, or BVH.")
-    p.add_argument("input", help="a mesh file, or a folder of meshes (batch)")
-    p.add_argument("-o", "--output", help="a .glb/.txt/.bvh file, or a folder (default: beside the input)")
+    p.add_argument("input", help="a mesh file, or a folder of meshes (batch); with --engine also a glob, a manifest "
+                                 "(.txt/.csv/.parquet of paths or URLs) or a URL prefix (s3://, gs://, file://)")
+    p.add_argument("-o", "--output", help="a .glb/.txt/.bvh file, or a folder (default: beside the input); with "
+                                          "--engine a folder or a URL prefix")
     p.add_argument("--format", choices=FORMATS + ("all",),
                    help="rig format(s) (default: the extension of -o, else glb)")
     p.add_argument("--granularity", type=number_in(0.0, 1.0, lo_open=False), default=DEFAULT_GRANULARITY,
@@ -316,5 +337,12 @@ def register(sub, common) -> None:
                    help="joint names: 'humanoid' (default) gives a humanoid rig Godot/Unity humanoid bone names "
                         "(Hips, Spine, LeftUpperArm, ...) and any other rig generic ones; 'generic' always "
                         "generic ones (root, spine_2, l_arm_3, r_leg_front_1, tail_4, neutral chain2_1)")
+    lib = p.add_argument_group("a library on a distributed engine (pip install 'volskel[library]')")
+    lib.add_argument("--engine", choices=["ray"], help="rig SOURCE on Ray: one worker per CPU, resumable, a results "
+                                                       "table DEST/results.parquet (see README, Rigging a library)")
+    lib.add_argument("--address", help="the Ray cluster: auto, ray://HOST:PORT (default: a local one of this "
+                                       "machine's cores)")
+    lib.add_argument("--timeout", type=number_in(0.0, 86400.0), metavar="SECONDS",
+                     help="a mesh taking longer is recorded as failed and its worker replaced")
     add_mesh_options(p)
     p.set_defaults(func=cmd_predict)
