@@ -219,6 +219,18 @@ def test_source_and_dest_on_s3_through_a_real_protocol_server(library, tmp_path)
         server.stop()
 
 
+def test_a_mesh_past_its_timeout_is_recorded_and_its_worker_replaced(library, tmp_path):
+    few = tmp_path / "few"
+    few.mkdir()
+    for name in ("hero_01", "hero_03", "hero_05"):
+        (few / f"{name}.obj").write_bytes((library / "a" / f"{name}.obj").read_bytes())
+    dest = tmp_path / "rigs"
+    r = volskel("predict", few, "-o", dest, "--engine", "ray", "--jobs", 2, "--timeout", 0.2)
+    assert r.returncode == 1 and "rigged 0/3 meshes" in r.stdout, r.stdout + r.stderr[-2000:]
+    assert [row["error"] for row in rows(dest)] == ["timed out after 0.2 s"] * 3
+    assert not [p for p in dest.rglob("*") if p.name != "results.parquet"]  # nothing half-written
+
+
 def test_without_an_engine_nothing_imports_ray(tmp_path):
     code = ("import sys; from volskel.cli import main; main(['predict', sys.argv[1], '-o', sys.argv[2]]); "
             "print(json.dumps(['ray' in sys.modules, 'pyarrow' in sys.modules]))")

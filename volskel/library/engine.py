@@ -70,6 +70,22 @@ def _ray_init(address: str | None, jobs: int | None):
     return ray, True
 
 
+def _drop_temporaries(fs, root: str, item: Item, args) -> None:
+    """Remove what a worker killed while writing ``item`` left in a local DEST: the temporary
+    files beside its outputs (:func:`volskel.util.atomic_paths` names them ``.NAME.*.tmpEXT``).
+    On object storage a killed upload leaves nothing: a PUT is whole or absent."""
+    if "file" not in (fs.protocol if isinstance(fs.protocol, tuple) else (fs.protocol,)):
+        return
+    import glob
+    import posixpath
+
+    for name in output_names(item, args.formats, args.preview):
+        folder, base = posixpath.split(f"{root}/{name}")
+        ext = posixpath.splitext(base)[1]
+        for tmp in fs.glob(f"{folder}/.{glob.escape(base)}.*.tmp{ext}"):
+            fs.rm(tmp)
+
+
 def _say(line: str) -> None:
     print(line, file=sys.stderr, flush=True)
 
@@ -133,6 +149,7 @@ def run_library(source: str, dest: str, args, engine: str = "ray", address: str 
                     except (ray.exceptions.RayActorError, ray.exceptions.WorkerCrashedError,
                             ray.exceptions.ObjectLostError) as exc:
                         idle.append(worker())  # the worker is gone: a new one
+                        _drop_temporaries(fs, root, it, args)
                         if attempt < ATTEMPTS:
                             queue.append((it, attempt + 1))
                             continue
@@ -148,6 +165,7 @@ def run_library(source: str, dest: str, args, engine: str = "ray", address: str 
                             running.pop(ref)
                             ray.kill(w, no_restart=True)
                             idle.append(worker())
+                            _drop_temporaries(fs, root, it, args)
                             unflushed.append(Record(it.id, it.uri, "failed", error=f"timed out after {timeout:g} s",
                                                     seconds=now - started, attempt=attempt))
                             failed += 1
