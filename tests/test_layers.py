@@ -1,4 +1,4 @@
-"""The pipeline's layers import one way: prediction (model, skeleton, features, io, skin, motion) never
+"""The pipeline's layers import one way: prediction (model, skeleton, features, io, skin, motion, library) never
 imports training, so the two packages cannot form a circle again."""
 
 import ast
@@ -7,7 +7,7 @@ from pathlib import Path
 import volskel
 
 PACKAGE = Path(volskel.__file__).parent
-PREDICTION_LAYERS = ("model", "skeleton", "features", "io", "skin", "motion")
+PREDICTION_LAYERS = ("model", "skeleton", "features", "io", "skin", "motion", "library")
 
 
 def imported_modules(path: Path) -> set[str]:

@@ -7,6 +7,8 @@ import sys
 import time
 from pathlib import Path
 
+from ..rigging import output_files, rig_file
+
 FORMATS = ("glb", "txt", "bvh")
 
 
@@ -39,13 +41,6 @@ def _targets(src: Path, out: str | None, fmt: str | None, batch: bool, stem: str
     return names
 
 
-def _outputs(src: Path, targets: list[Path], preview: bool) -> list[Path]:
-    """Every file a mesh's rig writes (its formats, then the preview), checked before any work."""
-    from ..util import check_targets
-
-    return check_targets(targets + ([targets[0].with_suffix(".png")] if preview else []), inputs=[src])
-
-
 def written_by_volskel(path: Path) -> bool:
     """True for a glTF/GLB whose asset says volskel wrote it (a batch never rigs its own outputs)."""
     import json
@@ -75,54 +70,6 @@ def batch_stems(meshes: list[Path]) -> dict[Path, str]:
     for m in meshes:
         count[m.stem] = count.get(m.stem, 0) + 1
     return {m: m.stem if count[m.stem] == 1 else f"{m.stem}_{m.suffix[1:].lower()}" for m in meshes}
-
-
-def predict_one(src: Path, targets: list[Path], predictor, args, timer=None) -> dict:
-    """Rig one mesh into ``targets``. ``predictor``: a Predictor, or a future of one (a model
-    still loading)."""
-    from ..io.mesh import load_mesh
-    from ..io.rigs import write_rig
-    from ..pipeline import predict_skeleton, settings_for
-    from ..util import Timer, atomic_paths, check_interrupted
-
-    timer = timer or Timer()
-    with timer("load"):
-        mesh = load_mesh(src, max_faces=args.max_faces)
-    if hasattr(predictor, "result"):
-        with timer("model"):
-            predictor = predictor.result()
-    settings = settings_for(predictor, sigma=args.sigma, threshold=args.threshold, names=args.names)
-    pred = predict_skeleton(mesh, predictor, args.granularity, settings, args.up, args.front, timer)
-    skel = pred.skeleton
-    if getattr(args, "skin", True) and any(t.suffix == ".glb" for t in targets):
-        from ..skin import skin_available, skin_mesh
-
-        if skin_available():
-            with timer("skinning"):
-                skel = skin_mesh(mesh, skel, pred.features)
-    animation, note = None, None
-    if getattr(args, "motion_data", None) is not None:
-        from ..errors import InputError
-        from ..motion.retarget import retarget
-
-        with timer("retarget"):
-            try:
-                animation = retarget(skel, args.motion_data)
-            except InputError as exc:  # a creature: its rig, without the motion
-                note = str(exc).split(":")[0] + ": written without the motion"
-    check_interrupted()  # a swallowed Ctrl-C: write nothing more
-    with timer("write"), atomic_paths(_outputs(src, targets, args.preview)) as temporary:
-        # every file or none: a failure or Ctrl-C while writing leaves no rig without its preview
-        for t in temporary[:len(targets)]:
-            write_rig(t, skel, mesh.vertices, mesh.faces, name=src.stem,
-                      character=pred.features.normalization.rotation, animation=animation)
-        if args.preview:
-            from ..viz import save_rig_preview
-
-            canon_v = pred.features.normalization.to_canonical(mesh.vertices)
-            save_rig_preview(temporary[-1], canon_v, mesh.faces, pred.canonical,
-                             title=f"{src.name}: {len(skel)} joints (g = {args.granularity:g})")
-    return {"joints": len(skel), "seconds": dict(timer.seconds), "note": note}
 
 
 _PREDICTOR = None  # one per process: the batch's worker state
@@ -162,7 +109,7 @@ def _rig_one(item) -> tuple[str, str | None, str | None]:
     src, targets = item
     check_interrupted()
     try:
-        return src.name, None, predict_one(src, targets, _PREDICTOR, _ARGS)["note"]
+        return src.name, None, rig_file(src, targets, _PREDICTOR, _ARGS)["note"]
     except VolskelError as exc:
         return src.name, str(exc), None
     except Exception as exc:
@@ -249,7 +196,7 @@ def cmd_predict(args) -> int:
 
         timer = Timer()
         targets = _targets(src, args.output, args.format, batch=False)
-        _outputs(src, targets, args.preview)
+        output_files(src, targets, args.preview)
         load = partial(Predictor, args.weights, backend=args.backend, device=args.device)
         if resolve_backend(args.weights, args.backend, args.device)[1] in ("onnx", "openvino"):
             # onnxruntime's or OpenVINO's import and model while the mesh loads: their imports
@@ -258,11 +205,11 @@ def cmd_predict(args) -> int:
             # _DeadlockError (as the glTF writer's scipy.spatial.transform did), so torch, which
             # imports much of what the pipeline does, loads here, first
             with ThreadPoolExecutor(1, thread_name_prefix="volskel-model") as pool:
-                info = predict_one(src, targets, pool.submit(load), args, timer)
+                info = rig_file(src, targets, pool.submit(load), args, timer)
         else:
             with timer("model"):
                 predictor = load()
-            info = predict_one(src, targets, predictor, args, timer)
+            info = rig_file(src, targets, predictor, args, timer)
         print(f"{src.name}: {info['joints']} joints -> " + ", ".join(str(t) for t in targets)
               + (f" (+ {targets[0].with_suffix('.png')})" if args.preview else ""))
         if info["note"]:
@@ -281,7 +228,7 @@ def cmd_predict(args) -> int:
     jobs = batch_jobs(len(meshes)) if args.jobs is None else max(1, min(args.jobs, len(meshes)))
     work = [(m, _targets(m, str(out), args.format, batch=True, stem=stems[m])) for m in meshes]
     for m, targets in work:
-        _outputs(m, targets, args.preview)
+        output_files(m, targets, args.preview)
     failed, t0 = [], time.perf_counter()
     if jobs == 1:
         _start_worker(args, len(meshes), None)

@@ -1,5 +1,5 @@
 """One worker of a library run: the model loaded once, then mesh after mesh fetched, rigged by
-the same code as ``volskel predict`` (:func:`volskel.commands.predict.predict_one`) and its
+the same code as ``volskel predict`` (:func:`volskel.rigging.rig_file`) and its
 files put in DEST, each whole (a local rename, or one object PUT)."""
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ class Rigger:
     def rig(self, item: Item, attempt: int = 1) -> Record:
         """Rig one mesh; a bad mesh is a failed :class:`Record` with its one-line error, never an
         exception."""
-        from ..commands.predict import predict_one
+        from ..rigging import rig_file
         from ..errors import VolskelError
         from ..util import Timer
 
@@ -54,7 +54,7 @@ class Rigger:
                 else:
                     targets = [Path(tmp) / "out" / n for n in names]
                 timer = Timer()
-                info = predict_one(src, targets[:len(self.args.formats)], self.predictor, self.args, timer)
+                info = rig_file(src, targets[:len(self.args.formats)], self.predictor, self.args, timer)
                 if not self.local:
                     with timer("upload"):
                         for t, n in zip(targets, names):
