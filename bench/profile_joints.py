@@ -46,6 +46,16 @@ def humanoid(ref) -> bool:
     return all(r in found for r in LIMBS)
 
 
+def humanoids(datasets: list[str], splits: list[str]):
+    """(dataset folder, split, name, artist's rig, mesh) of every humanoid of each split."""
+    for folder, split in zip(datasets, splits):
+        folder = Path(folder)
+        for name in json.loads((folder / "split.json").read_text())[split]:
+            ref = read_rignet(folder / "rig_info" / f"{name}.txt")
+            if humanoid(ref):
+                yield folder, split, name, ref, load_mesh(folder / "obj" / f"{name}.obj")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--dataset", action="append", required=True, help="a dataset folder (repeat with --split)")
@@ -66,33 +76,27 @@ def main() -> None:
 
         motion = walk()
     rows = []
-    for folder, split in zip(args.dataset, args.split):
-        folder = Path(folder)
-        for name in json.loads((folder / "split.json").read_text())[split]:
-            ref = read_rignet(folder / "rig_info" / f"{name}.txt")
-            if not humanoid(ref):
-                continue
-            mesh = load_mesh(folder / "obj" / f"{name}.obj")
-            height = float(np.ptp(mesh.vertices[:, 1]))
-            cases = [("rest", mesh, ref)]
-            try:  # an artist's rig the walk cannot drive (no hips joint) is measured at rest only
-                clip = retarget(ref, motion) if frames else None
-            except InputError:
-                clip = None
-            if clip is not None:
-                for f in frames:
-                    v, posed = pose(mesh.vertices, ref, clip.local_rotations[f], clip.root_translation[f])
-                    cases.append((f"walk {f}", TriangleMesh(v, mesh.faces), posed))
-            for state, m, r in cases:
-                pred = predict_skeleton(m, predictor).skeleton
-                named = "LeftUpperArm" in pred.names
-                dist = profile_distances(pred, r, height) if named else {}
-                rows.append({"set": f"{folder.name}/{split}" + ("" if state == "rest" else " posed"), "name": name,
-                             "pose": state, "profile": named, "distances": dist})
-                worst = max(dist.items(), key=lambda kv: kv[1]) if dist else ("-", 0.0)
-                print(f"{folder.name}/{split:5s} {name:30s} {state:8s} profile {'yes' if named else 'NO ':3s} "
-                      f"median {100 * np.median(list(dist.values())) if dist else float('nan'):5.1f}%  "
-                      f"worst {worst[0]} {100 * worst[1]:.1f}%", flush=True)
+    for folder, split, name, ref, mesh in humanoids(args.dataset, args.split):
+        height = float(np.ptp(mesh.vertices[:, 1]))
+        cases = [("rest", mesh, ref)]
+        try:  # an artist's rig the walk cannot drive (no hips joint) is measured at rest only
+            clip = retarget(ref, motion) if frames else None
+        except InputError:
+            clip = None
+        if clip is not None:
+            for f in frames:
+                v, posed = pose(mesh.vertices, ref, clip.local_rotations[f], clip.root_translation[f])
+                cases.append((f"walk {f}", TriangleMesh(v, mesh.faces), posed))
+        for state, m, r in cases:
+            pred = predict_skeleton(m, predictor).skeleton
+            named = "LeftUpperArm" in pred.names
+            dist = profile_distances(pred, r, height) if named else {}
+            rows.append({"set": f"{folder.name}/{split}" + ("" if state == "rest" else " posed"), "name": name,
+                         "pose": state, "profile": named, "distances": dist})
+            worst = max(dist.items(), key=lambda kv: kv[1]) if dist else ("-", 0.0)
+            print(f"{folder.name}/{split:5s} {name:30s} {state:8s} profile {'yes' if named else 'NO ':3s} "
+                  f"median {100 * np.median(list(dist.values())) if dist else float('nan'):5.1f}%  "
+                  f"worst {worst[0]} {100 * worst[1]:.1f}%", flush=True)
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1))
     sets = sorted({r["set"] for r in rows})

@@ -13,18 +13,15 @@ length) and the share of edges stretched more than 2x over the walk by the rig's
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from profile_joints import humanoid  # noqa: E402
+from profile_joints import humanoids  # noqa: E402
 from volskel.errors import InputError  # noqa: E402
 from volskel.eval.metrics import retarget_scores  # noqa: E402
-from volskel.io.mesh import load_mesh  # noqa: E402
-from volskel.io.rignet import read_rignet  # noqa: E402
 from volskel.motion.retarget import retarget  # noqa: E402
 from volskel.motion.walk import walk  # noqa: E402
 
@@ -49,17 +46,11 @@ def main() -> None:
     predictor, motion = Predictor(None), walk()
     print("| character | artist's rig: hinge ° / slide / stretch | volskel's rig: hinge ° / slide / stretch |")
     print("|---|---|---|")
-    for folder, split in zip(args.dataset, args.split):
-        folder = Path(folder)
-        for name in json.loads((folder / "split.json").read_text())[split]:
-            ref = read_rignet(folder / "rig_info" / f"{name}.txt")
-            if not humanoid(ref):
-                continue
-            mesh = load_mesh(folder / "obj" / f"{name}.obj")
-            pred = predict_skeleton(mesh, predictor)
-            rig = skin_mesh(mesh, pred.skeleton, pred.features)
-            print(f"| {folder.name} {split} `{name}` | {scored(motion, ref, mesh.vertices, mesh.faces)} | "
-                  f"{scored(motion, rig, mesh.vertices, mesh.faces)} |", flush=True)
+    for folder, split, name, ref, mesh in humanoids(args.dataset, args.split):
+        pred = predict_skeleton(mesh, predictor)
+        rig = skin_mesh(mesh, pred.skeleton, pred.features)
+        print(f"| {folder.name} {split} `{name}` | {scored(motion, ref, mesh.vertices, mesh.faces)} | "
+              f"{scored(motion, rig, mesh.vertices, mesh.faces)} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -41,6 +41,18 @@ def check_targets(targets, inputs=()) -> list[Path]:
     return targets
 
 
+TEMPORARY_SUFFIX = ".tmp"
+
+
+def leftover_temporaries(path: str | os.PathLike) -> list[Path]:
+    """The temporary files :func:`atomic_paths` made for ``path`` and a killed process left
+    (``.NAME.*.tmpEXT`` beside it)."""
+    import glob
+
+    path = Path(path)
+    return sorted(path.parent.glob(f".{glob.escape(path.name)}.*{TEMPORARY_SUFFIX}{glob.escape(path.suffix)}"))
+
+
 @contextlib.contextmanager
 def atomic_paths(paths) -> Iterator[list[Path]]:
     """Yield a temporary path beside each of ``paths``; rename them onto ``paths`` only if the
@@ -55,7 +67,7 @@ def atomic_paths(paths) -> Iterator[list[Path]]:
         for path in paths:
             try:
                 path.parent.mkdir(parents=True, exist_ok=True)
-                fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp" + path.suffix, dir=path.parent)
+                fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=TEMPORARY_SUFFIX + path.suffix, dir=path.parent)
             except OSError as exc:  # read-only, no space, no permission
                 raise InputError(f"cannot write {shown(path)}: {exc.strerror or exc}") from None
             os.close(fd)

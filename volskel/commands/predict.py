@@ -133,8 +133,9 @@ def _in_processes(work: list, args, jobs: int):
     """Rig ``work`` in :func:`worker_pool`'s processes; results in input order. On Ctrl-C (or any
     exit before the end) the workers are killed at once, and the temporary files of the rigs
     they were writing removed: no rig appears after the interrupt."""
-    import glob
     import multiprocessing as mp
+
+    from ..util import leftover_temporaries
 
     pool = worker_pool(args, jobs, len(work))
     try:
@@ -145,7 +146,7 @@ def _in_processes(work: list, args, jobs: int):
         pool.shutdown(wait=True, cancel_futures=True)
         for _, targets in work:
             for t in targets + [targets[0].with_suffix(".png")]:
-                for tmp in t.parent.glob(f".{glob.escape(t.name)}.*.tmp{glob.escape(t.suffix)}"):
+                for tmp in leftover_temporaries(t):
                     tmp.unlink(missing_ok=True)
         raise
     pool.shutdown()

@@ -21,36 +21,25 @@ from ..rig import Animation, Skeleton
 from ..util import shown, write_text_atomic
 
 
+def _channels(skel: Skeleton) -> list[list[str]]:
+    """volskel's channels: the root's position and every joint's rotation, Z X Y (Rz·Rx·Ry)."""
+    rotation = ["Zrotation", "Xrotation", "Yrotation"]
+    return [(["Xposition", "Yposition", "Zposition"] if skel.parents[j] < 0 else []) + rotation
+            for j in range(len(skel))]
+
+
+def _offsets(skel: Skeleton) -> np.ndarray:
+    return skel.positions - np.where((skel.parents >= 0)[:, None], skel.positions[np.maximum(skel.parents, 0)], 0.0)
+
+
 def format_bvh(skel: Skeleton, precision: int = 12, frame_time: float = 1 / 30) -> str:
+    """The rest pose as a BVH file of one frame: the root's position channels at its rest
+    position, every rotation 0."""
     skel.validate()
-    lines: list[str] = ["HIERARCHY"]
-    kids = [list(skel.children(j)) for j in range(len(skel))]
-    n_channels = 0
-
-    def emit(j: int, depth: int) -> None:
-        nonlocal n_channels
-        pad = "  " * depth
-        p = skel.parents[j]
-        off = skel.positions[j] - (skel.positions[p] if p >= 0 else 0.0)
-        lines.append(f"{pad}{'ROOT' if p < 0 else 'JOINT'} {skel.names[j]}")
-        lines.append(f"{pad}{{")
-        lines.append(f"{pad}  OFFSET {off[0]:.{precision}g} {off[1]:.{precision}g} {off[2]:.{precision}g}")
-        if p < 0:
-            lines.append(f"{pad}  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation")
-            n_channels += 6
-        else:
-            lines.append(f"{pad}  CHANNELS 3 Zrotation Xrotation Yrotation")
-            n_channels += 3
-        for c in kids[j]:
-            emit(int(c), depth + 1)
-        if not kids[j]:
-            lines.extend([f"{pad}  End Site", f"{pad}  {{", f"{pad}    OFFSET 0.0 0.0 0.0", f"{pad}  }}"])
-        lines.append(f"{pad}}}")
-
-    emit(skel.root, 0)
-    rest = [f"{x:.{precision}g}" for x in skel.positions[skel.root]] + ["0"] * (n_channels - 3)
-    lines += ["MOTION", "Frames: 1", f"Frame Time: {frame_time:.6f}", " ".join(rest)]
-    return "\n".join(lines) + "\n"
+    row = np.zeros((1, sum(len(c) for c in _channels(skel))))
+    start = sum(len(c) for c in _channels(skel)[: skel.root])
+    row[0, start:start + 3] = skel.positions[skel.root]
+    return format_bvh_motion(BVHMotion(skel, _offsets(skel), _channels(skel), row, frame_time), precision)
 
 
 def write_bvh(skel: Skeleton, path: str | os.PathLike) -> None:
@@ -77,7 +66,7 @@ def format_bvh_motion(motion: "BVHMotion", precision: int = 6) -> str:
         for c in kids[j]:
             emit(int(c), depth + 1)
         if not kids[j]:
-            lines.extend([f"{pad}  End Site", f"{pad}  {{", f"{pad}    OFFSET 0 0 0", f"{pad}  }}"])
+            lines.extend([f"{pad}  End Site", f"{pad}  {{", f"{pad}    OFFSET 0.0 0.0 0.0", f"{pad}  }}"])
         lines.append(f"{pad}}}")
 
     emit(skel.root, 0)
@@ -93,15 +82,11 @@ def animation_bvh(skel: Skeleton, animation: Animation) -> "BVHMotion":
     """A :class:`BVHMotion` of ``skel`` playing ``animation``: BVH's rest pose is the rig's, its
     joint frames the rig's axes, so a joint's channels are its local rotation as it is."""
     skel.validate()
-    offsets = skel.positions - np.where((skel.parents >= 0)[:, None], skel.positions[np.maximum(skel.parents, 0)], 0.0)
     euler = Rotation.from_matrix(np.asarray(animation.local_rotations).reshape(-1, 3, 3)).as_euler("ZXY", degrees=True)
     euler = euler.reshape(len(animation), len(skel), 3)
-    rotation = ["Zrotation", "Xrotation", "Yrotation"]
-    channels = [(["Xposition", "Yposition", "Zposition"] if skel.parents[j] < 0 else []) + rotation
-                for j in range(len(skel))]
     columns = [np.c_[skel.positions[j] + animation.root_translation, euler[:, j]] if skel.parents[j] < 0
                else euler[:, j] for j in range(len(skel))]
-    return BVHMotion(skel, offsets, channels, np.concatenate(columns, axis=1), float(animation.frame_time))
+    return BVHMotion(skel, _offsets(skel), _channels(skel), np.concatenate(columns, axis=1), float(animation.frame_time))
 
 
 def write_bvh_motion(motion: "BVHMotion", path: str | os.PathLike) -> None:

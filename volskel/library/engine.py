@@ -17,7 +17,7 @@ import time
 from dataclasses import dataclass
 
 from .records import Record, consolidate, read_rows, write_part
-from .sources import Item, filesystem, list_source
+from .sources import Item, filesystem, is_local, list_source
 from .worker import Rigger, output_names
 
 #: Rows are flushed to the record at least this often (seconds), and every FLUSH_ROWS rows.
@@ -71,19 +71,17 @@ def _ray_init(address: str | None, jobs: int | None):
 
 
 def _drop_temporaries(fs, root: str, item: Item, args) -> None:
-    """Remove what a worker killed while writing ``item`` left in a local DEST: the temporary
-    files beside its outputs (:func:`volskel.util.atomic_paths` names them ``.NAME.*.tmpEXT``).
-    On object storage a killed upload leaves nothing: a PUT is whole or absent."""
-    if "file" not in (fs.protocol if isinstance(fs.protocol, tuple) else (fs.protocol,)):
+    """Remove what a worker killed while writing ``item`` left in a local DEST (the temporary files
+    beside its outputs). On object storage a killed upload leaves nothing: a PUT is whole or absent."""
+    if not is_local(fs):
         return
-    import glob
-    import posixpath
+    from pathlib import Path
+
+    from ..util import leftover_temporaries
 
     for name in output_names(item, args.formats, args.preview):
-        folder, base = posixpath.split(f"{root}/{name}")
-        ext = posixpath.splitext(base)[1]
-        for tmp in fs.glob(f"{folder}/.{glob.escape(base)}.*.tmp{ext}"):
-            fs.rm(tmp)
+        for tmp in leftover_temporaries(Path(root) / name):
+            tmp.unlink(missing_ok=True)
 
 
 def _say(line: str) -> None:

@@ -44,6 +44,12 @@ def filesystem(url: str):
         raise InputError(f"cannot open {shown(url)}: {hint} ({exc})") from None
 
 
+def is_local(fs) -> bool:
+    """Whether an fsspec filesystem is this machine's own disk."""
+    protocols = fs.protocol if isinstance(fs.protocol, tuple) else (fs.protocol,)
+    return bool({"file", "local"} & set(protocols))
+
+
 def _manifest_lines(fs, path: str) -> list[str]:
     ext = posixpath.splitext(path)[1].lower()
     if ext == ".parquet":
@@ -85,8 +91,9 @@ def list_source(source: str) -> list[Item]:
     names nothing to rig."""
     fs, path = filesystem(source)
     protocol = fs.protocol if isinstance(fs.protocol, str) else fs.protocol[0]
+
     def url(p: str) -> str:
-        return p if protocol in ("file", "local") else f"{protocol}://{p}"
+        return p if is_local(fs) else f"{protocol}://{p}"
 
     if any(ch in path for ch in "*?["):
         found = [p for p in fs.glob(path) if posixpath.splitext(p)[1].lower() in MESH_FORMATS]

@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 
 from .records import Record
-from .sources import Item, filesystem
+from .sources import Item, filesystem, is_local
 
 
 def output_names(item: Item, formats: tuple[str, ...], preview: bool) -> list[str]:
@@ -29,7 +29,7 @@ class Rigger:
 
         self.dest, self.args = dest.rstrip("/"), args
         self.fs, self.root = filesystem(self.dest)
-        self.local = "file" in (self.fs.protocol if isinstance(self.fs.protocol, tuple) else (self.fs.protocol,))
+        self.local = is_local(self.fs)
         self.predictor = Predictor(args.weights, backend=args.backend, device=args.device, threads=threads,
                                    meshes=meshes)
 
@@ -71,7 +71,7 @@ class Rigger:
     def _fetch(self, item: Item, tmp: Path) -> Path:
         """A local path of the mesh, named as the source names it (the rig's name comes from it)."""
         fs, path = filesystem(item.uri)
-        if "file" in (fs.protocol if isinstance(fs.protocol, tuple) else (fs.protocol,)):
+        if is_local(fs):
             return Path(path)
         local = tmp / "in" / posixpath.basename(path)
         local.parent.mkdir(parents=True)

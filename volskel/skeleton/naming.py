@@ -262,6 +262,8 @@ TOES_AT = 0.6
 #: of the leg's height (a joint before it is a pelvis offset); its knee the joint nearest
 #: ``KNEE_AT`` of the arc length from hip to ankle (a thigh about as long as the shin).
 HIP_DROP = 0.15
+#: A leg's ankle is its first joint within this share of the leg's height above its lowest point.
+ANKLE_HEIGHT = 0.15
 KNEE_AT = 0.5
 #: Where the hips sit between the ground and the top of the head when the thighs are not in the
 #: tree (a dress): a human's hip joints at about half the height.
@@ -301,7 +303,7 @@ def _leg_joints(pos: np.ndarray, chain: list[int]) -> tuple[int, int, int] | Non
     the leg reaches the ground, the hip and knee as :data:`HIP_DROP` and :data:`KNEE_AT` say.
     None when the chain reaches the ground before its third joint."""
     y = pos[chain, 1]
-    low = np.flatnonzero(y - y.min() <= 0.15 * (y[0] - y.min()))
+    low = np.flatnonzero(y - y.min() <= ANKLE_HEIGHT * (y[0] - y.min()))
     if not len(low) or low[0] < 2:
         return None
     foot = int(low[0])
@@ -363,7 +365,7 @@ def humanoid_bones(parts: BodyParts, positions: np.ndarray, parents: np.ndarray
     leg_paths = {k: _far_path(parents, kids, pos, parts.limbs[k][0], lambda p: -p[1]) for k in legs}
     target = ground + HIP_HEIGHT * (pos[axis, 1].max() - ground)
     # one joint above the ankle (a knee, no hip) on a leg hung low: the thighs are not in the tree
-    kneeless = all((pos[leg_paths[k], 1] - ground > 0.15 * (target - ground)).sum() <= 1 for k in legs)
+    kneeless = all((pos[leg_paths[k], 1] - ground > ANKLE_HEIGHT * (target - ground)).sum() <= 1 for k in legs)
     merged = ((kneeless and pos[hips, 1] - ground < MERGED_BELOW * (target - ground))
               or any(_leg_joints(pos, leg_paths[k]) is None for k in legs))
     if merged:  # the legs leave the midline at the knees: the thighs run inside one shape
@@ -415,7 +417,7 @@ def humanoid_bones(parts: BodyParts, positions: np.ndarray, parents: np.ndarray
                 hip_at = np.array([pos[first, 0], pos[hips, 1], pos[hips, 2]])
                 inserted.append(Inserted(side + "UpperLeg", hip_at, hips, first))
                 y = pos[chain, 1]
-                low = np.flatnonzero(y - y.min() <= 0.15 * (hip_at[1] - y.min()))
+                low = np.flatnonzero(y - y.min() <= ANKLE_HEIGHT * (hip_at[1] - y.min()))
                 if not len(low) or low[0] < 1:
                     return None
                 foot = int(low[0])
