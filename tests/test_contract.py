@@ -660,3 +660,24 @@ def test_faces_are_counted_before_an_obj_is_parsed(tmp_path, tiny_model):
                     b"property float z\nelement face 900000000\nproperty list uchar int vertex_indices\nend_header\n")
     code, _, err = volskel("predict", ply, "-o", tmp_path / "r.glb", "--weights", tiny_model)
     assert_one_line_error(code, err, "900000000 faces is more than --max-faces")
+
+
+def test_an_interrupt_python_cannot_raise_prints_no_traceback(monkeypatch, capsys):
+    """Ctrl-C landing in a fork hook or a finalizer ("Exception ignored in ...") is remembered
+    for check_interrupted and prints nothing; other unraisable errors still print."""
+    import signal
+    import types
+
+    from volskel import util
+
+    previous = signal.getsignal(signal.SIGINT)
+    monkeypatch.setattr(sys, "unraisablehook", lambda u: print(f"printed {type(u.exc_value).__name__}", file=sys.stderr))
+    monkeypatch.setattr(util, "_INTERRUPTED", [])
+    try:
+        util.install_interrupt_handler()
+        for exc in (KeyboardInterrupt(), ValueError("x")):
+            sys.unraisablehook(types.SimpleNamespace(exc_type=type(exc), exc_value=exc, exc_traceback=None,
+                                                     err_msg=None, object=None))
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert capsys.readouterr().err.strip().splitlines() == ["printed ValueError"]

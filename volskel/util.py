@@ -130,6 +130,15 @@ def install_interrupt_handler() -> None:
         raise KeyboardInterrupt
 
     signal.signal(signal.SIGINT, interrupted)
+    default_hook = sys.unraisablehook
+
+    def quiet_interrupts(unraisable):
+        # a Ctrl-C that lands in a hook Python cannot raise from (logging's lock release around a
+        # worker's fork, a finalizer) is remembered above: no "Exception ignored" traceback for it
+        if not isinstance(unraisable.exc_value, KeyboardInterrupt):
+            default_hook(unraisable)
+
+    sys.unraisablehook = quiet_interrupts
 
 
 def check_interrupted() -> None:

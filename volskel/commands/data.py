@@ -48,6 +48,35 @@ def cmd_synth(args) -> int:
     return 0
 
 
+def cmd_humans(args) -> int:
+    from ..data.humans.bodies import LEVELS
+    from ..data.humans.build import build_humans
+    from ..errors import InputError
+
+    levels = tuple(args.levels.split(",")) if args.levels else tuple(LEVELS)
+    unknown = [lv for lv in levels if lv not in LEVELS]
+    if unknown:
+        raise InputError(f"unknown level {unknown[0]!r} (have: {', '.join(LEVELS)})")
+    summary = build_humans(resolve(args.out), args.count, args.seed, start=args.start, workers=args.workers,
+                           levels=levels)
+    print(json.dumps(summary, indent=1))
+    print(f"wrote {summary['bodies']} bodies ({summary['models']} rigs) to {args.out} in {summary['seconds']} s, "
+          f"{summary['disk_mb']} MB")
+    return 0
+
+
+def cmd_pose(args) -> int:
+    from ..data.posing import pose_dataset
+
+    t0 = time.perf_counter()
+    splits = args.splits.split(",") if args.splits else None
+    report = pose_dataset(resolve(args.data), splits, args.copies, args.seed, replace=args.replace)
+    print(json.dumps(report, indent=1))
+    print(f"posed {sum(r['posed'] for r in report.values())} copies in {time.perf_counter() - t0:.1f} s "
+          f"(splits {', '.join(s + '_posed' for s in report)})")
+    return 0
+
+
 def cmd_build(args) -> int:
     from ..data.shards import build_shards
 
@@ -63,7 +92,7 @@ def cmd_build(args) -> int:
 
 
 def register(sub, common) -> None:
-    p = sub.add_parser("data", help="build datasets: 0 A.D. and SuperTuxKart rigs, procedural creatures, training shards",
+    p = sub.add_parser("data", help="build datasets: 0 A.D. and SuperTuxKart rigs, human bodies, procedural creatures, posed copies, training shards",
                        description="Build datasets in the RigNet layout and training shards from them.")
     dsub = p.add_subparsers(dest="data_command", metavar="SOURCE", required=True)
 
@@ -99,6 +128,43 @@ def register(sub, common) -> None:
     s.add_argument("--start", type=int, default=0, help="index of the first character (to extend a set)")
     s.add_argument("--workers", type=int, default=os.cpu_count(), help="processes (default: all cores)")
     s.set_defaults(func=cmd_synth)
+
+    h = dsub.add_parser("humans", parents=[common], help="human bodies rigged at several artist levels (anny)",
+                        description="Write COUNT human bodies sampled over anny's whole phenotype space (infants "
+                                    "to elders, every build), three in four dressed as game characters (clothing "
+                                    "and armour shells, hair, hats, helmets, backpacks, belts, a weapon, a shield, "
+                                    "separate pieces, game polygon counts), each rigged at MakeHuman's artist "
+                                    "levels (cmu_mb 31 joints, game_engine and mixamo 52 with fingers, default "
+                                    "139 with toes and face) with its skin weights. RigNet layout; meta.json gives "
+                                    "each rig's body, level and granularity; split.json splits by body (also "
+                                    "per level: val_mixamo, ...). Needs the humans extra (anny, torch); the first "
+                                    "run builds anny's model data (about 2 minutes per level, 0.9 GB each, in "
+                                    "$VOLSKEL_ANNY_CACHE or ~/.cache/volskel/anny). Deterministic from --seed; "
+                                    "resumable.")
+    h.add_argument("--out", required=True, help="output dataset folder")
+    h.add_argument("--count", type=int, required=True, help="bodies")
+    h.add_argument("--seed", type=int, default=0)
+    h.add_argument("--start", type=int, default=0, help="index of the first body (to extend a set)")
+    h.add_argument("--levels", help="comma-separated levels (default: all)")
+    h.add_argument("--workers", type=int, default=os.cpu_count(), help="processes (default: all cores)")
+    h.set_defaults(func=cmd_humans)
+
+    o = dsub.add_parser("pose", parents=[common], help="posed copies of a dataset's rigs",
+                        description="Pose every model of the given splits of a RigNet-layout dataset by its own "
+                                    "skin weights into plausible poses drawn per body part within joint limits "
+                                    "(humanoids: arms down, A-pose, forward or raised, elbows and knees bent, a "
+                                    "stride, a crouch, a knee raised, spine and head turned, fingers curled; "
+                                    "others: legs in gait phases, wings and side limbs raised or folded, tails "
+                                    "and necks bent). Poses that pass the surface through itself or push bones "
+                                    "out of the body are drawn again (up to 4 times) and then rejected. Writes "
+                                    "<id>_posed<k> beside each model and a <split>_posed split per posed split; "
+                                    "prints the rejection rate per split. Deterministic from --seed; resumable.")
+    o.add_argument("data", help="RigNet-layout dataset folder (with skin weights)")
+    o.add_argument("--splits", help="comma-separated splits to pose (default: val and test, those it has)")
+    o.add_argument("--copies", type=int, default=1, help="posed copies per model")
+    o.add_argument("--seed", type=int, default=0)
+    o.add_argument("--replace", action="store_true", help="pose the splits again instead of keeping their copies")
+    o.set_defaults(func=cmd_pose)
 
     b = dsub.add_parser("build", parents=[common], help="training shards (features, targets) from a dataset",
                         description="Compute features, mask, joint and bone target maps and the granularity "

@@ -14,6 +14,7 @@ access without decompressing its shard.
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import os
@@ -29,18 +30,24 @@ from .synth.levels import LEVELS, detail_levels
 from .targets import TARGET_SIGMA, bone_map, granularity, joint_map
 
 
-def make_samples(vertices: np.ndarray, faces: np.ndarray, skel, grid: int, sigma: float = TARGET_SIGMA,
-                 levels: bool = False) -> list[dict]:
-    """Features, mask, targets and granularity of one character (input frame arrays): one sample,
-    or with ``levels`` one per level of detail of its rig (``synth.levels``), the features computed
-    once and shared."""
+def mesh_features(vertices: np.ndarray, faces: np.ndarray, grid: int):
+    """The ``features.Features`` of a character's mesh (input frame arrays) at ``grid``³."""
     from ..features import compute_features
     from ..io.mesh import validated_mesh
 
-    feats = compute_features(validated_mesh(vertices, faces), grid=grid)
+    return compute_features(validated_mesh(vertices, faces), grid=grid)
+
+
+def make_samples(vertices: np.ndarray, faces: np.ndarray, skel, grid: int, sigma: float = TARGET_SIGMA,
+                 levels: bool = False, feats=None) -> list[dict]:
+    """Features, mask, targets and granularity of one character (input frame arrays): one sample,
+    or with ``levels`` one per level of detail of its rig (``synth.levels``), the features computed
+    once and shared. ``feats``: the mesh's :func:`mesh_features`, when already computed (another
+    rig of the same mesh)."""
+    feats = feats if feats is not None else mesh_features(vertices, faces, grid)
     shared = {"features": feats.channels.astype(np.float16), "mask": np.packbits(feats.mask.ravel()),
               "normalization": feats.normalization.matrix().tolist(), "origin": feats.grid.origin.tolist(),
-              "voxel_size": feats.grid.voxel_size}
+              "voxel_size": feats.grid.voxel_size, "mesh_features": feats}
     canon = skel.with_positions(feats.normalization.to_canonical(skel.positions))
     step = 0.5 * feats.grid.voxel_size
     masks = detail_levels(canon, feats.diameter_points, feats.diameter_values, step) if levels else [None]
@@ -75,10 +82,14 @@ def _build_shard(task) -> dict:
     data = RigDataset(root)
     samples, failed = [], []
     path = out / f"{shard_name}.npz"
+    # the rest-pose features of the last mesh: the next model may be the same mesh rigged at
+    # another level of detail (a human body's rigs), whose features are then computed and stored once
+    last_mesh, last_feats, last_key = None, None, None
     with atomic_path(path) as tmp:
         with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=3) as zf:
             for model_id in ids:
                 try:
+                    digest = hashlib.sha1(data.mesh_path(model_id).read_bytes()).hexdigest()
                     mesh, skel = data.load(model_id)
                     V, F = np.asarray(mesh.vertices), np.asarray(mesh.faces)
                     rng = np.random.default_rng([seed, zlib.crc32(model_id.encode())])
@@ -89,17 +100,26 @@ def _build_shard(task) -> dict:
                             variants.append((a[0], a[1], {"augmented": True} | a[2]))
                     for v_idx, (vv, ss, info) in enumerate(variants):
                         first = f"s{len(samples)}"
-                        for level, s in enumerate(make_samples(vv, F, ss, grid, sigma, levels)):
+                        reuse = v_idx == 0 and digest == last_mesh
+                        made = make_samples(vv, F, ss, grid, sigma, levels, feats=last_feats if reuse else None)
+                        if v_idx == 0:
+                            last_mesh, last_feats = digest, made[0]["mesh_features"]
+                            last_key = last_key if reuse else first
+                        for level, s in enumerate(made):
                             key = f"s{len(samples)}"
-                            shared = ("features", "mask") if level == 0 else ()  # coarser levels read the first's
+                            # coarser levels, and another rig of the same mesh, read the first's features
+                            shared = ("features", "mask") if level == 0 and not reuse else ()
                             for name in shared + ("joints", "bones", "positions", "parents"):
                                 _write_array(zf, f"{key}_{name}", s[name])
+                            features_key = last_key if reuse else first
                             samples.append({"shard": shard_name, "key": key, "id": model_id, "variant": v_idx,
                                             "granularity": s["granularity"], "normalization": s["normalization"],
                                             "origin": s["origin"], "voxel_size": s["voxel_size"],
                                             "category": data.category(model_id)} | info
-                                           | ({"level": level, "features_key": first} if levels else {}))
+                                           | ({"level": level} if levels else {})
+                                           | ({"features_key": features_key} if levels or reuse else {}))
                 except Exception as exc:  # one bad character never stops a build
+                    last_mesh = None  # its features may be half written: the next mesh computes its own
                     failed.append({"id": model_id, "reason": f"{type(exc).__name__}: {str(exc)[:200]}"})
     result = {"samples": samples, "failed": failed}
     write_text_atomic(out / f"{shard_name}.json", json.dumps(result))

@@ -33,15 +33,15 @@ _CENTRE = {
 _SIDED = {
     "shoulder": "Shoulder", "clavicle": "Shoulder", "collar": "Shoulder", "collarbone": "Shoulder",
     "arm": "UpperArm", "upperarm": "UpperArm", "uparm": "UpperArm", "armupper": "UpperArm", "humerus": "UpperArm",
-    "shldr": "UpperArm",
+    "shldr": "UpperArm", "upperarm01": "UpperArm",
     "forearm": "LowerArm", "lowerarm": "LowerArm", "loarm": "LowerArm", "armlower": "LowerArm", "elbow": "LowerArm",
-    "radius": "LowerArm",
+    "radius": "LowerArm", "lowerarm01": "LowerArm",
     "hand": "Hand", "wrist": "Hand",
     "handend": "Hand_end", "handnub": "Hand_end", "handtip": "Hand_end",
     "upleg": "UpperLeg", "thigh": "UpperLeg", "upperleg": "UpperLeg", "legupper": "UpperLeg", "femur": "UpperLeg",
-    "hip": "UpperLeg",
+    "hip": "UpperLeg", "upperleg01": "UpperLeg",
     "leg": "LowerLeg", "lowerleg": "LowerLeg", "loleg": "LowerLeg", "leglower": "LowerLeg", "calf": "LowerLeg",
-    "shin": "LowerLeg", "knee": "LowerLeg", "tibia": "LowerLeg",
+    "shin": "LowerLeg", "knee": "LowerLeg", "tibia": "LowerLeg", "lowerleg01": "LowerLeg",
     "foot": "Foot", "ankle": "Foot",
     "toebase": "Toes", "toe": "Toes", "toes": "Toes", "toe0": "Toes", "ball": "Toes",
     "toeend": "Toes_end", "toebaseend": "Toes_end", "toesend": "Toes_end", "toe0nub": "Toes_end",
@@ -101,8 +101,10 @@ def profile_joints(names: list[str], parents=None) -> dict[str, int]:
     """{profile joint: index into ``names``} for the names that mean one. Where two names mean the
     same joint, one spelled exactly as the profile wins, else the first; except along the spine,
     where schemes disagree (Mixamo's ``Spine1`` is a chest, 0 A.D.'s ``spine, spine1, chest`` are
-    three joints): with the tree's ``parents`` ((J,) array), spine joints whose names collide are
-    ordered from the hips up and given Spine, Chest, UpperChest in turn."""
+    three joints, MakeHuman counts ``spine05`` at the hips up to ``spine01``): with the tree's
+    ``parents`` ((J,) array), spine joints whose names collide or run down the tree are ordered
+    from the hips up and given Spine, Chest, UpperChest in turn. (MakeHuman's ``upperarm01`` and
+    ``upperleg01`` are the long bones, ``...02`` their twist halves.)"""
     exact = any(n in PROFILE_ONLY for n in names)
     roles = [(n if n in PROFILE else None) if exact else profile_role(n) for n in names]
     found: dict[str, int] = {}
@@ -112,14 +114,20 @@ def profile_joints(names: list[str], parents=None) -> dict[str, int]:
         if role not in found or (n == role and names[found[role]] != role):
             found[role] = i
     spine = [i for i, r in enumerate(roles) if r in SPINE]
-    if parents is not None and len(spine) > len({roles[i] for i in spine}):
-        def depth(i):
-            d = 0
-            while parents[i] >= 0:
-                i, d = parents[i], d + 1
-            return d
 
+    def depth(i):
+        d = 0
+        while parents[i] >= 0:
+            i, d = parents[i], d + 1
+        return d
+
+    named = [found[r] for r in SPINE if r in found]
+    if parents is not None and (len(spine) > len({roles[i] for i in spine}) or named != sorted(named, key=depth)):
         for r in SPINE:
             found.pop(r, None)
         found.update(zip(SPINE, sorted(spine, key=depth)))
+    if "Hips" not in found:  # MakeHuman's pelvis is its ``root`` (a weightless floor root is dropped from real rigs)
+        root = next((i for i, n in enumerate(names) if n.lower() == "root"), None)
+        if root is not None:
+            found["Hips"] = root
     return found
