@@ -173,6 +173,11 @@ def test_the_driver_killed_mid_run_resumes_with_every_mesh_done_exactly_once(lib
     before = recorded_ok()
     assert 2 <= len(before) < GOOD
     stamps = {k: (dest / f"{k}.glb").stat().st_mtime_ns for k in before}
+    # what a worker killed while writing leaves (it may or may not have happened above): it goes
+    left = next(f"{d}/hero_{i:02d}" for i in range(GOOD) for d in "ab" if f"{d}/hero_{i:02d}" not in before
+                and (library / d / f"hero_{i:02d}.obj").is_file())
+    (dest / left).parent.mkdir(parents=True, exist_ok=True)
+    (dest / left).with_name(f".{Path(left).name}.glb.k1ll3d.tmp.glb").write_bytes(b"half a glTF")
     r = volskel("predict", library, "-o", dest, "--engine", "ray", "--jobs", 2, "--max-faces", 50000)
     assert f"({len(before)} done before" in r.stdout, r.stdout + r.stderr[-2000:]
     assert stamps == {k: (dest / f"{k}.glb").stat().st_mtime_ns for k in before}  # not redone

@@ -184,6 +184,10 @@ def run_library(source: str, dest: str, args, engine: str = "ray", address: str 
                     pass
             if connected:
                 ray.shutdown()
+            # every writer of this run is gone now: what a killed one left (this run's, or a run
+            # killed before it whose workers outlived its driver for a moment) goes
+            for it in todo:
+                _drop_temporaries(fs, root, it, args)
     consolidate(fs, root)
     return Summary(len(items), skipped, ok, failed, time.perf_counter() - t0)
 
