@@ -34,6 +34,7 @@ from volskel.errors import InputError  # noqa: E402
 from volskel.eval.metrics import profile_distances  # noqa: E402
 from volskel.io.mesh import load_mesh  # noqa: E402
 from volskel.io.rignet import read_rignet  # noqa: E402
+from volskel.paths import resolve  # noqa: E402
 from volskel.skeleton.aliases import profile_joints  # noqa: E402
 from volskel.skeleton.naming import HUMANOID_BONES  # noqa: E402
 
@@ -49,7 +50,7 @@ def humanoid(ref) -> bool:
 def humanoids(datasets: list[str], splits: list[str]):
     """(dataset folder, split, name, artist's rig, mesh) of every humanoid of each split."""
     for folder, split in zip(datasets, splits):
-        folder = Path(folder)
+        folder = resolve(folder)  # data/... under $VOLSKEL_HOME, as on the command line
         for name in json.loads((folder / "split.json").read_text())[split]:
             ref = read_rignet(folder / "rig_info" / f"{name}.txt")
             if humanoid(ref):
