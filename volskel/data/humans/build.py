@@ -118,7 +118,8 @@ def write_human(out: Path, index: int, seed: int, levels=tuple(LEVELS)) -> dict:
             _link_or_copy(first, obj)
         write_text_atomic(out / "rig_info" / f"{mid}.txt", format_rignet(rig))
         models[mid] = {"category": "human", "body": bid, "character": bid, "level": level, "joints": len(rig),
-                       "granularity": g[level][0], "granularity_bare": g[level][1], "split": split_of(index), "licence": LICENCE} | meta
+                       "granularity": g[level][0], "granularity_bare": g[level][1], "split": split_of(index),
+                       "licence": LICENCE} | meta
     write_text_atomic(meta_path, json.dumps(models))
     return models
 

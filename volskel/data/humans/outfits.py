@@ -234,7 +234,8 @@ def dress(vertices: np.ndarray, faces: np.ndarray, game_rig: Skeleton, rng: np.r
             wants["weapon"] = False  # one weapon, in the right hand
             palm = body_v[hand].mean(axis=0)
             kind = rng.choice(["sword", "staff", "rifle"])
-            length = {"sword": rng.uniform(0.45, 0.7), "staff": rng.uniform(0.75, 1.0), "rifle": rng.uniform(0.5, 0.7)}[kind] * height
+            length = {"sword": rng.uniform(0.45, 0.7), "staff": rng.uniform(0.75, 1.0),
+                      "rifle": rng.uniform(0.5, 0.7)}[kind] * height
             width = {"sword": 0.025, "staff": 0.018, "rifle": 0.04}[kind] * height
             blade = trimesh.creation.box(extents=[width, length, width * (0.3 if kind == "sword" else 1.0)])
             tilt = np.radians(rng.uniform(-70, 20))  # from pointing down to forward-up
@@ -248,7 +249,8 @@ def dress(vertices: np.ndarray, faces: np.ndarray, game_rig: Skeleton, rng: np.r
         if side == "l" and wants["shield"] and forearm.any():
             p = body_v[forearm]
             outer = p[np.argmax(p[:, 0])]
-            disc = trimesh.creation.cylinder(radius=float(rng.uniform(0.14, 0.24)) * height, height=0.015 * height, sections=24)
+            disc = trimesh.creation.cylinder(radius=float(rng.uniform(0.14, 0.24)) * height, height=0.015 * height,
+                                             sections=24)
             disc.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]))
             disc.apply_translation(outer + np.array([0.03 * height, 0, 0]))
             attach(d, disc, _nearest(body_v, outer, forearm))
