@@ -23,6 +23,7 @@ from volskel.viz import _draw_mesh, _draw_skeleton, _pyplot  # noqa: E402
 
 
 def _cell(ax, data: RigDataset, model_id: str, title: str) -> None:
+    """Draw ``model_id`` into ``ax``; ``title`` may hold ``{joints}``."""
     mesh, skel = data.load(model_id)
     v = np.asarray(mesh.vertices)
     _draw_mesh(ax, v[:, :2], np.asarray(mesh.faces), max_faces=20_000)
@@ -35,7 +36,7 @@ def _cell(ax, data: RigDataset, model_id: str, title: str) -> None:
     ax.set_aspect("equal")
     ax.set_xticks([])
     ax.set_yticks([])
-    ax.set_title(title, fontsize=6)
+    ax.set_title(title.format(joints=len(skel)), fontsize=6)
 
 
 def main() -> None:
@@ -62,7 +63,7 @@ def main() -> None:
         m = data.meta.get(mid, {})
         label = mid.replace("human_0_", "") + (f" g={m['granularity']:.3f}" if "granularity" in m else "")
         axes[r, 2 * c].axis("on")
-        _cell(axes[r, 2 * c], data, mid, f"{label}\n{len(data.load(mid)[1])} joints, rest")
+        _cell(axes[r, 2 * c], data, mid, label + "\n{joints} joints, rest")
         posed = f"{mid}_posed0"
         if data.mesh_path(posed).is_file() and data.rig_path(posed).is_file():
             pm = data.meta.get(posed, {}).get("pose", {})

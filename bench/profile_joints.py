@@ -35,16 +35,14 @@ from volskel.eval.metrics import profile_distances  # noqa: E402
 from volskel.io.mesh import load_mesh  # noqa: E402
 from volskel.io.rignet import read_rignet  # noqa: E402
 from volskel.paths import resolve  # noqa: E402
-from volskel.skeleton.aliases import profile_joints  # noqa: E402
+from volskel.skeleton.aliases import names_a_humanoid, profile_joints  # noqa: E402
 from volskel.skeleton.naming import HUMANOID_BONES  # noqa: E402
 
-LIMBS = [f"{s}{p}" for s in ("Left", "Right") for p in ("UpperArm", "LowerArm", "UpperLeg", "LowerLeg")]
 SPINE = ("Spine", "Chest", "UpperChest")
 
 
 def humanoid(ref) -> bool:
-    found = profile_joints(ref.names, ref.parents)
-    return all(r in found for r in LIMBS)
+    return names_a_humanoid(profile_joints(ref.names, ref.parents))
 
 
 def humanoids(datasets: list[str], splits: list[str]):

@@ -25,6 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from volskel.eval.metrics import score_rig  # noqa: E402
 from volskel.io.dataset import RigDataset  # noqa: E402
+from volskel.io.rignet import read_rignet  # noqa: E402
 
 SHOWN = (("cd_j2j", "CD-J2J"), ("mr_pred", "MR-pred"), ("mr_ref", "MR-ref"), ("iou", "IoU"),
          ("bad_bones", "bad bones"), ("detour", "detour"))
@@ -56,7 +57,7 @@ def main() -> None:
             mesh, _ = data.load(ids[0])
             pred = predict_skeleton(mesh, predictor).skeleton
             for mid in ids:
-                _, ref = data.load(mid)
+                ref = read_rignet(data.rig_path(mid), n_vertices=len(mesh.vertices))
                 m = data.meta.get(mid, {})
                 s = score_rig(pred, ref, mesh.vertices, mesh.faces).to_dict()
                 rows.append({"id": mid, "pose": pose, "group": m.get("level", m.get("category", "other")),

@@ -29,10 +29,11 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..eval.metrics import edge_stretch, rest_edges, sample_bones
+from ..io.mesh import format_obj
 from ..io.rignet import format_rignet
 from ..motion.retarget import smallest_rotation
 from ..rig import Skeleton
-from ..skeleton.aliases import profile_joints
+from ..skeleton.aliases import names_a_humanoid, profile_joints
 from ..skin.pose import forward_kinematics, linear_blend, posed_joints
 from ..util import progress, write_text_atomic
 from .augment import self_intersection
@@ -280,7 +281,7 @@ def repose(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, seed, tries:
     vertices, posed skeleton with the same weights, info), or None when ``tries`` poses all
     break the mesh. ``seed``: a sequence of ints (one body's poses are the same at every level)."""
     roles = profile_joints(skel.names, skel.parents)
-    humanoid = all(f"{s}{p}" in roles for s in ("Left", "Right") for p in ("UpperArm", "LowerArm", "UpperLeg", "LowerLeg"))
+    humanoid = names_a_humanoid(roles)
     rest_inter = self_intersection(vertices, faces)
     rest_out = bones_outside(vertices, faces, skel)
     edges = rest_edges(vertices, faces)
@@ -349,10 +350,8 @@ def pose_dataset(root: Path, splits: list[str] | None = None, copies: int = 1, s
                     rejected.append(pid)
                     continue
                 v, s, info = got
-                lines = [f"v {x:.5f} {y:.5f} {z:.5f}" for x, y, z in v]
-                lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in np.asarray(mesh.faces)]
-                write_text_atomic(data.mesh_path(pid), f"# {mid} posed by volskel (seed {seed}, copy {k})\n"
-                                  + "\n".join(lines) + "\n")
+                write_text_atomic(data.mesh_path(pid),
+                                  format_obj(v, mesh.faces, comment=f"{mid} posed by volskel (seed {seed}, copy {k})"))
                 write_text_atomic(data.rig_path(pid), format_rignet(s))
                 models[pid] = dict(models.get(mid, {})) | {"posed_from": mid, "pose": info}
                 done.append(pid)

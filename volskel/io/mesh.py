@@ -110,6 +110,14 @@ def validated_mesh(vertices, faces, name: str = "mesh", max_faces: int = DEFAULT
     return TriangleMesh(vertices, faces)
 
 
+def format_obj(vertices: np.ndarray, faces: np.ndarray, digits: int = 5, comment: str | None = None) -> str:
+    """Wavefront OBJ text of (V,3) vertices and (F,3) 0-based faces, coordinates with ``digits``
+    decimals, after a ``# comment`` line when given: what the dataset builders write."""
+    lines = [f"v {x:.{digits}f} {y:.{digits}f} {z:.{digits}f}" for x, y, z in np.asarray(vertices)]
+    lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in np.asarray(faces)]
+    return (f"# {comment}\n" if comment is not None else "") + "\n".join(lines) + "\n"
+
+
 def triangle_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """(F,) float64 area of each triangle."""
     tri = vertices[faces]

@@ -95,6 +95,13 @@ PROFILE_ONLY = ("LeftUpperArm", "RightUpperArm", "LeftUpperLeg", "RightUpperLeg"
 
 
 SPINE = ("Spine", "Chest", "UpperChest")
+#: what makes a rig a humanoid: both arms and both legs named, upper and lower parts
+LIMBS = tuple(f"{s}{p}" for s in ("Left", "Right") for p in ("UpperArm", "LowerArm", "UpperLeg", "LowerLeg"))
+
+
+def names_a_humanoid(roles: dict[str, int]) -> bool:
+    """Whether :func:`profile_joints`' ``roles`` name every one of :data:`LIMBS`."""
+    return all(r in roles for r in LIMBS)
 
 
 def profile_joints(names: list[str], parents=None) -> dict[str, int]:

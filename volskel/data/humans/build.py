@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ...io.mesh import format_obj
 from ...io.rignet import format_rignet
 from ...util import progress, write_text_atomic
 from .bodies import LEVELS, load_models, make_body, sample_phenotype
@@ -105,14 +106,13 @@ def write_human(out: Path, index: int, seed: int, levels=tuple(LEVELS)) -> dict:
         _init(levels)
     V, F, rigs, meta, bare = make_human(index, seed, _MODELS, levels)
     g = _granularities(V, F, bare, rigs)
-    lines = [f"v {x:.5f} {y:.5f} {z:.5f}" for x, y, z in V] + [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in F]
     first = None
     models = {}
     for level, rig in rigs.items():
         mid = f"{bid}_{level}"
         obj = out / "obj" / f"{mid}.obj"
         if first is None:
-            write_text_atomic(obj, f"# {bid}: {LICENCE}\n" + "\n".join(lines) + "\n")
+            write_text_atomic(obj, format_obj(V, F, comment=f"{bid}: {LICENCE}"))
             first = obj
         else:
             _link_or_copy(first, obj)

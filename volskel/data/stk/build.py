@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import InputError
+from ...io.mesh import format_obj
 from ...io.rignet import format_rignet
 from ...util import progress, write_text_atomic
 from ..debian import package_deb, untar_deb
@@ -162,10 +163,9 @@ def build_stk(out: Path, cache: Path, deb: Path | None = None, previews: bool = 
         if isinstance(rig, str):
             skipped[rel] = rig
             continue
-        lines = [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in rig.vertices]
-        lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in rig.faces]
         licence, holder = licence_of("data/" + rel, paragraphs)
-        write_text_atomic(out / "obj" / f"{mid}.obj", f"# SuperTuxKart data/{rel}: {licence}, {holder}\n" + "\n".join(lines) + "\n")
+        write_text_atomic(out / "obj" / f"{mid}.obj",
+                          format_obj(rig.vertices, rig.faces, 6, f"SuperTuxKart data/{rel}: {licence}, {holder}"))
         write_text_atomic(out / "rig_info" / f"{mid}.txt", format_rignet(rig.skeleton))
         if previews:
             from ...viz import save_rig_preview

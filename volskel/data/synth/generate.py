@@ -13,6 +13,7 @@ import scipy.sparse as sp
 import trimesh
 
 from ...errors import MissingDependencyError
+from ...io.mesh import format_obj
 from ...io.rignet import format_rignet
 from ...rig import Skeleton
 from ...util import progress, write_text_atomic
@@ -202,8 +203,7 @@ def _write_one(args):
     if obj.exists() and rig.exists() and meta_path.exists():
         return model_id, json.loads(meta_path.read_text()), False
     V, F, skel, meta = generate_character(index, seed)
-    lines = [f"v {x:.5f} {y:.5f} {z:.5f}" for x, y, z in V] + [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in F]
-    write_text_atomic(obj, "\n".join(lines) + "\n")
+    write_text_atomic(obj, format_obj(V, F))
     write_text_atomic(rig, format_rignet(skel))
     write_text_atomic(meta_path, json.dumps(meta))
     return model_id, meta, True

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import InputError
+from ...io.mesh import format_obj
 from ...io.rignet import format_rignet
 from ...util import progress, write_text_atomic
 from ..debian import package_deb, untar_deb
@@ -168,9 +169,7 @@ def build_zeroad(out: Path, cache: Path, deb: Path | None = None, resplit: bool 
     else:
         split = split_by_cluster(categories, clusters)
     for i, r in progress(rigs.items(), desc="writing", unit="model"):
-        lines = [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in r.vertices]
-        lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in r.faces]
-        write_text_atomic(out / "obj" / f"{i}.obj", f"# {LICENSE}\n" + "\n".join(lines) + "\n")
+        write_text_atomic(out / "obj" / f"{i}.obj", format_obj(r.vertices, r.faces, 6, LICENSE))
         write_text_atomic(out / "rig_info" / f"{i}.txt", format_rignet(r.skeleton))
     meta = {"source": "Debian 0ad-data, " + LICENSE, "frame": "+y up, +z front, right-handed, game units",
             "models": {i: {"category": categories[i], "cluster": clusters[i],
