@@ -3,6 +3,13 @@ detail (the humans) or per category: the baseline the model issue measures again
 
     python bench/set_baseline.py data/humans --split val --json humans_val.json
     python bench/set_baseline.py data/zeroad --split test
+    python bench/set_baseline.py data/humans --weights runs/cpu-48-humans/best.pt --granularity reference
+
+``--weights``: a model other than the shipped one (a checkpoint, best.pt or an exported .onnx).
+``--detail``: a detail-stage model added to the coarse tree (``pipeline.add_detail``).
+``--granularity reference``: predict each rig at its own granularity (the paper's definition,
+measured on the mesh) instead of the default 0.02: what the control gives when it is set to the
+artist's level of detail.
 
 One prediction per distinct mesh (the levels of a human body share theirs), default settings;
 each is scored against every rig of that mesh. Printed per group: mean and, in brackets, the
@@ -37,12 +44,18 @@ def main() -> None:
     ap.add_argument("--split", default="val")
     ap.add_argument("--json", help="write every model's scores here")
     ap.add_argument("--limit", type=int, help="only the first N meshes of each pose")
+    ap.add_argument("--weights", help="model weights (default: the shipped model)")
+    ap.add_argument("--granularity", choices=("default", "reference"), default="default")
+    ap.add_argument("--detail", help="a detail-stage model (.onnx, or a run's best.pt) to add to the coarse tree")
     args = ap.parse_args()
+    from volskel.data.targets import rig_granularity
+    from volskel.defaults import DEFAULT_GRANULARITY
     from volskel.model.runtime import Predictor
-    from volskel.pipeline import predict_skeleton
+    from volskel.pipeline import analyse, run_network_and_extract
 
     data = RigDataset(args.data)
-    predictor = Predictor(None)
+    predictor = Predictor(args.weights)
+    detail = Predictor(args.detail) if args.detail else None
     rows = []
     for pose, split in (("rest", args.split), ("posed", f"{args.split}_posed")):
         if split not in data.splits:
@@ -55,18 +68,27 @@ def main() -> None:
         t0 = time.perf_counter()
         for ids in meshes:
             mesh, _ = data.load(ids[0])
-            pred = predict_skeleton(mesh, predictor).skeleton
+            feats, plane = analyse(mesh, predictor.grid)
+            g = DEFAULT_GRANULARITY
+            if args.granularity == "default":
+                pred = run_network_and_extract(feats, plane, predictor, detail=detail).skeleton
             for mid in ids:
                 ref = read_rignet(data.rig_path(mid), n_vertices=len(mesh.vertices))
+                if args.granularity == "reference":
+                    g = rig_granularity(feats, ref)
+                    g = g if np.isfinite(g) else DEFAULT_GRANULARITY
+                    pred = run_network_and_extract(feats, plane, predictor, g, detail=detail).skeleton
                 m = data.meta.get(mid, {})
                 s = score_rig(pred, ref, mesh.vertices, mesh.faces).to_dict()
                 rows.append({"id": mid, "pose": pose, "group": m.get("level", m.get("category", "other")),
-                             "joints_pred": len(pred), "joints_ref": len(ref)} | s)
+                             "joints_pred": len(pred), "joints_ref": len(ref), "granularity": g} | s)
         print(f"{pose}: {len(meshes)} meshes in {time.perf_counter() - t0:.0f} s", flush=True)
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1))
     groups = sorted({r["group"] for r in rows})
-    print(f"\n{args.data} {args.split}: mean [10th-90th percentile]")
+    print(f"\n{args.data} {args.split}, weights {args.weights or 'shipped'}, detail {args.detail or 'none'}, "
+          f"{args.granularity} granularity:"
+          " mean [10th-90th percentile]")
     print("| group | pose | n | " + " | ".join(n for _, n in SHOWN) + " | joints pred / ref |")
     print("|---|---|---|" + "---|" * len(SHOWN) + "---|")
     for g in groups + ["all"]:

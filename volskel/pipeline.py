@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -53,21 +53,78 @@ def analyse(mesh: TriangleMesh, grid: int, up: str = "+y", front: str = "+z", ti
 
 def run_network_and_extract(feats: Features, plane: SymmetryPlane, predictor, granularity: float = DEFAULT_GRANULARITY,
                             settings: ExtractionSettings | None = None, timer: Timer | None = None,
-                            channel_index=None) -> Prediction:
-    """Network + extraction on cached features (what the viewer's granularity slider re-runs)."""
+                            channel_index=None, detail=None) -> Prediction:
+    """Network + extraction on cached features (what the viewer's granularity slider re-runs).
+    ``detail``: the detail stage's predictor (:func:`add_detail`), or None for the coarse tree alone."""
     timer = timer or Timer()
     with timer("network"):
         jp, bp = predictor.predict(feats.channels, granularity, channel_index)
+    settings = settings or settings_for(predictor)
     with timer("extraction"):
-        canon = extract_skeleton(jp, bp, feats.mask, feats.grid, plane, settings or settings_for(predictor),
-                                 shape_query(feats), feats.surface)
+        canon = extract_skeleton(jp, bp, feats.mask, feats.grid, plane, settings, shape_query(feats), feats.surface)
+    if detail is not None and feats.vertices is not None:
+        canon = add_detail(canon, feats, plane, detail, granularity, settings, timer)
     skel = canon.with_positions(feats.normalization.to_input(canon.positions))
     return Prediction(skel, canon, feats, plane, jp, bp, timer.seconds)
 
 
 def predict_skeleton(mesh: TriangleMesh, predictor, granularity: float = DEFAULT_GRANULARITY,
                      settings: ExtractionSettings | None = None, up: str = "+y", front: str = "+z",
-                     timer: Timer | None = None) -> Prediction:
+                     timer: Timer | None = None, detail=None) -> Prediction:
     timer = timer or Timer()
     feats, plane = analyse(mesh, predictor.grid, up, front, timer)
-    return run_network_and_extract(feats, plane, predictor, granularity, settings, timer)
+    return run_network_and_extract(feats, plane, predictor, granularity, settings, timer, detail=detail)
+
+
+def add_detail(canon: Skeleton, feats: Features, plane: SymmetryPlane | None, detail, granularity: float,
+               settings: ExtractionSettings, timer: Timer | None = None) -> Skeleton:
+    """The coarse skeleton ``canon`` (canonical) with the detail stage's joints in place of its
+    own in a cube past each leaf (``skeleton.detail``): the cubes' features at the detail
+    network's grid, one batched pass of it, each cube's maps extracted like the whole grid's and
+    grafted; then the joints are named again. On a symmetric shape the maps of a cube and of its
+    mirror image are averaged and one tree serves both, mirrored."""
+    from .features.crop import cube_features
+    from .features.grid import trilinear
+    from .model.runtime import model_meta
+    from .skeleton.detail import DETAIL_SIDE, detail_centers, graft, mirror_index
+    from .skeleton.extract import depth_first_order
+    from .skeleton.naming import name_joints
+
+    timer = timer or Timer()
+    side = float(model_meta(detail.path).get("detail", {}).get("side", DETAIL_SIDE))
+    centers = detail_centers(canon.positions, canon.parents, side)
+    if not len(centers):
+        return canon
+    symmetric = settings.symmetrize and plane is not None and plane.symmetric
+    coarse_voxel = feats.grid.voxel_size
+    twin = mirror_index(centers, plane, coarse_voxel) if symmetric else np.arange(len(centers))
+    with timer("detail features"):
+        cubes = cube_features(feats, centers, side, detail.grid)
+    with timer("detail network"):
+        jps, bps = detail.predict_batch(np.stack([c.channels for c in cubes]), granularity)
+    if getattr(detail, "extraction", None):
+        cube_settings = settings_for(detail, symmetrize=symmetric)
+    else:  # untuned: the whole grid's settings, the soft-NMS as wide in voxels as there
+        cube_settings = replace(settings, sigma=settings.sigma * feats.grid.size / detail.grid, symmetrize=symmetric)
+    pos, par = canon.positions, canon.parents
+    with timer("detail extraction"):
+        for i, cube in enumerate(cubes):
+            j = twin[i]
+            if j != i and plane.side(centers[i][None])[0] < 0:
+                continue  # its mirror image's tree serves it
+            jp, bp = jps[i], bps[i]
+            if j != i:  # the mirror cube's maps, read at the reflections of this cube's voxels
+                at = cubes[j].grid.to_voxel(plane.reflect(cube.grid.centers()))
+                jp = 0.5 * (jp + trilinear(jps[j], at).reshape(jp.shape))
+                bp = 0.5 * (bp + trilinear(bps[j], at).reshape(bp.shape))
+            sub = extract_skeleton(jp, bp, cube.mask, cube.grid, plane if symmetric and j == i else None,
+                                   cube_settings, shape_query(feats), cube.surface)
+            pos, par = graft(pos, par, cube.grid, sub.positions, sub.parents, coarse_voxel)
+            if j != i:
+                pos, par = graft(pos, par, cubes[j].grid, plane.reflect(sub.positions), sub.parents, coarse_voxel)
+    if len(pos) == len(canon) and np.array_equal(pos, canon.positions):
+        return canon
+    mirror = mirror_index(pos, plane, 0.5 * cubes[0].grid.voxel_size) if symmetric else None
+    names, par, pos = name_joints(pos, par, plane.side(pos) if plane is not None else pos[:, 0], mirror,
+                                  side_tolerance=0.5 * coarse_voxel, scheme=settings.names)
+    return depth_first_order(Skeleton(names, pos, par)).validate()

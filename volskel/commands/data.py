@@ -83,7 +83,7 @@ def cmd_build(args) -> int:
     t0 = time.perf_counter()
     summary = build_shards(resolve(args.source), resolve(args.out), grid=args.grid, augment=args.augment,
                            split=args.split, workers=args.workers, seed=args.seed, shard_size=args.shard_size,
-                           limit=args.limit, levels=args.levels)
+                           limit=args.limit, levels=args.levels, detail=args.detail)
     dt = time.perf_counter() - t0
     print(f"{summary['samples']} samples ({summary['new']} new) from {summary['characters']} characters in "
           f"{summary['shards']} shards, {summary['failed']} failed; {dt:.1f} s "
@@ -182,4 +182,7 @@ def register(sub, common) -> None:
     b.add_argument("--levels", action="store_true",
                    help="also rig each character at coarser levels of detail, each with its own granularity "
                         "(thin tips cut by measured thickness; see volskel.data.synth.levels)")
+    b.add_argument("--detail", action="store_true",
+                   help="the detail stage's samples instead: GRID³ cubes around the ends of each rig's limbs "
+                        "(hands, feet, head, tail tips; see volskel.data.crops)")
     b.set_defaults(func=cmd_build)

@@ -8,8 +8,9 @@ A shard is a zip (``shard_00012.npz``) holding, per sample ``s{k}``:
     s{k}_positions (J,3) float32       the character's joints, canonical frame
     s{k}_parents   (J,) int32          their parents (root -1)
 and a JSON of its samples beside it; ``manifest.json`` lists every sample (shard, key, model id,
-variant, granularity) and the settings. Members are read one by one, so any sample is random
-access without decompressing its shard.
+variant, granularity) and the settings. A detail build's samples are cubes of a character (its
+``origin`` and ``voxel_size`` the cube's grid), their joints the rig's inside the cube. Members
+are read one by one, so any sample is random access without decompressing its shard.
 """
 
 from __future__ import annotations
@@ -28,6 +29,10 @@ import numpy as np
 from ..util import atomic_path, progress, write_text_atomic
 from .synth.levels import LEVELS, detail_levels
 from .targets import TARGET_SIGMA, bone_map, granularity, joint_map
+
+
+#: The whole grid a detail build measures granularity and places cubes on (the shipped model's).
+DETAIL_COARSE_GRID = 48
 
 
 def mesh_features(vertices: np.ndarray, faces: np.ndarray, grid: int):
@@ -78,7 +83,7 @@ def _build_shard(task) -> dict:
     from ..io.dataset import RigDataset
     from .augment import augment
 
-    root, out, shard_name, ids, grid, n_aug, seed, sigma, levels = task
+    root, out, shard_name, ids, grid, n_aug, seed, sigma, levels, detail = task
     data = RigDataset(root)
     samples, failed = [], []
     path = out / f"{shard_name}.npz"
@@ -99,6 +104,15 @@ def _build_shard(task) -> dict:
                         if a is not None:
                             variants.append((a[0], a[1], {"augmented": True} | a[2]))
                     for v_idx, (vv, ss, info) in enumerate(variants):
+                        if detail is not None:
+                            reuse = v_idx == 0 and digest == last_mesh
+                            if not reuse:
+                                last_feats = _detail_basis(vv, F, ss, detail, rng)
+                            last_mesh = digest if v_idx == 0 else None
+                            samples += _write_cubes(zf, len(samples), last_feats, ss, sigma,
+                                                    {"shard": shard_name, "id": model_id, "variant": v_idx,
+                                                     "category": data.category(model_id)} | info)
+                            continue
                         first = f"s{len(samples)}"
                         reuse = v_idx == 0 and digest == last_mesh
                         made = make_samples(vv, F, ss, grid, sigma, levels, feats=last_feats if reuse else None)
@@ -126,11 +140,48 @@ def _build_shard(task) -> dict:
     return result
 
 
+def _detail_basis(vertices: np.ndarray, faces: np.ndarray, skel, detail: dict, rng: np.random.Generator) -> dict:
+    """The whole mesh's features and the detail cubes of one mesh (``detail``: side, coarse grid),
+    centred on its rig's leaves, jittered: shared by every rig of that mesh (a body's levels)."""
+    from ..features.crop import cube_features
+    from .crops import jittered_centers
+
+    feats = mesh_features(vertices, faces, detail["coarse_grid"])
+    canon = skel.with_positions(feats.normalization.to_canonical(skel.positions))
+    centers = jittered_centers(canon, rng, detail["side"])
+    return {"feats": feats, "cubes": cube_features(feats, centers, detail["side"], detail["size"]), "keys": {}}
+
+
+def _write_cubes(zf: zipfile.ZipFile, start: int, basis: dict, skel, sigma: float, meta: dict) -> list:
+    """Write one rig's detail-cube samples (the cubes' features once per mesh); their manifest rows."""
+    from .crops import cube_sample
+
+    feats = basis["feats"]
+    canon = skel.with_positions(feats.normalization.to_canonical(skel.positions))
+    g = granularity(canon, feats.diameter_points, feats.diameter_values, 0.5 * feats.grid.voxel_size)
+    rows = []
+    for c, cube in enumerate(basis["cubes"]):
+        key = f"s{start + len(rows)}"
+        arrays = cube_sample(cube, canon, sigma)
+        if c not in basis["keys"]:
+            basis["keys"][c] = key
+            arrays |= {"features": cube.channels.astype(np.float16), "mask": np.packbits(cube.mask.ravel())}
+        for name, a in arrays.items():
+            _write_array(zf, f"{key}_{name}", a)
+        rows.append(meta | {"key": key, "features_key": basis["keys"][c], "cube": c, "granularity": g,
+                            "normalization": feats.normalization.matrix().tolist(),
+                            "origin": cube.grid.origin.tolist(), "voxel_size": cube.grid.voxel_size})
+    return rows
+
+
 def build_shards(source: Path, out: Path, grid: int = 88, augment: int = 0, split: str | None = None,
                  workers: int | None = None, seed: int = 0, shard_size: int = 64, limit: int | None = None,
-                 sigma: float = TARGET_SIGMA, levels: bool = False) -> dict:
+                 sigma: float = TARGET_SIGMA, levels: bool = False, detail: bool = False) -> dict:
     """Build (or resume) the shards of a RigNet-layout dataset; returns a summary. ``levels``: also
-    a sample per coarser level of detail of each rig (``synth.levels``; procedural creatures)."""
+    a sample per coarser level of detail of each rig (``synth.levels``; procedural creatures).
+    ``detail``: the detail stage's samples instead, ``grid``³ cubes of edge
+    ``skeleton.detail.DETAIL_SIDE`` around each rig's leaves (``data.crops``); the rigs of one mesh
+    share its cubes."""
     from ..io.dataset import RigDataset
 
     data = RigDataset(source)
@@ -138,13 +189,21 @@ def build_shards(source: Path, out: Path, grid: int = 88, augment: int = 0, spli
     out.mkdir(parents=True, exist_ok=True)
     settings = {"source": str(Path(source).resolve()), "split": split, "grid": grid, "augment": augment, "seed": seed,
                 "sigma_voxels": sigma, "format": 1} | ({"levels": "thickness"} if levels else {})
+    if detail:
+        if levels:
+            from ..errors import InputError
+
+            raise InputError("--detail and --levels do not combine (the detail cubes follow each rig as it is)")
+        from ..skeleton.detail import DETAIL_SIDE
+
+        settings["detail"] = {"side": DETAIL_SIDE, "size": grid, "coarse_grid": DETAIL_COARSE_GRID}
     old = out / "settings.json"
     if old.is_file() and json.loads(old.read_text()) != settings:
         from ..errors import InputError
 
         raise InputError(f"{out} holds shards built with other settings ({old}); use another --out")
     write_text_atomic(old, json.dumps(settings, indent=1))
-    per_shard = max(1, shard_size // ((1 + augment) * (LEVELS if levels else 1)))
+    per_shard = max(1, shard_size // ((1 + augment) * (LEVELS if levels else 1) * (5 if detail else 1)))  # ~5 cubes a rig
     tasks, results = [], {}
     for k in range(0, len(ids), per_shard):
         name = f"shard_{k // per_shard:05d}"
@@ -152,7 +211,8 @@ def build_shards(source: Path, out: Path, grid: int = 88, augment: int = 0, spli
         if done.is_file() and (out / f"{name}.npz").is_file():
             results[name] = json.loads(done.read_text())
         else:
-            tasks.append((Path(source), out, name, ids[k:k + per_shard], grid, augment, seed, sigma, levels))
+            tasks.append((Path(source), out, name, ids[k:k + per_shard], grid, augment, seed, sigma, levels,
+                          settings.get("detail")))
     new = 0
     workers = max(1, workers or os.cpu_count() or 1)
     bar = progress(total=len(ids), desc="samples", unit="char", initial=len(ids) - sum(len(t[3]) for t in tasks))

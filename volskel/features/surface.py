@@ -33,14 +33,14 @@ class SurfaceSamples:
 
 
 def sample_surface(vertices: np.ndarray, faces: np.ndarray, grid: Grid, seed: int = 0,
-                   per_voxel_area: float = SAMPLES_PER_VOXEL_AREA) -> SurfaceSamples:
+                   per_voxel_area: float = SAMPLES_PER_VOXEL_AREA, minimum: int = 20_000) -> SurfaceSamples:
     """Area-uniform random samples of the triangles (V,3)/(F,3), as many as ``per_voxel_area``
-    per voxel_size² of surface area (at least 20k, at most MAX_SAMPLES)."""
+    per voxel_size² of surface area (at least ``minimum``, at most MAX_SAMPLES)."""
     rng = np.random.default_rng(seed)
     tri = vertices[faces]
     cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     double_area = np.linalg.norm(cross, axis=1)
-    count = int(np.clip(per_voxel_area * 0.5 * double_area.sum() / grid.voxel_size**2, 20_000, MAX_SAMPLES))
+    count = int(np.clip(per_voxel_area * 0.5 * double_area.sum() / grid.voxel_size**2, minimum, MAX_SAMPLES))
     cdf = np.cumsum(double_area)
     face = np.minimum(np.searchsorted(cdf, rng.random(count) * cdf[-1], side="right"), len(faces) - 1)
     u, v = rng.random((2, count))

@@ -264,24 +264,32 @@ class Predictor:
             self.extraction = meta.get("extraction")
 
     def predict(self, channels: np.ndarray, granularity: float = 0.02, channel_index=None) -> tuple[np.ndarray, np.ndarray]:
-        if channels.shape[1] != self.grid:
-            raise InputError(f"features are {channels.shape[1]}³ but the model expects {self.grid}³ (use --grid {self.grid})")
-        x = network_input(channels)
-        if channel_index is not None or self.in_channels != x.shape[0]:
-            x = x[channel_index if channel_index is not None else slice(0, self.in_channels)]
-        x = x[None].astype(np.float32)
-        g = np.array([granularity], dtype=np.float32)
+        """(5,N,N,N) features -> (N,N,N) joint and bone probabilities."""
+        j, b = self.predict_batch(channels[None], granularity, channel_index)
+        return j[0], b[0]
+
+    def predict_batch(self, channels: np.ndarray, granularity: float = 0.02, channel_index=None
+                      ) -> tuple[np.ndarray, np.ndarray]:
+        """(B,5,N,N,N) features of B grids (a character's detail cubes) -> (B,N,N,N) joint and
+        bone probabilities, in one pass."""
+        if channels.shape[2] != self.grid:
+            raise InputError(f"features are {channels.shape[2]}³ but the model expects {self.grid}³ (use --grid {self.grid})")
+        x = np.stack([network_input(c) for c in channels])
+        if channel_index is not None or self.in_channels != x.shape[1]:
+            x = x[:, channel_index if channel_index is not None else slice(0, self.in_channels)]
+        x = np.ascontiguousarray(x, dtype=np.float32)
+        g = np.full(len(x), granularity, dtype=np.float32)
         if self.backend == "openvino":
             out = self.request.infer({"features": x, "granularity": g})
-            return (np.array(out[self.compiled.output("joints")][0, 0]),
-                    np.array(out[self.compiled.output("bones")][0, 0]))
+            return (np.array(out[self.compiled.output("joints")][:, 0]),
+                    np.array(out[self.compiled.output("bones")][:, 0]))
         if self.backend == "onnx":
             j, b = self.session.run(["joints", "bones"], {"features": x, "granularity": g})
-            return j[0, 0], b[0, 0]
+            return j[:, 0], b[:, 0]
         torch = self.torch
         # bf16 only where the CPU multiplies it in hardware: elsewhere it is emulated, ~8x slower than fp32
         bf16 = self.device == "cpu" and cpu_has_amx_bf16()
         with torch.no_grad(), torch.autocast(self.device, dtype=torch.bfloat16, enabled=bf16):
             xt = torch.from_numpy(x).to(self.device).contiguous(memory_format=torch.channels_last_3d)
             j, b = self.model.predict(xt, torch.from_numpy(g).to(self.device))
-        return j[0, 0].float().cpu().numpy(), b[0, 0].float().cpu().numpy()
+        return j[:, 0].float().cpu().numpy(), b[:, 0].float().cpu().numpy()

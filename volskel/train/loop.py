@@ -138,11 +138,14 @@ class Trainer:
         theirs = NetConfig(**net).to_dict() if isinstance(net, dict) else None
         ours = self.net_cfg.to_dict()
         key = "granularity_encoding"
-        # the net is fully convolutional, so its weights fit any grid: a 48³ model can start a 64³ run
-        free = {key: None, "grid": None}
-        if theirs is None or theirs | free != ours | free:
+        # the net is fully convolutional, so its weights fit any grid: a 48³ model can start a 64³ run;
+        # a shorter stack starts from the other's first modules (each reads the stem and the maps before it)
+        free = {key: None, "grid": None, "modules": None}
+        if theirs is None or theirs | free != ours | free or ours["modules"] > theirs["modules"]:
             raise ValueError(f"{path} is a {net} network, this config trains {ours}")
-        self.model.load_state_dict(state["model"])
+        kept = {k: v for k, v in state["model"].items()
+                if not k.startswith("hourglasses.") or int(k.split(".")[1]) < ours["modules"]}
+        self.model.load_state_dict(kept)
         if theirs[key] != ours[key]:
             # a new encoding of g: its bottleneck weights start at zero, so training starts from the
             # other model as it is at g = 0 (its raw-g offsets were ~0.02 x weights: negligible)
