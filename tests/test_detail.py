@@ -220,46 +220,20 @@ def _fingered_humanoid():
     return TriangleMesh(np.asarray(mesh.vertices), np.asarray(mesh.faces)), fine, coarse
 
 
-class _OracleNet:
-    """A predictor whose maps are a rig's targets on the grids it is asked about: ``grids`` is
-    filled, in order, by whoever computes the features (the whole grid, or the detail cubes)."""
-
-    def __init__(self, rig_canonical, grid_size, grids):
-        self.rig, self.grid, self.grids = rig_canonical, grid_size, grids
-        self.path, self.extraction = "oracle.onnx", {"sigma": 2.5 * 88 / 48 if grid_size == 32 else 2.5,
-                                                     "threshold": 0.35}
-
-    def _maps(self, grid):
-        from volskel.data.targets import bone_map, joint_map
-
-        return joint_map(grid, self.rig), bone_map(grid, self.rig)
-
-    def predict(self, channels, granularity=0.02, channel_index=None):
-        return self._maps(self.grids[0])
-
-    def predict_batch(self, channels, granularity=0.02, channel_index=None):
-        maps = [self._maps(g) for g in self.grids[-len(channels):]]
-        return np.stack([m[0] for m in maps]), np.stack([m[1] for m in maps])
-
-
-def test_the_detail_stage_puts_fingers_on_a_coarse_tree(monkeypatch):
+def test_the_detail_stage_puts_fingers_on_a_coarse_tree():
     """Oracle maps (the rigs' own targets) through the whole prediction: the coarse tree has one
     joint per hand, the cubes give each hand its three fingers, mirrored, named, hung from the wrist."""
-    import volskel.features.crop as crop
+    from volskel.eval.oracle import OracleNet
     from volskel.pipeline import analyse, run_network_and_extract
 
     mesh, fine, coarse = _fingered_humanoid()
     feats, plane = analyse(mesh, 48)
     assert plane.symmetric
     to_canon = feats.normalization.to_canonical
-    grids = [feats.grid]
-    real = crop.cube_features
-    monkeypatch.setattr(crop, "cube_features", lambda *a, **k: [grids.append(c.grid) or c for c in real(*a, **k)])
-    coarse_net = _OracleNet(coarse.with_positions(to_canon(coarse.positions)), 48, grids)
-    detail_net = _OracleNet(fine.with_positions(to_canon(fine.positions)), 32, grids)
+    coarse_net = OracleNet(coarse.with_positions(to_canon(coarse.positions)), feats.grid, {"sigma": 2.5, "threshold": 0.35})
+    detail_net = OracleNet(fine.with_positions(to_canon(fine.positions)), None, size=32)
     alone = run_network_and_extract(feats, plane, coarse_net).skeleton
     both = run_network_and_extract(feats, plane, coarse_net, detail=detail_net).skeleton
-    assert len(grids) >= 1 + 2  # the cubes: both hands at least (and the feet and head)
     fingers = fine.positions[[j for j, n in enumerate(fine.names) if n.startswith("finger")]]
     near = lambda skel: np.linalg.norm(fingers[:, None] - skel.positions[None], axis=-1).min(axis=1)  # noqa: E731
     assert near(alone).max() > 0.03  # the coarse tree alone: one joint in the hand
@@ -282,4 +256,21 @@ def test_the_detail_stage_puts_fingers_on_a_coarse_tree(monkeypatch):
         while k >= 0 and k != wrist:
             k = both.parents[k]
         assert k == wrist
-    assert "LeftUpperArm" in both.names and len(set(both.names)) == len(both)
+    assert {"LeftUpperArm", "LeftHand", "LeftThumbDistal", "RightMiddleDistal"} <= set(both.names)
+
+
+def test_the_fingers_get_the_profiles_names():
+    from volskel.skeleton.naming import name_joints
+
+    _, fine, _ = _fingered_humanoid()
+    pos = fine.positions / 1.8  # canonical: the longest side 1
+    names, parents, _ = name_joints(pos, fine.parents, pos[:, 0], None)
+    by = dict(zip(names, range(len(names))))
+    for side, s in (("Left", "l"), ("Right", "r")):  # the finger most to the front (+z) is the thumb
+        for f, finger in ((2, "Thumb"), (1, "Index"), (0, "Middle")):
+            got = [names[fine.index(f"finger{f}{k}_{s}")] for k in range(3)]
+            want = [f"{side}{finger}{p}" for p in (("Metacarpal", "Proximal", "Distal") if finger == "Thumb"
+                                                   else ("Proximal", "Intermediate", "Distal"))]
+            assert got == want, (side, finger, got)
+        assert names[fine.index(f"wrist_{s}")] == f"{side}Hand"
+    assert parents[by["LeftIndexProximal"]] == by["LeftHand"]

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from volskel.skeleton.naming import HUMANOID_BONES, HUMANOID_ENDS, label_joints, name_joints, reroot
+from volskel.skeleton.naming import HUMANOID_BONES, HUMANOID_ENDS, HUMANOID_FINGERS, label_joints, name_joints, reroot
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
 from naming import HUMANOID_PLANS, creature, humanoid_truth, mirror_of, true_part  # noqa: E402
@@ -85,7 +85,7 @@ def test_names_mirror_exactly_and_survive_godot3s_renaming():
         for scheme in ("humanoid", "generic"):
             got, _, _ = name_joints(pos, parents, pos[:, 0], mirror, scheme=scheme)
             assert len(set(got)) == len(got)
-            generic = [n for n in got if n not in HUMANOID_BONES + HUMANOID_ENDS]
+            generic = [n for n in got if n not in HUMANOID_BONES + HUMANOID_ENDS + HUMANOID_FINGERS]
             # Godot 3 snake-cases bone names, splits letters from digits and drops zero padding:
             # lowercase words and unpadded numbers between single underscores come through as they are
             assert all(GODOT3_FIXED_POINT.match(n) for n in generic), [n for n in generic if not GODOT3_FIXED_POINT.match(n)]

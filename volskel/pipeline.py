@@ -91,7 +91,7 @@ def add_detail(canon: Skeleton, feats: Features, plane: SymmetryPlane | None, de
     from .skeleton.naming import name_joints
 
     timer = timer or Timer()
-    side = float(model_meta(detail.path).get("detail", {}).get("side", DETAIL_SIDE))
+    side = float(model_meta(detail.path).get("detail", {}).get("side", DETAIL_SIDE)) if detail.path else DETAIL_SIDE
     centers = detail_centers(canon.positions, canon.parents, side)
     if not len(centers):
         return canon
@@ -101,7 +101,7 @@ def add_detail(canon: Skeleton, feats: Features, plane: SymmetryPlane | None, de
     with timer("detail features"):
         cubes = cube_features(feats, centers, side, detail.grid)
     with timer("detail network"):
-        jps, bps = detail.predict_batch(np.stack([c.channels for c in cubes]), granularity)
+        jps, bps = detail.cube_maps(cubes, granularity)
     if getattr(detail, "extraction", None):
         cube_settings = settings_for(detail, symmetrize=symmetric)
     else:  # untuned: the whole grid's settings, the soft-NMS as wide in voxels as there

@@ -268,6 +268,10 @@ class Predictor:
         j, b = self.predict_batch(channels[None], granularity, channel_index)
         return j[0], b[0]
 
+    def cube_maps(self, cubes: list, granularity: float = 0.02) -> tuple[np.ndarray, np.ndarray]:
+        """The maps of a character's detail cubes (``features.Features`` of each), in one pass."""
+        return self.predict_batch(np.stack([c.channels for c in cubes]), granularity)
+
     def predict_batch(self, channels: np.ndarray, granularity: float = 0.02, channel_index=None
                       ) -> tuple[np.ndarray, np.ndarray]:
         """(B,5,N,N,N) features of B grids (a character's detail cubes) -> (B,N,N,N) joint and

@@ -61,6 +61,14 @@ HUMANOID_BONES = ("Hips", "Spine", "Chest", "UpperChest", "Neck", "Head",
                   "RightUpperLeg", "RightLowerLeg", "RightFoot", "RightToes")
 #: The profile's tip markers past the head, the hands and the toes: no weight, by convention.
 HUMANOID_ENDS = ("Head_end", "LeftHand_end", "RightHand_end", "LeftToes_end", "RightToes_end")
+#: The profile's fingers, thumb first, and their three joints from the hand out (Godot 4's
+#: SkeletonProfileHumanoid, VRM 1.0: the thumb's first joint is its metacarpal); a fourth joint
+#: at the end of a finger is its tip marker, ``LeftIndex_end``.
+FINGERS = ("Thumb", "Index", "Middle", "Ring", "Little")
+PHALANGES = {"Thumb": ("Metacarpal", "Proximal", "Distal")} | {
+    f: ("Proximal", "Intermediate", "Distal") for f in FINGERS[1:]}
+HUMANOID_FINGERS = tuple(f"{side}{f}{p}" for side in ("Left", "Right") for f in FINGERS for p in PHALANGES[f]) + tuple(
+    f"{side}{f}_end" for side in ("Left", "Right") for f in FINGERS)
 
 
 @dataclass
@@ -685,6 +693,12 @@ def name_joints(positions: np.ndarray, parents: np.ndarray, side: np.ndarray, mi
     if human is not None:
         for j, bone in human.items():
             names[j] = bone
+        at = {bone: j for j, bone in human.items()}
+        for side in ("Left", "Right"):
+            if f"{side}Hand" in at and f"{side}LowerArm" in at:
+                names_of = finger_names(pos, kids, main, at[f"{side}Hand"], at[f"{side}LowerArm"], side)
+                for j, name in names_of.items():
+                    names[j] = name
     if mirror is not None:  # a right joint takes its left twin's name, so pairs always match
         for j in range(J):
             k = int(mirror[j])
@@ -704,6 +718,37 @@ def name_joints(positions: np.ndarray, parents: np.ndarray, side: np.ndarray, mi
         names += [i.name for i in inserted]
         pos, parents = insert_joints(pos, parents, inserted)
     return names, parents, pos
+
+
+def finger_names(pos: np.ndarray, kids: list[list[int]], main: np.ndarray, hand: int, elbow: int,
+                 side: str) -> dict[int, str]:
+    """{joint: name} for the fingers of the hand joint ``hand`` (the wrist; ``elbow`` the joint
+    before it; ``side`` "Left" or "Right"): each chain that leaves the hand (or a palm joint
+    that is the hand's one child) is a finger, along its main children. The thumb is the one
+    furthest to the front of the hand (+z across the forearm; up, +y, when the forearm points
+    forward), the others follow front to back: index, middle, ring, little. That holds with the
+    palms down, in, or facing each other; a hand of one chain has no fingers to name."""
+    roots = list(kids[hand])
+    if len(roots) == 1 and len(kids[roots[0]]) >= 2:  # a palm joint between the wrist and the fingers
+        roots = list(kids[roots[0]])
+    if len(roots) < 2:
+        return {}
+    axis = pos[hand] - pos[elbow]
+    axis = axis / max(np.linalg.norm(axis), 1e-300)
+    front = np.array([0.0, 0.0, 1.0]) - axis[2] * axis
+    if np.linalg.norm(front) < 0.5:
+        front = np.array([0.0, 1.0, 0.0]) - axis[1] * axis
+    front /= max(np.linalg.norm(front), 1e-300)
+    chains = [_main_chain(main, r) for r in roots]
+    ahead = [float((pos[c].mean(axis=0) - pos[hand]) @ front) for c in chains]
+    out = {}
+    for finger, k in zip(FINGERS, np.argsort(ahead)[::-1]):
+        for n, j in enumerate(chains[k]):
+            if n < 3:
+                out[j] = f"{side}{finger}{PHALANGES[finger][n]}"
+            elif n == 3 and not kids[j]:
+                out[j] = f"{side}{finger}_end"
+    return out
 
 
 def _depth_first(kids: list[list[int]], root: int) -> list[int]:
