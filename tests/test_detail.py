@@ -274,3 +274,18 @@ def test_the_fingers_get_the_profiles_names():
             assert got == want, (side, finger, got)
         assert names[fine.index(f"wrist_{s}")] == f"{side}Hand"
     assert parents[by["LeftIndexProximal"]] == by["LeftHand"]
+
+
+def test_a_cube_stops_at_the_floor():
+    from volskel.skeleton.detail import OVERHANG, within
+
+    s = hand_and_foot()
+    bounds = np.array([[-0.6, 0.0, -0.5], [0.6, 1.0, 0.5]])
+    free = detail_centers(s.positions, s.parents, side=0.2)
+    held = detail_centers(s.positions, s.parents, side=0.2, bounds=bounds)
+    assert free[1, 1] < 0.0  # the toe's cube, pushed on down the leg, below the floor
+    assert held[1, 1] == pytest.approx(0.1 - OVERHANG * 0.2)
+    np.testing.assert_allclose(held[0], free[0])  # the hand's is inside the box
+    # a box thinner than the cube on an axis: centred there
+    flat = within(np.array([[0.3, 0.2, 0.05]]), np.array([[0, 0, 0], [1, 1, 0.02]]), 0.2)
+    np.testing.assert_allclose(flat, [[0.3, 0.2, 0.01]])

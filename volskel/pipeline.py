@@ -92,7 +92,8 @@ def add_detail(canon: Skeleton, feats: Features, plane: SymmetryPlane | None, de
 
     timer = timer or Timer()
     side = float(model_meta(detail.path).get("detail", {}).get("side", DETAIL_SIDE)) if detail.path else DETAIL_SIDE
-    centers = detail_centers(canon.positions, canon.parents, side)
+    centers = detail_centers(canon.positions, canon.parents, side,
+                             bounds=np.stack([feats.vertices.min(axis=0), feats.vertices.max(axis=0)]))
     if not len(centers):
         return canon
     symmetric = settings.symmetrize and plane is not None and plane.symmetric

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..rig import Skeleton
-from ..skeleton.detail import DETAIL_SIDE, detail_centers
+from ..skeleton.detail import DETAIL_SIDE, detail_centers, within
 from .targets import TARGET_SIGMA, bone_map, joint_map
 
 
@@ -39,9 +39,11 @@ def cube_sample(cube, rig: Skeleton, sigma: float = TARGET_SIGMA) -> dict:
 
 
 def jittered_centers(rig: Skeleton, rng: np.random.Generator, side: float = DETAIL_SIDE,
-                     jitter: float = 0.2) -> np.ndarray:
+                     jitter: float = 0.2, bounds: np.ndarray | None = None) -> np.ndarray:
     """Training cube centres of a rig (canonical): :func:`detail_centers`, each moved by up to
     ``jitter``·``side`` along each axis, so that the network sees the hand anywhere a coarse
-    skeleton's leaf may put the cube."""
+    skeleton's leaf may put the cube; with the mesh's (2,3) ``bounds``, kept within them as at
+    prediction (``skeleton.detail.within``)."""
     centers = detail_centers(rig.positions, rig.parents, side)
-    return centers + rng.uniform(-jitter, jitter, centers.shape) * side
+    centers = centers + rng.uniform(-jitter, jitter, centers.shape) * side
+    return within(centers, bounds, side) if bounds is not None else centers

@@ -148,7 +148,8 @@ def _detail_basis(vertices: np.ndarray, faces: np.ndarray, skel, detail: dict, r
 
     feats = mesh_features(vertices, faces, detail["coarse_grid"])
     canon = skel.with_positions(feats.normalization.to_canonical(skel.positions))
-    centers = jittered_centers(canon, rng, detail["side"])
+    bounds = np.stack([feats.vertices.min(axis=0), feats.vertices.max(axis=0)])
+    centers = jittered_centers(canon, rng, detail["side"], bounds=bounds)
     return {"feats": feats, "cubes": cube_features(feats, centers, detail["side"], detail["size"]), "keys": {}}
 
 

@@ -29,14 +29,19 @@ LEAF_SHIFT = 0.25
 MERGE_SHARE = 0.5
 #: At most this many cubes per character (the ones that gather the most leaves).
 MAX_CUBES = 8
+#: A cube reaches past the mesh's bounding box by at most this share of its edge (a foot's cube,
+#: pushed on down its leg, stops at the floor).
+OVERHANG = 0.125
 
 
 def detail_centers(positions: np.ndarray, parents: np.ndarray, side: float = DETAIL_SIDE,
-                   shift: float = LEAF_SHIFT, merge: float = MERGE_SHARE, max_cubes: int = MAX_CUBES) -> np.ndarray:
+                   shift: float = LEAF_SHIFT, merge: float = MERGE_SHARE, max_cubes: int = MAX_CUBES,
+                   bounds: np.ndarray | None = None) -> np.ndarray:
     """(C,3) centres of the detail cubes of a skeleton with (J,3) ``positions`` (canonical) and
     (J,) ``parents``: each leaf moved ``shift``·``side`` on along its bone, those within
     ``merge``·``side`` of one another (single linkage) averaged; the ``max_cubes`` that gather
-    the most leaves, in order of their first leaf."""
+    the most leaves, in order of their first leaf. ``bounds``: the mesh's (2,3) bounding box,
+    which each cube then overhangs by at most :data:`OVERHANG` of its edge (:func:`within`)."""
     positions = np.asarray(positions, np.float64)
     parents = np.asarray(parents)
     leaves = np.setdiff1d(np.flatnonzero(parents >= 0), parents[parents >= 0])
@@ -59,7 +64,17 @@ def detail_centers(positions: np.ndarray, parents: np.ndarray, side: float = DET
     if len(groups) > max_cubes:
         keep = sorted(np.argsort([-len(g) for g in groups], kind="stable")[:max_cubes])
         groups = [groups[k] for k in keep]
-    return np.stack([ends[g].mean(axis=0) for g in groups])
+    centers = np.stack([ends[g].mean(axis=0) for g in groups])
+    return within(centers, bounds, side) if bounds is not None else centers
+
+
+def within(centers: np.ndarray, bounds: np.ndarray, side: float) -> np.ndarray:
+    """(C,3) cube centres moved so that each cube of edge ``side`` overhangs the (2,3) box
+    ``bounds`` by at most :data:`OVERHANG` of its edge (centred on an axis the box is too thin for)."""
+    lo = bounds[0] + (0.5 - OVERHANG) * side
+    hi = bounds[1] - (0.5 - OVERHANG) * side
+    mid = 0.5 * (bounds[0] + bounds[1])
+    return np.where(lo <= hi, np.clip(centers, np.minimum(lo, hi), np.maximum(lo, hi)), mid)
 
 
 #: Voxels of a cube's faces whose joints are left to the coarse tree.
