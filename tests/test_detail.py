@@ -289,3 +289,28 @@ def test_a_cube_stops_at_the_floor():
     # a box thinner than the cube on an axis: centred there
     flat = within(np.array([[0.3, 0.2, 0.05]]), np.array([[0, 0, 0], [1, 1, 0.02]]), 0.2)
     np.testing.assert_allclose(flat, [[0.3, 0.2, 0.01]])
+
+
+def test_predict_with_a_detail_model(run_cli, tmp_path):
+    """``volskel predict --detail MODEL``: a detail network (here the shipped model's first
+    module at 32³) adds its cubes' joints to the rig; a missing one is one line and code 2."""
+    torch = pytest.importorskip("torch")
+    from pathlib import Path
+
+    from volskel.model.export import export_onnx
+    from volskel.model.hourglass import NetConfig, SkeletonNet
+
+    state = torch.load(Path(__file__).resolve().parents[1] / "volskel" / "weights" / "model.pt", weights_only=False)
+    net = SkeletonNet(NetConfig(**(state["net"] | {"grid": 32, "modules": 1})))
+    net.load_state_dict({k: v for k, v in state["model"].items() if not k.startswith("hourglasses.")
+                         or k.startswith("hourglasses.0.")})
+    export_onnx(net, tmp_path / "detail.onnx", {"detail": {"side": 0.2}})
+    example = Path(__file__).resolve().parents[1] / "examples" / "soup_humanoid.glb"
+    code, out, err = run_cli("predict", example, "-o", tmp_path / "plain.txt")
+    assert code == 0, err
+    code, out, err = run_cli("predict", example, "-o", tmp_path / "detail.txt", "--detail", tmp_path / "detail.onnx")
+    assert code == 0, err
+    joints = [(tmp_path / f"{k}.txt").read_text().count("joints ") for k in ("plain", "detail")]
+    assert joints[1] != joints[0] and min(joints) >= 10
+    code, out, err = run_cli("predict", example, "-o", tmp_path / "x.txt", "--detail", tmp_path / "none.onnx")
+    assert code == 2 and err.strip().startswith("volskel: error: no such model") and not (tmp_path / "x.txt").exists()

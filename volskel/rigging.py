@@ -3,7 +3,16 @@ none. What ``volskel predict`` does per mesh, on one machine or as a library run
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
+
+
+@functools.cache
+def detail_model(path: str):
+    """The detail stage's Predictor, loaded once per process (a batch worker, a library worker)."""
+    from .model.runtime import Predictor
+
+    return Predictor(path)
 
 
 def output_files(src: Path, targets: list[Path], preview: bool) -> list[Path]:
@@ -30,7 +39,8 @@ def rig_file(src: Path, targets: list[Path], predictor, args, timer=None) -> dic
         with timer("model"):
             predictor = predictor.result()
     settings = settings_for(predictor, sigma=args.sigma, threshold=args.threshold, names=args.names)
-    pred = predict_skeleton(mesh, predictor, args.granularity, settings, args.up, args.front, timer)
+    detail = detail_model(args.detail) if getattr(args, "detail", None) else None
+    pred = predict_skeleton(mesh, predictor, args.granularity, settings, args.up, args.front, timer, detail=detail)
     skel = pred.skeleton
     if getattr(args, "skin", True) and any(t.suffix == ".glb" for t in targets):
         from .skin import skin_available, skin_mesh
