@@ -94,7 +94,9 @@ def test_the_five_fingertips_share_one_cube_past_the_hand():
     np.testing.assert_allclose(hand, [0.38 + 0.05, 0.5, 0.0], atol=2e-4)
     np.testing.assert_allclose(toe, [0.05, 0.0, 0.1] + 0.05 * np.array([0, -1, 1]) / np.sqrt(2), atol=1e-9)
     one = detail_centers(s.positions, s.parents, side=0.2, max_cubes=1)
-    np.testing.assert_allclose(one, centers[:1])  # the cube that gathers five leaves stays
+    far = np.argmax(np.linalg.norm(centers - s.positions.mean(axis=0), axis=1))
+    assert far == 1  # the joints' centroid is among the fingers
+    np.testing.assert_allclose(one, centers[far:far + 1])  # the cube furthest from it stays
     assert detail_centers(np.zeros((1, 3)), np.array([-1])).shape == (0, 3)
 
 
@@ -314,3 +316,15 @@ def test_predict_with_a_detail_model(run_cli, tmp_path):
     assert joints[1] != joints[0] and min(joints) >= 10
     code, out, err = run_cli("predict", example, "-o", tmp_path / "x.txt", "--detail", tmp_path / "none.onnx")
     assert code == 2 and err.strip().startswith("volskel: error: no such model") and not (tmp_path / "x.txt").exists()
+
+
+def test_cubes_computed_beside_each_other_are_those_computed_one_by_one(capsule_features):
+    from volskel.features.crop import cube_features
+
+    centers = np.array([[0.0, 0.11, -0.3], [0.0, 0.11, 0.0], [0.0, 0.11, 0.3]])
+    together = cube_features(capsule_features, centers, 0.2, 16)
+    for cube, c in zip(together, centers):
+        alone = crop_features(capsule_features, c, 0.2, 16)
+        np.testing.assert_array_equal(cube.channels, alone.channels)
+        np.testing.assert_array_equal(cube.mask, alone.mask)
+        assert cube.grid.voxel_size == alone.grid.voxel_size and np.allclose(cube.grid.origin, alone.grid.origin)

@@ -95,11 +95,36 @@ def crop_features(feats: Features, center: np.ndarray, side: float, size: int = 
 
 
 def cube_features(feats: Features, centers: np.ndarray, side: float, size: int, seed: int = 0) -> list:
-    """The :func:`crop_features` of each (3,) centre of (C,3) ``centers``, the mesh's edge length measured once."""
+    """The :func:`crop_features` of each (3,) centre of (C,3) ``centers``, the mesh's edge length
+    and triangle bounds measured once, half of the cubes in a forked child (``parallel.Forked``)."""
+    from ..parallel import Forked
+
     edge = mean_edge_length(feats.vertices, feats.faces)
     tri = feats.vertices[feats.faces]
     bounds = (tri.min(axis=1), tri.max(axis=1))
-    return [crop_features(feats, c, side, size, seed, edge, bounds) for c in centers]
+
+    def one(c):
+        return crop_features(feats, c, side, size, seed, edge, bounds)
+
+    half = len(centers) // 2
+    if half == 0:
+        return [one(c) for c in centers]
+
+    def channels_and_mask():
+        out = np.empty((len(centers) - half, 6, size, size, size), np.float32)
+        for i, c in enumerate(centers[half:]):
+            cube = one(c)
+            out[i, :5], out[i, 5] = cube.channels, cube.mask
+        return out
+
+    # the second half in a forked child, the first here meanwhile: the winding number and the
+    # march hold the GIL, so threads would not overlap them (the child's cubes come back
+    # without their surface samples, which nothing after the features reads)
+    child = Forked(channels_and_mask, (len(centers) - half, 6, size, size, size), np.float32)
+    mine = [one(c) for c in centers[:half]]
+    theirs = [_crop(feats, t[:5].copy(), t[5] > 0.5, crop_grid(c, side, size), None)
+              for t, c in zip(child.result(), centers[half:])]
+    return mine + theirs
 
 
 def crop_density(vertices: np.ndarray, faces: np.ndarray, grid: Grid, edge_length: float,

@@ -27,8 +27,11 @@ DETAIL_SIZE = 32
 LEAF_SHIFT = 0.25
 #: Leaves whose cube centres are closer than this share of the edge share one cube.
 MERGE_SHARE = 0.5
-#: At most this many cubes per character (the ones that gather the most leaves).
+#: At most this many cubes per character in training (the ones furthest from the joints' centroid)...
 MAX_CUBES = 8
+#: ... and at prediction, where each costs time: a humanoid's hands, feet and head, a quadruped's
+#: feet, head and tail.
+PREDICT_CUBES = 6
 #: A cube reaches past the mesh's bounding box by at most this share of its edge (a foot's cube,
 #: pushed on down its leg, stops at the floor).
 OVERHANG = 0.125
@@ -39,8 +42,8 @@ def detail_centers(positions: np.ndarray, parents: np.ndarray, side: float = DET
                    bounds: np.ndarray | None = None) -> np.ndarray:
     """(C,3) centres of the detail cubes of a skeleton with (J,3) ``positions`` (canonical) and
     (J,) ``parents``: each leaf moved ``shift``·``side`` on along its bone, those within
-    ``merge``·``side`` of one another (single linkage) averaged; the ``max_cubes`` that gather
-    the most leaves, in order of their first leaf. ``bounds``: the mesh's (2,3) bounding box,
+    ``merge``·``side`` of one another (single linkage) averaged; the ``max_cubes`` furthest from
+    the joints' centroid, in order of their first leaf. ``bounds``: the mesh's (2,3) bounding box,
     which each cube then overhangs by at most :data:`OVERHANG` of its edge (:func:`within`)."""
     positions = np.asarray(positions, np.float64)
     parents = np.asarray(parents)
@@ -61,10 +64,10 @@ def detail_centers(positions: np.ndarray, parents: np.ndarray, side: float = DET
              else np.ones(1, int))
     groups = [np.flatnonzero(label == k) for k in np.unique(label)]
     groups.sort(key=lambda g: g[0])
-    if len(groups) > max_cubes:
-        keep = sorted(np.argsort([-len(g) for g in groups], kind="stable")[:max_cubes])
-        groups = [groups[k] for k in keep]
     centers = np.stack([ends[g].mean(axis=0) for g in groups])
+    if len(centers) > max_cubes:  # the extremities: furthest from the body's middle
+        far = np.linalg.norm(centers - positions.mean(axis=0), axis=1)
+        centers = centers[np.sort(np.argsort(-far, kind="stable")[:max_cubes])]
     return within(centers, bounds, side) if bounds is not None else centers
 
 
