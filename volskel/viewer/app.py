@@ -120,8 +120,8 @@ def _remember(cache: OrderedDict, key, value, limit: int):
 
 
 class Viewer:
-    def __init__(self, predictor):
-        self.predictor = predictor
+    def __init__(self, predictor, detail=None):
+        self.predictor, self.detail = predictor, detail
         self.sessions: OrderedDict[str, Session] = OrderedDict()
         # The network (and skinning) runs one call at a time: the CPU is the bottleneck. An upload's
         # analysis takes its own lock, so a prediction on an open model never waits for one, and
@@ -178,7 +178,7 @@ class Viewer:
             if key in s.predictions:
                 s.predictions.move_to_end(key)
                 return s.predictions[key]
-            pred = run_network_and_extract(s.features, s.plane, self.predictor, key)
+            pred = run_network_and_extract(s.features, s.plane, self.predictor, key, detail=self.detail)
             return _remember(s.predictions, key, pred, MAX_CACHED_PREDICTIONS)
 
     def skinned(self, sid: str, g: float):
@@ -239,8 +239,8 @@ def _attachment(filename: str) -> str:
     return f"attachment; filename=\"{fallback}\"; filename*=UTF-8''{quote(filename)}"
 
 
-def create_app(predictor, initial: Path | None = None) -> Starlette:
-    viewer = Viewer(predictor)
+def create_app(predictor, initial: Path | None = None, detail=None) -> Starlette:
+    viewer = Viewer(predictor, detail)
     if initial is not None:
         viewer.initial = viewer.open_mesh(initial, initial.name)
     token = secrets.token_urlsafe(24)
@@ -438,11 +438,11 @@ def server_config(app, port: int):
                           timeout_keep_alive=5)
 
 
-def serve(predictor, initial: Path | None = None, port: int = 8765, open_browser: bool = True) -> None:
+def serve(predictor, initial: Path | None = None, port: int = 8765, open_browser: bool = True, detail=None) -> None:
     import uvicorn
 
     check_port(port)
-    app = create_app(predictor, initial)
+    app = create_app(predictor, initial, detail)
     url = f"http://127.0.0.1:{port}/"
     print(f"volskel viewer at {url} (Ctrl-C to stop)", flush=True)
     if open_browser:
