@@ -1,12 +1,12 @@
 """Does the granularity control change the level of detail? The model's joint count per character
 at a sweep of granularity values, and at each reference rig's own value.
 
-    python bench/granularity.py data/zeroad data/stk data/synth [--split val] [--limit 40] [--weights W]
+    python bench/granularity.py data/zeroad data/stk data/synth [--split val] [--limit 40] [--weights W] [--detail D]
 
 Features and symmetry are computed once per character; the network and the extraction run once
 per value. Prints, per dataset, each character's counts and three shares (the model issue's
 goals): counts that never rise from the finest to the coarsest value, a finest ÷ coarsest count
-of at least 1.5, and a count at the reference's own granularity within 25% of the reference's.
+of at least 2, and a count at the reference's own granularity within 20% of the reference's.
 Then the rigs' mean scores at the default granularity and at each reference's own: what the
 control gives when it is set to the artist's level of detail (the granularity ablation's question).
 """
@@ -32,8 +32,10 @@ def main():
     ap.add_argument("--split", default="val")
     ap.add_argument("--limit", type=int, default=40)
     ap.add_argument("--weights")
+    ap.add_argument("--detail", help="a detail-stage model to add to the coarse tree")
     args = ap.parse_args()
     predictor = Predictor(args.weights)
+    detail = Predictor(args.detail) if args.detail else None
     print(f"granularity sweep {SWEEP}; weights {args.weights or 'shipped'}")
     for root in args.data:
         data = RigDataset(root)
@@ -45,21 +47,21 @@ def main():
         for mid in ids:
             mesh, ref = data.load(mid)
             feats, plane = analyse(mesh, predictor.grid)
-            rigs = {g: run_network_and_extract(feats, plane, predictor, g).skeleton
+            rigs = {g: run_network_and_extract(feats, plane, predictor, g, detail=detail).skeleton
                     for g in dict.fromkeys((*SWEEP, DEFAULT_GRANULARITY))}
             counts = [len(rigs[g]) for g in SWEEP]
             g_ref = rig_granularity(feats, ref)
-            at_ref = run_network_and_extract(feats, plane, predictor, g_ref).skeleton
+            at_ref = run_network_and_extract(feats, plane, predictor, g_ref, detail=detail).skeleton
             v, f = np.asarray(mesh.vertices), np.asarray(mesh.faces)
             tol = joint_tolerances(ref, v, f)
             for key, rig in zip(scores, (rigs[DEFAULT_GRANULARITY], at_ref)):
                 scores[key].append({**score_rig(rig, ref, v, f, tol).to_dict(), "joints": len(rig)})
             monotone.append(all(b <= a for a, b in zip(counts, counts[1:])))
-            ranged.append(counts[0] >= 1.5 * counts[-1])
-            matched.append(abs(len(at_ref) - len(ref)) <= 0.25 * len(ref))
+            ranged.append(counts[0] >= 2 * counts[-1])
+            matched.append(abs(len(at_ref) - len(ref)) <= 0.2 * len(ref))
             print(f"  {mid[:28]:<28s} " + " ".join(f"{n:>6d}" for n in counts) + f"  {g_ref:6.4f}  {len(at_ref):6d}  {len(ref):4d}")
-        print(f"  never rising {np.mean(monotone):.0%}, finest/coarsest >= 1.5 {np.mean(ranged):.0%}, "
-              f"within 25% of the reference at its own g {np.mean(matched):.0%}")
+        print(f"  never rising {np.mean(monotone):.0%}, finest/coarsest >= 2 {np.mean(ranged):.0%}, "
+              f"within 20% of the reference at its own g {np.mean(matched):.0%}")
         for key, rows in scores.items():
             print(f"  at the {key + ':':<15s} " + ", ".join(f"{k} {100 * np.mean([r[k] for r in rows]):.2f}" for k in SCORES)
                   + f" (%), {np.mean([r['joints'] for r in rows]):.1f} joints")
