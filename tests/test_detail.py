@@ -163,6 +163,11 @@ def test_graft_puts_the_cubes_fingers_on_the_coarse_wrist():
     assert np.array_equal(same[0], coarse_pos) and np.array_equal(same[1], coarse_par)
     edge = graft(coarse_pos, coarse_par, grid, np.array([[0.31, 0.5, 0.0]]), np.array([-1]), merge=0.02)
     assert np.array_equal(edge[1], coarse_par)
+    # a cube that finds fewer joints than the coarse tree has there takes nothing away
+    two = np.array([[0.36, 0.5, 0.0], [0.38, 0.5, 0.0], [0.40, 0.5, 0.0]])  # the coarse hand: 3 joints
+    many = (np.concatenate([coarse_pos[:2], two, coarse_pos[3:]]), np.array([-1, 0, 1, 2, 3, 0, 5]))
+    fewer = graft(*many, grid, np.array([[0.37, 0.5, 0.0], [0.39, 0.5, 0.0]]), np.array([-1, 0]), merge=0.005)
+    assert np.array_equal(fewer[0], many[0])
     inside = np.array([False, True, True, False, True])
     assert list(subtree_inside(np.array([-1, 0, 1, 0, 3]), inside)) == [False, True, True, False, True]
     assert list(subtree_inside(np.array([-1, 0, 1, 2, 3]), inside)) == [False, False, False, False, True]

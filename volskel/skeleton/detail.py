@@ -8,7 +8,8 @@ replace the coarse ones.
 A coarse joint goes when it and everything below it lie in the cube's inner box (the cube less a
 band at its faces, where the cube's network sees too little around it); the joints it hung from
 are the entries. The cube's joints in the inner box, less those on top of a coarse joint that
-stays, hang from the nearest entry, each piece re-rooted at its joint nearest that entry.
+stays, hang from the nearest entry, each piece re-rooted at its joint nearest that entry; a cube
+with fewer joints there than it would replace leaves the coarse tree as it is.
 """
 
 from __future__ import annotations
@@ -130,7 +131,8 @@ def graft(positions: np.ndarray, parents: np.ndarray, grid: Grid, cube_positions
     ``parents``, canonical) with the cube ``grid``'s tree ((K,3) ``cube_positions``, (K,)
     ``cube_parents``, roots -1) in place of the coarse joints inside it. ``merge``: a cube joint
     nearer than this (canonical units) to a coarse joint that stays is that joint. Unchanged when
-    no coarse subtree lies wholly inside the inner box, or no cube joint does."""
+    no coarse subtree lies wholly inside the inner box, or the cube has fewer joints there than
+    the coarse joints it would replace (the stage adds detail; it never takes it away)."""
     positions, parents = np.asarray(positions, np.float64), np.asarray(parents, np.int64)
     gone = subtree_inside(parents, in_inner_box(positions, grid, margin)) & (parents >= 0)
     keep_cube = in_inner_box(cube_positions, grid, margin)
@@ -141,7 +143,7 @@ def graft(positions: np.ndarray, parents: np.ndarray, grid: Grid, cube_positions
     # the cube's joints on top of a staying coarse joint are that joint
     near = np.linalg.norm(cube_positions[:, None] - positions[stay][None], axis=-1).min(axis=1) < merge
     keep_cube &= ~near
-    if not keep_cube.any():
+    if keep_cube.sum() < gone.sum():  # the cube adds detail or leaves the coarse tree as it is
         return positions, parents
     # the cube's tree on the joints kept, each joint hung from its nearest kept ancestor
     kept = np.flatnonzero(keep_cube)
