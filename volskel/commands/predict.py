@@ -181,8 +181,9 @@ def cmd_predict(args) -> int:
 
         args.motion_data = load_motion(args.motion)  # a bad motion: one line, before any work
     if args.detail:
-        from ..model.runtime import resolve_backend
+        from ..model.runtime import detail_model_path, resolve_backend
 
+        args.detail = detail_model_path(args.detail)
         resolve_backend(args.detail)  # a missing detail model: one line, before any work
     if args.engine:
         return _library(args)
@@ -274,10 +275,10 @@ def register(sub, common) -> None:
                    help=f"skeleton detail, 0..1: smaller gives more joints in thin parts (default {DEFAULT_GRANULARITY})")
     p.add_argument("--preview", action="store_true", help="also write a PNG of the rig (front and side)")
     p.add_argument("--weights", help="a model (.onnx, or .pt with torch); default: the shipped model")
-    p.add_argument("--detail", metavar="MODEL",
-                   help="experimental: add the detail stage, a second model (.onnx, or .pt with torch) that looks "
-                        "4x closer at the ends of the limbs (hands, feet, head) and puts their joints there "
-                        "(docs/method.md)")
+    p.add_argument("--detail", metavar="MODEL", nargs="?", const="shipped",
+                   help="experimental: add the detail stage, a second network that looks 4x closer at the ends of "
+                        "the limbs (hands, feet, head) and puts their joints there: fingers at a fine --granularity "
+                        "(docs/method.md); MODEL: another detail model (.onnx, or .pt with torch)")
     p.add_argument("--backend", choices=BACKENDS, default="auto", help=BACKEND_HELP)
     p.add_argument("--device", choices=["cpu", "cuda"], default="cpu")
     p.add_argument("--no-skin", dest="skin", action="store_false", help="write the GLB without skin weights")

@@ -7,13 +7,13 @@ from pathlib import Path
 
 def _run(args, initial: Path | None) -> int:
     from ..errors import InputError
-    from ..model.runtime import MANY_PASSES, Predictor
+    from ..model.runtime import MANY_PASSES, Predictor, detail_model_path
     from ..viewer.app import serve
 
     if initial is not None and not initial.is_file():
         raise InputError(f"no such file: {initial}")
     predictor = Predictor(args.weights, meshes=MANY_PASSES)
-    detail = Predictor(args.detail, meshes=MANY_PASSES) if args.detail else None
+    detail = Predictor(detail_model_path(args.detail), meshes=MANY_PASSES) if args.detail else None
     serve(predictor, initial, port=args.port, open_browser=not args.no_browser, detail=detail)
     return 0
 
@@ -49,7 +49,7 @@ def register(sub, common) -> None:
             p.add_argument("file", help="a mesh file")
         p.add_argument("--port", type=port_number, default=8765, help="port on 127.0.0.1 (default 8765)")
         p.add_argument("--weights", help="model (default: the shipped one)")
-        p.add_argument("--detail", metavar="MODEL",
+        p.add_argument("--detail", metavar="MODEL", nargs="?", const="shipped",
                        help="experimental: add the detail stage (see volskel predict --help)")
         p.add_argument("--no-browser", action="store_true", help="do not open a browser")
         p.set_defaults(func=fn)

@@ -22,6 +22,16 @@ def shipped_model_path() -> Path:
     return Path(str(resources.files(SHIPPED) / "model.onnx"))
 
 
+def shipped_detail_path() -> Path:
+    """The detail stage's model inside the package (``volskel/weights/detail.onnx``; experimental, opt-in)."""
+    return Path(str(resources.files(SHIPPED) / "detail.onnx"))
+
+
+def detail_model_path(name: str) -> str:
+    """The detail model a ``--detail`` option names: "shipped" is the packaged one."""
+    return str(shipped_detail_path()) if name == "shipped" else name
+
+
 def model_meta(path: str | os.PathLike | None = None) -> dict:
     """The JSON beside a model (``model.json`` for ``model.onnx``: network and extraction settings);
     the shipped model's when ``path`` is None, {} when there is none."""
