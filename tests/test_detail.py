@@ -109,7 +109,7 @@ def test_inside_cube_parents_each_joint_to_its_nearest_ancestor_inside():
     assert all(inner.parents[k] == k - 1 for k in range(15) if k % 3)
 
 
-def test_detail_shards_share_cubes_between_the_rigs_of_one_mesh(tmp_path):
+def test_detail_shards_hold_cubes_past_each_rigs_leaves(tmp_path):
     from volskel.data.shards import ShardReader, build_shards
     from volskel.data.synth.generate import generate_dataset
 
