@@ -337,14 +337,19 @@ def test_shipped_configs_load(name):
 
     assert {"paper-88", "cpu-48", "cpu-48-thickness"} <= set(SHIPPED_CONFIGS)
     cfg = load_config(name)
-    assert cfg.net.grid in (48, 64, 88) and cfg.train and cfg.val
+    assert cfg.net.grid in ((32,) if name.startswith("detail-") else (48, 64, 88)) and cfg.train and cfg.val
     expected = {"ablation-full": (4, None, True), "ablation-1-module": (1, None, True), "ablation-2-modules": (2, None, True),
                 "ablation-sdf-only": (4, [0], True), "ablation-no-granularity": (4, None, False),
                 "ablation-full-seed1": (4, None, True)}
     # the granularity fine-tune, the runs from model v2 and the width pair read log2(g / 0.02);
     # the recipes that reproduce model v1 read raw g
-    log_g = name in ("cpu-48-thickness", "cpu-48-stk") or name.startswith(("cmp-", "cpu-64"))
+    log_g = name in ("cpu-48-thickness", "cpu-48-stk", "cpu-48-humans") or name.startswith(("cmp-", "cpu-64", "detail-"))
     assert cfg.net.granularity_encoding == ("log" if log_g else "raw")
+    if name == "detail-32":  # the detail stage: cubes only, a shorter stack from the shipped model
+        assert (cfg.net.modules, cfg.init.endswith("weights/model.pt")) == (2, True)
+        assert all("/detail-" in d for d in cfg.train + cfg.val)
+    if name == "cpu-48-humans":  # v3's coarse run: the humans' levels and every set's posed copies
+        assert {"humans-48-train", "humans-48-train_posed", "zeroad-48-train_posed"} <= {d.rsplit("/", 1)[1] for d in cfg.train}
     if name == "cmp-width-12":  # the equal-time pair: the same recipe, wider, fewer steps
         narrow = load_config("cmp-width-8")
         assert (narrow.net.widths, cfg.net.widths) == ([8, 16, 24, 36], [12, 24, 36, 54])
