@@ -143,6 +143,18 @@ class Animation:
         return len(self.local_rotations)
 
 
+def kept_ancestors(parents: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """(J,) the nearest ancestor of each joint of the tree ``parents`` that (J,) bool ``keep``
+    keeps, -1 where none does: whom a joint hangs from once the others are gone."""
+    parents = np.asarray(parents, dtype=np.int64)
+    up = parents.copy()
+    while True:
+        lost = (up >= 0) & ~keep[np.maximum(up, 0)]
+        if not lost.any():
+            return up
+        up[lost] = parents[up[lost]]
+
+
 def reroot_forest(parents: np.ndarray, positions: np.ndarray) -> np.ndarray:
     """Make a forest of joints one tree: the root with most descendants stays the root; every
     other root (largest subtree first) is attached to its nearest joint of the growing tree.

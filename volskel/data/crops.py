@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..rig import Skeleton
+from ..rig import Skeleton, kept_ancestors
 from ..skeleton.detail import DETAIL_SIDE, detail_centers, within
 from .targets import TARGET_SIGMA, bone_map, joint_map
 
@@ -20,12 +20,8 @@ def inside_cube(skel: Skeleton, grid) -> Skeleton:
     keep = np.all((vox >= -0.5) & (vox <= grid.size - 0.5), axis=1)
     index = np.full(len(skel), -1)
     index[keep] = np.arange(int(keep.sum()))
-    parents = []
-    for j in np.flatnonzero(keep):  # ancestors: a short walk per kept joint
-        p = skel.parents[j]
-        while p >= 0 and not keep[p]:
-            p = skel.parents[p]
-        parents.append(index[p] if p >= 0 else -1)
+    up = kept_ancestors(skel.parents, keep)[keep]
+    parents = np.where(up >= 0, index[np.maximum(up, 0)], -1)
     return Skeleton([skel.names[j] for j in np.flatnonzero(keep)], skel.positions[keep], np.array(parents, int))
 
 

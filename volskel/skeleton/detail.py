@@ -18,6 +18,7 @@ import numpy as np
 from scipy.cluster.hierarchy import fcluster, linkage
 
 from ..features.grid import Grid
+from ..rig import kept_ancestors
 
 #: Edge of a detail cube, canonical units (the character's longest side is 1): a human's hand,
 #: foot or head with room around it.
@@ -147,12 +148,7 @@ def graft(positions: np.ndarray, parents: np.ndarray, grid: Grid, cube_positions
         return positions, parents
     # the cube's tree on the joints kept, each joint hung from its nearest kept ancestor
     kept = np.flatnonzero(keep_cube)
-    up = np.full(len(cube_positions), -1)
-    for j in kept:
-        p = cube_parents[j]
-        while p >= 0 and not keep_cube[p]:
-            p = cube_parents[p]
-        up[j] = p
+    up = kept_ancestors(cube_parents, keep_cube)
     # pieces: kept joints grouped by their top
     top = kept.copy()
     for i, j in enumerate(kept):
