@@ -85,13 +85,12 @@ def add_detail(canon: Skeleton, feats: Features, plane: SymmetryPlane | None, de
     mirror image are averaged and one tree serves both, mirrored."""
     from .features.crop import cube_features
     from .features.grid import trilinear
-    from .model.runtime import model_meta
     from .skeleton.detail import DETAIL_SIDE, PREDICT_CUBES, detail_centers, graft, mirror_index
     from .skeleton.extract import depth_first_order
     from .skeleton.naming import name_joints
 
     timer = timer or Timer()
-    side = float(model_meta(detail.path).get("detail", {}).get("side", DETAIL_SIDE)) if detail.path else DETAIL_SIDE
+    side = float(getattr(detail, "meta", {}).get("detail", {}).get("side", DETAIL_SIDE))
     centers = detail_centers(canon.positions, canon.parents, side, max_cubes=PREDICT_CUBES,
                              bounds=np.stack([feats.vertices.min(axis=0), feats.vertices.max(axis=0)]))
     if not len(centers):

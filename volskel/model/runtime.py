@@ -192,7 +192,8 @@ class Predictor:
     (:func:`auto_backend`): torch (its .pt twin beside it) for a batch on a CPU with AMX-BF16,
     OpenVINO, when installed, for a batch or the viewer, onnxruntime (the base install) for a
     single mesh. ``device``: 'cpu' | 'cuda' (torch when installed: onnxruntime builds rarely have
-    CUDA; OpenVINO runs on the CPU here).
+    CUDA; OpenVINO runs on the CPU here). ``meta``: the JSON beside the model (network, extraction
+    settings, a detail model's cube edge; {} when there is none).
     """
 
     def __init__(self, weights: str | os.PathLike | None = None, backend: str = "auto", device: str = "cpu",
@@ -266,12 +267,13 @@ class Predictor:
             self.in_channels = self.model.cfg.in_channels
             self.net = self.model.cfg.to_dict()
             # the tuned extraction settings live in the .json beside the model (or in the checkpoint)
-            self.extraction = (model_meta(path).get("extraction") if path.with_suffix(".json").is_file()
+            self.meta = model_meta(path)
+            self.extraction = (self.meta.get("extraction") if path.with_suffix(".json").is_file()
                                else torch.load(path, map_location="cpu", weights_only=False).get("extraction"))
         if self.backend != "torch":  # the ONNX runtimes: network and extraction settings from the .json
-            meta = model_meta(path)
-            self.net = meta.get("net", {})
-            self.extraction = meta.get("extraction")
+            self.meta = model_meta(path)
+            self.net = self.meta.get("net", {})
+            self.extraction = self.meta.get("extraction")
 
     def predict(self, channels: np.ndarray, granularity: float = 0.02, channel_index=None) -> tuple[np.ndarray, np.ndarray]:
         """(5,N,N,N) features -> (N,N,N) joint and bone probabilities."""

@@ -23,8 +23,6 @@ from ..rig import kept_ancestors
 #: Edge of a detail cube, canonical units (the character's longest side is 1): a human's hand,
 #: foot or head with room around it.
 DETAIL_SIDE = 0.2
-#: Voxels per edge of a detail cube: 0.2 / 32 is 4x finer than the 48³ whole grid's voxel.
-DETAIL_SIZE = 32
 #: A cube's centre lies this share of its edge past its leaf, along the leaf's bone.
 LEAF_SHIFT = 0.25
 #: Leaves whose cube centres are closer than this share of the edge share one cube.
