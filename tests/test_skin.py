@@ -164,3 +164,65 @@ def test_a_march_on_its_box_gives_the_whole_grids_travel_times():
     np.testing.assert_array_equal(times(box), whole)
     narrower = tuple(slice(b.start + 3, b.stop - 3) for b in box)
     assert np.isfinite(whole).sum() > np.isfinite(times(narrower)).sum()
+
+
+def test_limit_influences_keeps_k_and_is_continuous():
+    from volskel.skin.geodesic import limit_influences
+
+    rng = np.random.default_rng(0)
+    w = rng.random((200, 9)) ** 4
+    out = limit_influences(w, k=4, min_weight=0.03)
+    assert ((out > 0).sum(axis=1) <= 4).all()
+    np.testing.assert_allclose(out.sum(axis=1), 1.0)
+    # the largest weights keep their order and the small ones vanish
+    assert (out.argmax(axis=1) == w.argmax(axis=1)).all()
+    assert (out[w / w.sum(axis=1, keepdims=True) < 0.03] == 0).all()
+    # a small change of the input changes the output about as little (a hard top-k cut jumps
+    # by a whole weight where the 4th and 5th joints swap)
+    eps = 1e-6 * rng.standard_normal(w.shape)
+    assert np.abs(limit_influences(np.abs(w + eps), 4, 0.03) - out).max() < 1e-3
+    swap = np.array([[0.4, 0.3, 0.15, 0.0751, 0.0749], [0.4, 0.3, 0.15, 0.0749, 0.0751]])
+    a, b = limit_influences(swap, 4, 0.03)
+    assert np.abs(a - b).max() < 1e-3
+    # ties beyond k keep the largest rather than losing every weight
+    tied = limit_influences(np.ones((1, 6)), k=4, min_weight=0.03)
+    assert tied.sum() == pytest.approx(1.0) and (tied > 0).sum() == 1
+
+
+def test_a_piece_touching_a_far_part_follows_it():
+    from volskel.skin.geodesic import follow_contacts
+
+    # a strip of 10 vertices: 0..7 on joint 0, 8..9 (a small piece glued to the strip's end)
+    # on joint 2, which is not near joint 0 in the tree
+    u = np.zeros((10, 3))
+    u[:8, 0], u[7] = 1.0, [0.8, 0.2, 0.0]
+    u[8:, 2] = 1.0
+    edges = np.array([[i, i + 1] for i in range(9)])
+    near = np.array([[1, 1, 0], [1, 1, 1], [0, 1, 1]], bool)
+    out = follow_contacts(u, edges, near, max_share=0.5)
+    np.testing.assert_allclose(out[8:], np.tile(u[7], (2, 1)))
+    np.testing.assert_allclose(out[:8], u[:8])
+    # a piece larger than the share keeps its own weights
+    np.testing.assert_allclose(follow_contacts(u, edges, near, max_share=0.1), u)
+
+
+def test_a_bone_in_front_of_the_surface_loses_its_weight():
+    from volskel.features.grid import grid_for_bounds
+    from volskel.features.sdf import WindingNumber
+    from volskel.skin.geodesic import outside_first
+
+    # two boxes a small gap apart, a bone along each: seen from box A's face towards B, B's bone
+    # lies outside A first; from A's far side, A's own bone lies behind the surface
+    a = trimesh.creation.box([1.0, 1.0, 1.0])
+    b = trimesh.creation.box([1.0, 1.0, 1.0])
+    b.apply_translation([1.05, 0, 0])
+    mesh = trimesh.util.concatenate([a, b])
+    V, F = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    grid = grid_for_bounds(np.stack([V.min(0), V.max(0)]), 32, margin=2)
+    seeds = [grid.voxel_index(np.c_[np.zeros(9), np.linspace(-0.4, 0.4, 9), np.zeros(9)]),
+             grid.voxel_index(np.c_[np.full(9, 1.05), np.linspace(-0.4, 0.4, 9), np.zeros(9)])]
+    pts = np.array([[0.5, 0.0, 0.0], [-0.5, 0.0, 0.0]])  # A's face towards B, A's far face
+    w = np.array([[0.5, 0.5], [0.9, 0.1]])
+    f = outside_first(pts, w, seeds, grid, WindingNumber(V, F), probe=0.5, floor=0.3)
+    assert f[0, 0] == 1.0 and f[0, 1] == pytest.approx(0.3)  # B's bone is across the gap
+    np.testing.assert_allclose(f[1], 1.0)  # both bones behind A's far face (B's through A)

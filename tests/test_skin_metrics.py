@@ -121,8 +121,9 @@ def test_volskel_weights_are_sharp_and_close_to_the_generators(humanoid):
     assert r["skin_prec"] > 0.6 and r["skin_rec"] > 0.7 and r["skin_l1"] < 0.7
     assert r["bleed"] < 0.02 and r["hand_leg"] == 0 and r["torso_arm"] < 0.05
     assert r["deform_mean"] < 0.01
-    # sharp weights stretch more edges than the generator's soft ones (0.24%): a known gap, held here
-    assert r["stretch"] < 0.012
+    # every step of the binding is continuous, so slivers keep equal weights at both ends: 0.28%
+    # of the edges stretch > 2x, the generator's own soft weights 0.24% (sharp hard cuts: 0.94%)
+    assert r["stretch"] < 1.4 * r["stretch_ref"]
 
 
 def test_hands_on_the_thighs_take_no_leg_weight():
@@ -135,9 +136,11 @@ def test_hands_on_the_thighs_take_no_leg_weight():
     bare = Skeleton(P.names, P.positions, P.parents)
     r = skin_scores(geodesic_weights(posed, F, bare), S.weights, bare, posed, F)
     # touching parts join in the binding grid; the tree-hop limit keeps the leg off all but a few
-    # of the hand's vertices (0.6% of the mesh here). Arms hanging against the torso still lend
-    # it their weight (bleed 15%, torso->arm 14% here): a known gap, held here, not yet closed
-    assert r["hand_leg"] < 0.01 and r["bleed"] < 0.2 and r["torso_arm"] < 0.2
+    # of the hand's vertices (0.6% of the mesh here). Arms hanging against the hips still lend
+    # them their weight (bleed 13%, torso->arm 13% here; 15% and 14% without the outside-first
+    # probe): a known gap, held here, not yet closed. A quarter of those vertices lie inside the
+    # arm (winding number 1.5: blending the T-pose by 80° sinks the arm into the hips)
+    assert r["hand_leg"] < 0.01 and r["bleed"] < 0.14 and r["torso_arm"] < 0.14
 
 
 def test_segment_bones_give_each_child_and_leaf_a_bone():

@@ -51,7 +51,7 @@ def register(sub, common) -> None:
     p.add_argument("-o", "--output", required=True, help=".glb (skinned) or .txt (RigNet with skin lines)")
     p.add_argument("--grid", type=int_in(16, 1024), default=56,
                    help="voxels per side of the binding grid, 16..1024 (default 56)")
-    p.add_argument("--falloff", type=number_in(0.0, 32.0), default=12.0,
-                   help="weight = distance^-falloff, in (0, 32]: higher is sharper (default 12)")
+    p.add_argument("--falloff", type=number_in(0.0, 32.0), default=6.0,
+                   help="weight = (distance / the nearest joint's)^-falloff, in (0, 32]: higher is sharper (default 6)")
     add_mesh_options(p, frame=False)
     p.set_defaults(func=cmd_skin)

@@ -5,9 +5,14 @@ Every joint owns geometry as artists weight it (:func:`bone_seeds`): its bones t
 or for a leaf what lies beyond it (the hand at the wrist, the head); end markers own nothing.
 Those voxels seed a fast marching travel-time field (scikit-fmm): speed 1 inside the shape,
 ``outside_speed`` outside, so parts disconnected from the body still bind to their nearest bone,
-at a penalty. Weights are (1 / distance)^falloff (sharp: a blend only where two joints' parts
-meet), kept to joints near the vertex's strongest one in the tree, at most 4 per vertex, smoothed
-over the surface, renormalized.
+at a penalty. Weights fall off as (distance / the nearest joint's)^-falloff, to zero at ``reach``
+times the nearest distance, and go to joints near the vertex's strongest ones in the tree, at most
+4 per vertex; they are smoothed over the surface and renormalized. Every step is continuous in the
+distances, so two vertices a sliver apart get almost the same weights and their edge does not
+tear when posed; a joint whose bone lies outside the surface first, seen from the vertex (an arm
+against the flank: the voxels join them, the mesh does not), keeps only part of its weight
+(:func:`outside_first`); a small piece that touches a far part of the tree (one hand of a clasp, a
+paw on a paw) follows the part it touches, as artists weight it (:func:`follow_contacts`).
 """
 
 from __future__ import annotations
@@ -23,7 +28,7 @@ from ..arrays import unique_rows
 from ..errors import InputError
 from ..eval.metrics import tree_hops
 from ..features.grid import grid_for_bounds, trilinear
-from ..features.sdf import solid_voxels
+from ..features.sdf import WindingNumber, orient_faces, solid_voxels
 from ..io.mesh import TriangleMesh
 from ..parallel import cpu_budget, forked_rows
 from ..rig import Skeleton
@@ -34,40 +39,58 @@ MAX_GRID = 64
 
 @dataclass
 class SkinSettings:
-    """falloff: exponent of 1/d; max_influences: joints per vertex; smooth_iterations and
-    smooth_amount: Laplacian smoothing over the surface; max_hops: a vertex's joints lie
-    at most this many bones from its strongest one (touching parts, crossed hands, do not
-    share it); outside_speed: travel speed through
-    empty space (1/penalty); min_weight: smaller weights are dropped; grid: the voxel grid."""
+    """falloff: exponent of the distance ratio to the nearest joint; reach: a joint this many
+    times as far as the nearest one gets no weight; max_influences: joints per vertex;
+    smooth_iterations and smooth_amount: Laplacian smoothing over the surface; max_hops: a vertex's
+    joints lie at most this many bones from its strongest ones (touching parts, crossed hands, do
+    not share it); outside_speed: travel speed through empty space (1/penalty); min_weight: the
+    weight a vertex's joints lose (then renormalized), so smaller ones vanish; grid: the voxel grid;
+    contact_share: a piece that touches a far part of the tree follows that part when it holds at
+    most this share of its connected mesh (0: never); probe, probe_floor: a joint whose bone
+    lies outside the surface first, seen from the vertex (the arm beside a flank it touches),
+    keeps down to probe_floor of its weight, tested this many voxels off the vertex (0: never)."""
 
-    falloff: float = 12.0
+    falloff: float = 6.0
+    reach: float = 2.0
     max_influences: int = 4
     smooth_iterations: int = 1
     smooth_amount: float = 0.5
     outside_speed: float = 0.1
-    min_weight: float = 0.05
+    min_weight: float = 0.03
     grid: int = 56
     max_hops: int = 2
+    contact_share: float = 0.5
+    probe: float = 0.5
+    probe_floor: float = 0.3
 
 
 def skin_available() -> bool:
     return True
 
 
-def _vertex_adjacency(vertices: np.ndarray, faces: np.ndarray) -> sp.csr_matrix:
-    """Row-normalized adjacency over vertices, with coincident vertices (UV seams, soups) joined."""
+def _vertex_adjacency(vertices: np.ndarray, faces: np.ndarray) -> tuple[sp.csr_matrix, sp.csr_matrix, np.ndarray]:
+    """(U,U) row-normalized adjacency over the unique vertex positions (coincident vertices of UV
+    seams and soups joined), each neighbour weighted by the inverse of its edge's length (so the
+    two ends of a sliver average mostly with each other and keep equal weights); (V,U) the map
+    from vertices to unique positions; (E,2) the unique edges in unique indices."""
     key = np.round(vertices / max(np.ptp(vertices, axis=0).max(), 1e-300), 6)
     _, inverse = unique_rows(key, return_inverse=True)
     inverse = inverse.reshape(-1)
     V, U = len(vertices), int(inverse.max()) + 1
     f = inverse[faces]
     e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
-    A = sp.coo_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), shape=(U, U)).tocsr()
-    A.data[:] = 1.0
+    e = np.unique(np.sort(e, axis=1), axis=0)
+    e = e[e[:, 0] != e[:, 1]]
+    pos = np.zeros((U, 3))
+    pos[inverse] = vertices
+    length = np.linalg.norm(pos[e[:, 0]] - pos[e[:, 1]], axis=1)
+    closeness = 1.0 / (length / max(float(np.median(length)), 1e-300) + 1e-3) if len(e) else length
+    A = sp.coo_matrix((np.r_[closeness, closeness], (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])),
+                      shape=(U, U)).tocsr()
     deg = np.asarray(A.sum(axis=1)).ravel()
-    A = sp.diags(1.0 / np.maximum(deg, 1)) @ A
+    A = sp.diags(1.0 / np.where(deg > 0, deg, 1.0)) @ A
     P = sp.coo_matrix((np.ones(V), (np.arange(V), inverse)), shape=(V, U)).tocsr()  # vertex -> unique
-    return A, P
+    return A, P, e
 
 
 def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, settings: SkinSettings | None = None,
@@ -96,7 +119,11 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
     f_ok = f[area > 0]
     pts = np.concatenate([v, skel.positions])
     grid = grid_for_bounds(np.stack([pts.min(0), pts.max(0)]), s.grid, margin=3)
-    unit_winding = None if winding is None else (lambda q: winding(q * size + lo))
+    if winding is None:  # one tree for the solid voxels and the probes
+        outward_faces = orient_faces(v, f_ok) if outward_faces is None else outward_faces
+        unit_winding = WindingNumber(v, outward_faces)
+    else:
+        unit_winding = lambda q: winding(q * size + lo)  # noqa: E731
     solid = solid_voxels(v, f_ok, grid, outward=outward_faces, winding=unit_winding)
     speed = np.where(solid, 1.0, s.outside_speed)
     J = len(skel)
@@ -106,6 +133,11 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
         return sp.csr_matrix((np.ones(len(v)), (np.arange(len(v)), np.full(len(v), skel.root))), shape=(len(v), J))
     dist = np.full((len(v), J), np.inf)
     vox_v = grid.to_voxel(v)
+    # a vertex reads the travel time of the solid voxels around it only: an empty voxel beside the
+    # surface is 1/outside_speed voxels "further", so plain trilinear interpolation would make
+    # the weights of two vertices a sliver apart differ (and short edges stretch when posed)
+    solid_share = trilinear(solid.astype(np.float64), vox_v)
+    in_solid = solid_share > 1e-6
     band = 0.8 * s.grid
     solid_idx = np.argwhere(solid)
     solid_box = np.stack([solid_idx.min(0), solid_idx.max(0)]) if len(solid_idx) else None
@@ -126,8 +158,9 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
             t[box] = np.ma.filled(tb, np.inf) if np.ma.isMaskedArray(tb) else tb
         except ValueError:  # the seeds cover the whole box
             t[box] = 0.0
-        t = np.where(phi < 0, 0.0, t)
-        return trilinear(np.minimum(t, 1e6), vox_v)
+        t = np.minimum(np.where(phi < 0, 0.0, t), 1e6)
+        at_solid = trilinear(np.where(solid, t, 0.0), vox_v) / np.where(in_solid, solid_share, 1.0)
+        return np.where(in_solid, at_solid, trilinear(t, vox_v))
 
     # scikit-fmm holds the GIL for a whole march, so the marches share the cores as processes
     dist[:, owners] = forked_rows(travel_time, len(owners), len(v), processes).T
@@ -140,17 +173,117 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
             dist[lost, j] = seeds.query(v[lost])[0] / grid.voxel_size / s.outside_speed
     w = np.zeros((len(v), J))
     d = np.maximum(dist[:, owners], 0.5)  # voxels: a vertex on a bone is half a voxel from it
-    w[:, owners] = d ** (-s.falloff)
-    near = tree_hops(skel) <= s.max_hops  # (J,J): the joints a vertex's strongest one may share it with
-    w = limit_influences(w * near[w.argmax(axis=1)], s.max_influences, s.min_weight)
-    A, P = _vertex_adjacency(v, f)
+    w[:, owners] = ratio_falloff(d, s.falloff, s.reach)
+    if s.probe > 0:
+        w = w * outside_first(v, w, seeds_of, grid, unit_winding, s.probe, s.probe_floor, s.max_influences)
+    near = (tree_hops(skel) <= s.max_hops).astype(np.float64)  # (J,J): joints that may share a vertex
+    # each joint keeps the share of the vertex's weight that lies on joints near it in the tree
+    # (a continuous form of "only joints near the strongest one")
+    w = limit_influences(w * (normalized_rows(w) @ near), s.max_influences, s.min_weight)
+    A, P, edges = _vertex_adjacency(v, f)
     # smooth on unique positions (so seams and soups move together), then back to vertices
     counts = np.asarray(P.sum(axis=0)).ravel()
     u = (P.T @ w) / np.maximum(counts, 1)[:, None]
     for _ in range(s.smooth_iterations):
         u = (1 - s.smooth_amount) * u + s.smooth_amount * (A @ u)
+    if s.contact_share > 0:
+        u = follow_contacts(u, edges, near > 0, s.contact_share)
     w = limit_influences(P @ u, s.max_influences, s.min_weight)
     return sp.csr_matrix(w)
+
+
+def outside_first(vertices: np.ndarray, w: np.ndarray, seeds_of: list, grid, winding, probe: float, floor: float,
+                  k: int = 4, share: float = 0.03) -> np.ndarray:
+    """(V,J) factors on (V,J) weights: for each vertex's ``k`` strongest joints with more than
+    ``share`` of its weight (where it has two or more: one alone is all the weight anyway), the
+    winding number ``probe`` voxels (at most half the way) from the vertex towards the joint's
+    nearest seed voxel says whether the bone lies behind the surface (inside: factor 1) or in front of it (outside:
+    down to ``floor``, linearly between winding 0.5 and 0.1). Where voxels join parts that touch
+    (an arm hanging against the flank), the interior distance cannot tell them apart; the mesh
+    can, one step off its surface. Only a vertex with at least one joint behind it is changed, so
+    inside-out pieces and open sheets (whose winding is ~0.5 or wrong) keep their weights; the
+    test is local, so shells layered over the body do not hide its bones (as a ray from the
+    bone would: tried, docs/evaluation.md)."""
+    from scipy.spatial import cKDTree
+
+    V, J = w.shape
+    ranked = np.argsort(-w, axis=1)[:, : min(k, J)]
+    strong = np.zeros((V, J), bool)
+    np.put_along_axis(strong, ranked, True, axis=1)
+    strong &= normalized_rows(w) > share
+    strong &= (strong.sum(axis=1) >= 2)[:, None]
+    rows, cols, probes = [], [], []
+    for j in range(J):  # a loop over joints, each over its vertices at once
+        r = np.flatnonzero(strong[:, j])
+        if not len(r) or not len(seeds_of[j]):
+            continue
+        tree = cKDTree(grid.to_canonical(seeds_of[j].astype(np.float64)))
+        dist, i = tree.query(vertices[r])
+        step = np.minimum(probe * grid.voxel_size, 0.5 * dist) / np.maximum(dist, 1e-300)
+        rows.append(r)
+        cols.append(np.full(len(r), j))
+        probes.append(vertices[r] + step[:, None] * (tree.data[i] - vertices[r]))
+    out = np.ones((V, J))
+    if not rows:
+        return out
+    r, c = np.concatenate(rows), np.concatenate(cols)
+    wn = np.abs(winding(np.concatenate(probes)))
+    behind_one = np.zeros(V, bool)
+    np.logical_or.at(behind_one, r, wn > 0.5)
+    keep = behind_one[r]
+    out[r[keep], c[keep]] = floor + (1 - floor) * np.clip((wn[keep] - 0.1) / 0.4, 0.0, 1.0)
+    return out
+
+
+def ratio_falloff(distance: np.ndarray, falloff: float, reach: float) -> np.ndarray:
+    """(V,K) unnormalized weights of (V,K) distances (> 0): ρ^-falloff · (1 - ((ρ-1)/(reach-1))²)²
+    of the ratio ρ to each row's nearest distance, zero from ρ = reach on. The blend between two
+    joints is as wide as (1/d)^falloff's, but a joint twice as far as the nearest gets nothing
+    instead of a long tail of small weights (which is what makes low falloffs blurry)."""
+    rho = distance / distance.min(axis=1, keepdims=True)
+    if reach <= 1:
+        return rho ** (-falloff)
+    return rho ** (-falloff) * np.maximum(0.0, 1.0 - ((rho - 1.0) / (reach - 1.0)) ** 2) ** 2
+
+
+def normalized_rows(w: np.ndarray) -> np.ndarray:
+    total = w.sum(axis=1, keepdims=True)
+    return np.divide(w, total, out=np.zeros_like(w), where=total > 0)
+
+
+def follow_contacts(u: np.ndarray, edges: np.ndarray, near: np.ndarray, max_share: float) -> np.ndarray:
+    """(U,J) weights where a piece of the mesh touches a far part of the tree: cut the (E,2) edges
+    whose ends' strongest joints are not ``near`` ((J,J) bool); a piece this leaves of at most
+    ``max_share`` of its connected mesh (one hand of a clasp, a paw pressed on the other) takes
+    the mean weights of the vertices it touches across the cut, as artists give a joined region to
+    one side. Otherwise such an edge joins two independently moving parts and tears in any pose."""
+    from scipy.sparse.csgraph import connected_components
+
+    if not len(edges):
+        return u
+    top = u.argmax(axis=1)
+    far = ~near[top[edges[:, 0]], top[edges[:, 1]]]
+    if not far.any():
+        return u
+    n = len(u)
+
+    def pieces(e: np.ndarray) -> np.ndarray:
+        return connected_components(sp.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n)),
+                                    directed=False)[1]
+
+    whole, piece = pieces(edges), pieces(edges[~far])
+    whole_size, piece_size = np.bincount(whole), np.bincount(piece)
+    cut = edges[far]
+    u = u.copy()
+    for p in np.unique(piece[cut.ravel()]):  # a loop over pieces at a contact: a handful
+        members = piece == p
+        if piece_size[p] > max_share * whole_size[whole[np.argmax(members)]]:
+            continue
+        across = members[cut[:, 0]] ^ members[cut[:, 1]]
+        touched = np.where(members[cut[across, 0]], cut[across, 1], cut[across, 0])
+        if len(touched):
+            u[members] = u[touched].mean(axis=0)
+    return u
 
 
 #: A leaf's part ends where the body is this many times as thick as at the joint.
@@ -229,16 +362,19 @@ def march_box(shape: tuple, seeds: np.ndarray, solid_box: np.ndarray | None, ban
 
 
 def limit_influences(w: np.ndarray, k: int = 4, min_weight: float = 0.01) -> np.ndarray:
-    """(V,J) dense weights normalized per row, keeping the ``k`` largest and dropping those under
-    ``min_weight``; rows with no weight stay zero."""
-    w = np.array(w, dtype=np.float64)
-    w /= np.maximum(w.sum(axis=1, keepdims=True), 1e-300)
+    """(V,J) dense weights normalized per row with at most ``k`` joints per row: each weight
+    loses the row's (k+1)-th largest or ``min_weight``, whichever is more, and the rest is
+    renormalized; rows with no weight stay zero, and a row that would lose every weight (more
+    than k joints tied) keeps its largest. Continuous in ``w`` (unlike keeping the top k and
+    dropping the small ones), so that nearby vertices keep nearby weights."""
+    w = normalized_rows(np.array(w, dtype=np.float64))
+    floor = np.full(len(w), float(min_weight))
     if w.shape[1] > k:
-        drop = np.argsort(-w, axis=1)[:, k:]
-        np.put_along_axis(w, drop, 0.0, axis=1)
-    w[w < min_weight] = 0.0
-    total = w.sum(axis=1, keepdims=True)
-    return np.divide(w, total, out=np.zeros_like(w), where=total > 0)
+        floor = np.maximum(floor, -np.partition(-w, k, axis=1)[:, k])
+    out = np.maximum(w - floor[:, None], 0.0)
+    lost = ~out.any(axis=1) & w.any(axis=1)
+    out[lost, w[lost].argmax(axis=1)] = 1.0
+    return normalized_rows(out)
 
 
 def check_joints_near(vertices: np.ndarray, skeleton: Skeleton, reach: float = 2.0) -> None:
