@@ -12,6 +12,7 @@ Deterministic in (seed, index); resumable.
 from __future__ import annotations
 
 import json
+import multiprocessing
 import os
 import shutil
 import time
@@ -149,7 +150,10 @@ def build_humans(out: Path, count: int, seed: int = 0, start: int = 0, workers: 
     if workers == 1:
         results = [_write_task(t) for t in progress(tasks, desc="humans", unit="body")]
     else:
-        with ProcessPoolExecutor(workers, initializer=_init, initargs=(tuple(levels),)) as pool:
+        # spawned, not forked: this process has torch's and warp's threads running by now, and a
+        # child forked with their locks held waits on them for ever (seen on a first build)
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"), initializer=_init,
+                                 initargs=(tuple(levels),)) as pool:
             results = list(progress(pool.map(_write_task, tasks), total=len(tasks), desc="humans", unit="body"))
     meta_file = out / "meta.json"
     meta = json.loads(meta_file.read_text()) if meta_file.is_file() else {}
