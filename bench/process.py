@@ -1,7 +1,7 @@
 """Whole-process timings, as a user times them: start to exit, repeated, median and spread.
 
     python bench/process.py [--mesh M | --soup21k] [--repeat 5] [--backend auto|onnx|openvino|torch] [--batch 20] [--jobs 2]
-                            [--checkout DIR] [--against DIR] [--subdivide F]
+                            [--checkout DIR] [--against DIR] [--subdivide F] [--detail]
 
 Times ``volskel --help``, one mesh to .txt, one mesh to .glb (skinned), and a batch of BATCH
 copies of the mesh to .glb (per mesh; ``--jobs`` passed on when given, else volskel's default),
@@ -19,7 +19,8 @@ once a round, which takes 0.30 s on a quiet 2-core EPYC and nearly twice that wh
 ``--subdivide F`` times a denser copy of the mesh: the first fraction F of its faces split in
 four (trimesh), e.g. a 20k-vertex character from a smaller one. ``--soup21k`` times the character
 of bench/predict.py (``volskel.data.primitives.soup_humanoid()``: 21,074 vertices, 19 pieces), the
-20k-vertex character whose stage timings issue 16 quotes.
+20k-vertex character whose stage timings issue 16 quotes. ``--detail`` times every prediction with
+the detail stage (``volskel predict --detail``).
 """
 
 import argparse
@@ -111,7 +112,9 @@ def main():
     ap.add_argument("--subdivide", type=float, default=0.0, help="split the first fraction F of the faces in four")
     ap.add_argument("--soup21k", action="store_true",
                     help="time bench/predict.py's character instead of --mesh: 21,074 vertices in 19 pieces")
+    ap.add_argument("--detail", action="store_true", help="predict with the detail stage (--detail)")
     args = ap.parse_args()
+    stage = ["--detail"] if args.detail else []
     exe = [sys.executable, "-m", "volskel"]
     checkouts = [Path(c).resolve() for c in filter(None, [args.checkout, args.against])]
     names = [c.name for c in checkouts] if len({c.name for c in checkouts}) == len(checkouts) else [str(c) for c in checkouts]
@@ -144,7 +147,7 @@ def main():
     report("volskel --help", timed(exe + ["--help"], args.repeat, wheres), names)
     for ext in ("txt", "glb"):
         report(f"predict {mesh.name} -o X.{ext}",
-               timed(exe + ["predict", str(mesh), "-o", str(tmp / f"x.{ext}"), "--backend", args.backend], args.repeat,
+               timed(exe + ["predict", str(mesh), "-o", str(tmp / f"x.{ext}"), "--backend", args.backend] + stage, args.repeat,
                      wheres, lambda: paces.append(forward_pass())), names)
     if args.batch:
         folder = tmp / "batch"
@@ -152,7 +155,8 @@ def main():
         for i in range(args.batch):
             shutil.copy(mesh, folder / f"m{i:02d}{mesh.suffix}")
         jobs = ["--jobs", str(args.jobs)] if args.jobs else []
-        t = timed(exe + ["predict", str(folder), "-o", str(tmp / "out"), "--backend", args.backend] + jobs, 1, wheres)
+        t = timed(exe + ["predict", str(folder), "-o", str(tmp / "out"), "--backend", args.backend] + jobs + stage, 1,
+                  wheres)
         report(f"batch of {args.batch} -> .glb, per mesh" + (f" (--jobs {args.jobs})" if jobs else " (default --jobs)"), t, names,
                per=args.batch)
     print(f"the machine's pace: one forward pass of the shipped model (onnxruntime, in this process, once a "
@@ -163,7 +167,7 @@ def main():
         busy = sum(d) - d[3] - d[4]
         print(f"host steal during the runs: {100 * d[7] / max(busy, 1):.0f}% of the busy CPU time "
               "(time this VM wanted and the host gave others)")
-    r = subprocess.run(exe + ["predict", str(mesh), "-o", str(tmp / "v.glb"), "--backend", args.backend, "-v"],
+    r = subprocess.run(exe + ["predict", str(mesh), "-o", str(tmp / "v.glb"), "--backend", args.backend, "-v"] + stage,
                        capture_output=True, text=True, **where)
     print("stages of one predict -o X.glb (-v):")
     for line in (r.stdout + r.stderr).splitlines()[1:]:

@@ -319,8 +319,9 @@ def test_predict_with_a_detail_model(run_cli, tmp_path):
     assert code == 0, err
     joints = [(tmp_path / f"{k}.txt").read_text().count("joints ") for k in ("plain", "detail")]
     assert joints[1] != joints[0] and min(joints) >= 10
-    # the packaged detail model (experimental, opt-in): fingers at a fine granularity
-    code, out, err = run_cli("predict", example, "-o", tmp_path / "shipped.txt", "--granularity", "0.01", "--detail")
+    # the packaged detail model (experimental, opt-in): more joints at a fine granularity (the
+    # example's hands are mittens: one more joint there)
+    code, out, err = run_cli("predict", example, "-o", tmp_path / "shipped.txt", "--granularity", "0.004", "--detail")
     assert code == 0, err
     fine = (tmp_path / "shipped.txt").read_text()
     assert fine.count("joints ") > joints[0] and "LeftHand " in fine

@@ -81,10 +81,9 @@ def add_detail(canon: Skeleton, feats: Features, plane: SymmetryPlane | None, de
     """The coarse skeleton ``canon`` (canonical) with the detail stage's joints in place of its
     own in a cube past each leaf (``skeleton.detail``): the cubes' features at the detail
     network's grid, one batched pass of it, each cube's maps extracted like the whole grid's and
-    grafted; then the joints are named again. On a symmetric shape the maps of a cube and of its
-    mirror image are averaged and one tree serves both, mirrored."""
-    from .features.crop import cube_features
-    from .features.grid import trilinear
+    grafted; then the joints are named again. On a symmetric shape a cube with a mirror twin is
+    computed on one side only and its tree serves both, mirrored."""
+    from .features.crop import crop_grid, cube_features
     from .skeleton.detail import DETAIL_SIDE, PREDICT_CUBES, detail_centers, graft, mirror_index
     from .skeleton.extract import depth_first_order
     from .skeleton.naming import name_joints
@@ -98,8 +97,13 @@ def add_detail(canon: Skeleton, feats: Features, plane: SymmetryPlane | None, de
     symmetric = settings.symmetrize and plane is not None and plane.symmetric
     coarse_voxel = feats.grid.voxel_size
     twin = mirror_index(centers, plane, coarse_voxel) if symmetric else np.arange(len(centers))
+    # a cube with a mirror twin on the other side is not computed: its twin's tree, reflected,
+    # serves it (half the stage's time on hands and feet; computing both and averaging their
+    # maps, or the twin's maps on its reflected features, was no better: volskel/weights/MODEL.md)
+    mirrored = (twin != np.arange(len(centers))) & (plane.side(centers) < 0 if symmetric else False)
+    own = np.flatnonzero(~mirrored)
     with timer("detail features"):
-        cubes = cube_features(feats, centers, side, detail.grid)
+        cubes = cube_features(feats, centers[own], side, detail.grid)
     with timer("detail network"):
         jps, bps = detail.cube_maps(cubes, granularity)
     if getattr(detail, "extraction", None):
@@ -108,20 +112,14 @@ def add_detail(canon: Skeleton, feats: Features, plane: SymmetryPlane | None, de
         cube_settings = replace(settings, sigma=settings.sigma * feats.grid.size / detail.grid, symmetrize=symmetric)
     pos, par = canon.positions, canon.parents
     with timer("detail extraction"):
-        for i, cube in enumerate(cubes):
-            j = twin[i]
-            if j != i and plane.side(centers[i][None])[0] < 0:
-                continue  # its mirror image's tree serves it
-            jp, bp = jps[i], bps[i]
-            if j != i:  # the mirror cube's maps, read at the reflections of this cube's voxels
-                at = cubes[j].grid.to_voxel(plane.reflect(cube.grid.centers()))
-                jp = 0.5 * (jp + trilinear(jps[j], at).reshape(jp.shape))
-                bp = 0.5 * (bp + trilinear(bps[j], at).reshape(bp.shape))
-            sub = extract_skeleton(jp, bp, cube.mask, cube.grid, plane if symmetric and j == i else None,
+        for cube, jp, bp, i in zip(cubes, jps, bps, own):
+            paired = twin[i] != i
+            sub = extract_skeleton(jp, bp, cube.mask, cube.grid, plane if symmetric and not paired else None,
                                    cube_settings, shape_query(feats), cube.surface)
             pos, par = graft(pos, par, cube.grid, sub.positions, sub.parents, coarse_voxel)
-            if j != i:
-                pos, par = graft(pos, par, cubes[j].grid, plane.reflect(sub.positions), sub.parents, coarse_voxel)
+            if paired:  # the twin's cube, where the reflected tree goes
+                twin_grid = crop_grid(centers[twin[i]], side, detail.grid)
+                pos, par = graft(pos, par, twin_grid, plane.reflect(sub.positions), sub.parents, coarse_voxel)
     if len(pos) == len(canon) and np.array_equal(pos, canon.positions):
         return canon
     mirror = mirror_index(pos, plane, 0.5 * cubes[0].grid.voxel_size) if symmetric else None
