@@ -123,16 +123,16 @@ def serving(app):
 @contextlib.contextmanager
 def uploading(base: str, token: str, data: bytes):
     """Upload ``data`` as big.ply on a thread; the block runs while the server analyses it.
-    Yields a dict whose "upload" is the upload's seconds once the block has ended."""
-    done = {}
+    Yields a dict whose "start" is the upload's start (``time.perf_counter``) and whose "upload"
+    is its seconds once the block has ended."""
+    done = {"start": time.perf_counter()}
 
     def upload():
         import httpx
 
-        t0 = time.perf_counter()
         httpx.post(f"{base}/api/upload", files={"mesh": ("big.ply", data)}, headers={"X-Volskel-Token": token},
                    timeout=300)
-        done["upload"] = time.perf_counter() - t0
+        done["upload"] = time.perf_counter() - done["start"]
 
     worker = threading.Thread(target=upload)
     worker.start()
@@ -296,7 +296,10 @@ def test_heavy_work_does_not_block_the_page(stub_predictor, example):
             with urllib.request.urlopen(f"{base}/", timeout=30) as r:
                 assert r.status == 200
             page = time.perf_counter() - t0
-        assert done["upload"] > 2.0 and page < 0.5 * done["upload"], (page, done)
+            answered = time.perf_counter() - done["start"]
+        # the page came back while the analysis still ran (seconds of it here: 1.5 s on a fast
+        # 2-core EPYC, 3 s on a slow one), and at once
+        assert answered < done["upload"] - 0.1 and page < 0.25, (page, answered, done)
 
 
 def _gltf_upload(buffer_uri: str | None, image_uri: str | None = None, glb: bool = False) -> bytes:
@@ -444,7 +447,8 @@ def test_an_analysis_does_not_hold_up_predictions_on_other_models(stub_predictor
             with urllib.request.urlopen(url, timeout=60) as r:
                 assert json.loads(r.read())["count"] >= 2
             waited = time.perf_counter() - t0
-        assert done["upload"] > 2.0 and waited < 0.5 * done["upload"], (waited, done)
+            answered = time.perf_counter() - done["start"]
+        assert answered < done["upload"] - 0.1 and waited < 0.5 * (done["upload"] - 1.0), (waited, answered, done)
 
 
 def test_the_page_plays_the_walk_on_a_predicted_humanoid(example, tmp_path):
