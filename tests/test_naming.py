@@ -225,3 +225,26 @@ def test_a_tree_that_reaches_the_chest_through_the_head_is_put_upright():
     assert (got[1], got[2]) == ("Head_end", "Head") and got[3] in ("Chest", "UpperChest", "Spine")
     assert new_parents[1] == 2 and new_parents[2] == 3 and new_parents[3] == 0
     assert got[names.index("l_elbow")] == "LeftLowerArm"
+
+
+def test_landmarks_find_both_arms_of_a_torso_leaning_over_them():
+    """A character leaning to its left with the right hand before its belly: both hands lie left
+    of the joints' median x (the right one too, pulled there by the torso), but each lies on its
+    own side of the chest it hangs from, which names the arms."""
+    from volskel.skeleton.naming import landmark_parts
+
+    joints = {"hips": ((0, 1, 0), None), "l_hip": ((.3, .95, 0), "hips"), "l_knee": ((.3, .5, 0), "l_hip"),
+              "l_foot": ((.3, .05, 0), "l_knee"), "r_hip": ((-.3, .95, 0), "hips"), "r_knee": ((-.3, .5, 0), "r_hip"),
+              "r_foot": ((-.3, .05, 0), "r_knee"), "skirt1": ((-.3, .8, .1), "r_hip"), "skirt2": ((-.3, .7, .1), "skirt1"),
+              "skirt3": ((-.3, .6, .1), "skirt2"), "skirt4": ((-.3, .5, .1), "skirt3"), "spine": ((.15, 1.2, 0), "hips"),
+              "chest": ((.25, 1.4, 0), "spine"), "neck": ((.28, 1.55, 0), "chest"), "head": ((.3, 1.7, 0), "neck"),
+              "l_sh": ((.4, 1.45, 0), "chest"), "l_el": ((.55, 1.25, 0), "l_sh"), "l_hand": ((.7, 1.05, 0), "l_el"),
+              "r_sh": ((.18, 1.42, .05), "chest"), "r_el": ((.15, 1.2, .1), "r_sh"), "r_hand": ((.2, 1.0, .2), "r_el")}
+    names = list(joints)
+    pos = np.array([p for p, _ in joints.values()], float)
+    parents = np.array([-1 if q is None else names.index(q) for _, q in joints.values()])
+    assert pos[names.index("r_hand"), 0] > np.median(pos[:, 0])  # the median says both hands are left
+    _, parts = landmark_parts(pos, parents)
+    arms = {parts.side[first]: names[first] for first, _, _ in parts.limbs if parts.label[first] == "arm"}
+    assert arms == {"l": "l_sh", "r": "r_sh"}
+    assert parts.head == names.index("head")

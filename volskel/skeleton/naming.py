@@ -509,7 +509,8 @@ def landmark_parts(positions: np.ndarray, parents: np.ndarray) -> tuple[np.ndarr
     its :class:`BodyParts`, or None. The feet are the lowest leaf on either side of the joints'
     median x, the head the highest leaf; the hips the first joint near the midline on the way
     from where the feet's paths meet to the head (the tree is re-rooted there); the hands the
-    leaves reaching furthest from the spine (hips to head) on either side, above the hips. A leg
+    leaves reaching furthest from the spine (hips to head) on either side, above the hips (either
+side of the joints' median, or where none lies on one side, of the spine joint each leaves). A leg
     or an arm that hangs from its twin is moved to the hips or to the spine joint the arms leave
     the spine from (the chest)."""
     pos = np.asarray(positions, dtype=np.float64)
@@ -554,19 +555,26 @@ def landmark_parts(positions: np.ndarray, parents: np.ndarray) -> tuple[np.ndarr
             j = parents[j]
         return j
 
-    hands = []
-    for s in (1, -1):
+    def hand(s: int, from_spine: bool) -> int:
+        """The leaf on side ``s`` (+1 left) reaching furthest from the spine as an arm does, or -1.
+        Its side: where it lies from the joints' median, or (``from_spine``) from the spine
+        joint its arm leaves, for a torso that leans or turns and has both hands on one side."""
         best, reach = -1, ARM_REACH * extent
         for j in others:
-            if j == head or j in in_legs or (pos[j, 0] - mid) * s <= 0:
+            if j == head or j in in_legs:
                 continue
             a = attach(j)
             d = pos[j] - pos[a]
-            if pos[a, 1] < pos[hips, 1] + ARM_RISE * extent or d[1] > ARM_UP * np.linalg.norm(d):
+            if ((d[0] if from_spine else pos[j, 0] - mid) * s <= 0 or pos[a, 1] < pos[hips, 1] + ARM_RISE * extent
+                    or d[1] > ARM_UP * np.linalg.norm(d)):
                 continue
             if np.linalg.norm(d) > reach:
                 best, reach = j, float(np.linalg.norm(d))
-        hands.append(best)
+        return best
+
+    hands = [hand(1, False), hand(-1, False)]
+    if min(hands) < 0:
+        hands = [hand(1, True), hand(-1, True)]
     if min(hands) < 0:
         return None
     chest = attach(_lca(parents, *hands))
