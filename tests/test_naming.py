@@ -230,7 +230,8 @@ def test_a_tree_that_reaches_the_chest_through_the_head_is_put_upright():
 def test_landmarks_find_both_arms_of_a_torso_leaning_over_them():
     """A character leaning to its left with the right hand before its belly: both hands lie left
     of the joints' median x (the right one too, pulled there by the torso), but each lies on its
-    own side of the chest it hangs from, which names the arms."""
+    own side of the chest it hangs from, which names the arms; the hips lie between the feet,
+    not on the median (the leaning spine is)."""
     from volskel.skeleton.naming import landmark_parts
 
     joints = {"hips": ((0, 1, 0), None), "l_hip": ((.3, .95, 0), "hips"), "l_knee": ((.3, .5, 0), "l_hip"),
@@ -247,4 +248,7 @@ def test_landmarks_find_both_arms_of_a_torso_leaning_over_them():
     _, parts = landmark_parts(pos, parents)
     arms = {parts.side[first]: names[first] for first, _, _ in parts.limbs if parts.label[first] == "arm"}
     assert arms == {"l": "l_sh", "r": "r_sh"}
+    legs = {parts.side[first]: (names[first], names[attach]) for first, attach, _ in parts.limbs
+            if parts.label[first] == "leg"}
+    assert legs == {"l": ("l_hip", "hips"), "r": ("r_hip", "hips")}
     assert parts.head == names.index("head")

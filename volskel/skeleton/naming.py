@@ -507,10 +507,11 @@ def landmark_parts(positions: np.ndarray, parents: np.ndarray) -> tuple[np.ndarr
     """A humanoid found from its extremities alone, for a rig the symmetry plane cannot label (a
     character in a pose, whose tree hangs one leg from the other): (J,) parents made humanoid and
     its :class:`BodyParts`, or None. The feet are the lowest leaf on either side of the joints'
-    median x, the head the highest leaf; the hips the first joint near the midline on the way
-    from where the feet's paths meet to the head (the tree is re-rooted there); the hands the
-    leaves reaching furthest from the spine (hips to head) on either side, above the hips (either
-side of the joints' median, or where none lies on one side, of the spine joint each leaves). A leg
+    median x, the head the highest leaf; the hips the first joint near the midline (the joints'
+    median x, or midway between the feet, for a torso that leans) on the way from where the
+    feet's paths meet to the head (the tree is re-rooted there); the hands the leaves reaching
+    furthest from the spine (hips to head) on either side, above the hips (either side of the
+    joints' median, or where none lies on one side, of the spine joint each leaves). A leg
     or an arm that hangs from its twin is moved to the hips or to the spine joint the arms leave
     the spine from (the chest)."""
     pos = np.asarray(positions, dtype=np.float64)
@@ -527,7 +528,10 @@ side of the joints' median, or where none lies on one side, of the spine joint e
     if min(feet) < 0 or not others:
         return None
     head = max(others, key=lambda j: pos[j, 1])
-    central = [j for j in _path(parents, _lca(parents, *feet), head) if abs(pos[j, 0] - mid) <= LOOSE_PLANE * extent]
+    # the hips lie between the feet, whichever way the torso leans
+    between = 0.5 * (pos[feet[0], 0] + pos[feet[1], 0])
+    central = [j for j in _path(parents, _lca(parents, *feet), head)
+               if min(abs(pos[j, 0] - mid), abs(pos[j, 0] - between)) <= LOOSE_PLANE * extent]
     if not central:
         return None
     hips = central[0]
