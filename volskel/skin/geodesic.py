@@ -193,7 +193,7 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
 
 
 def outside_first(vertices: np.ndarray, w: np.ndarray, seeds_of: list, grid, winding, probe: float, floor: float,
-                  k: int = 4, share: float = 0.03) -> np.ndarray:
+                  k: int = 4, share: float = 0.1) -> np.ndarray:
     """(V,J) factors on (V,J) weights: for each vertex's ``k`` strongest joints with more than
     ``share`` of its weight (where it has two or more: one alone is all the weight anyway), the
     winding number ``probe`` voxels (at most half the way) from the vertex towards the joint's
