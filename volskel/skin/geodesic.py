@@ -197,13 +197,14 @@ def outside_first(vertices: np.ndarray, w: np.ndarray, seeds_of: list, grid, win
     """(V,J) factors on (V,J) weights: for each vertex's ``k`` strongest joints with more than
     ``share`` of its weight (where it has two or more: one alone is all the weight anyway), the
     winding number ``probe`` voxels (at most half the way) from the vertex towards the joint's
-    nearest seed voxel says whether the bone lies behind the surface (inside: factor 1) or in front of it (outside:
-    down to ``floor``, linearly between winding 0.5 and 0.1). Where voxels join parts that touch
-    (an arm hanging against the flank), the interior distance cannot tell them apart; the mesh
-    can, one step off its surface. Only a vertex with at least one joint behind it is changed, so
-    inside-out pieces and open sheets (whose winding is ~0.5 or wrong) keep their weights; the
-    test is local, so shells layered over the body do not hide its bones (as a ray from the
-    bone would: tried, docs/evaluation.md)."""
+    nearest seed voxel says whether the bone lies behind the surface (inside: factor 1) or in
+    front of it (outside: down to ``floor``, linearly between winding 0.5 and 0.1). Where voxels
+    join parts that touch (an arm hanging against the flank), the interior distance cannot tell
+    them apart; the mesh can, one step off its surface. Only a vertex with at least one joint
+    behind it is changed, so inside-out pieces and open sheets (whose winding is ~0.5 or wrong)
+    keep their weights; the test is local, so shells layered over the body do not hide its bones
+    (as a ray from the bone would: tried, docs/evaluation.md). The vertex normals' side of the
+    bone instead of the winding number: worse on 0 A.D. (stretch 0.18 → 0.27%)."""
     from scipy.spatial import cKDTree
 
     V, J = w.shape
