@@ -226,3 +226,13 @@ def test_a_bone_in_front_of_the_surface_loses_its_weight():
     f = outside_first(pts, w, seeds, grid, WindingNumber(V, F), probe=0.5, floor=0.3)
     assert f[0, 0] == 1.0 and f[0, 1] == pytest.approx(0.3)  # B's bone is across the gap
     np.testing.assert_allclose(f[1], 1.0)  # both bones behind A's far face (B's through A)
+
+
+def test_a_mesh_without_area_is_refused_not_crashed_on():
+    from volskel.errors import InputError
+
+    # three collinear vertices: no face of non-zero area (libigl's winding tree segfaults on none)
+    V = np.array([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]])
+    skel = Skeleton(["a", "b"], [[0, 0, 0], [1, 0, 0]], [-1, 0])
+    with pytest.raises(InputError, match="no faces of non-zero area"):
+        geodesic_weights(V, np.array([[0, 1, 2]]), skel)

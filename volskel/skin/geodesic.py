@@ -117,6 +117,8 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
     skel = skel.with_positions((skel.positions - lo) / size)
     area = np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
     f_ok = f[area > 0]
+    if not len(f_ok):  # no surface to bind to (and libigl's winding tree crashes on none)
+        raise InputError("the mesh has no faces of non-zero area to skin")
     pts = np.concatenate([v, skel.positions])
     grid = grid_for_bounds(np.stack([pts.min(0), pts.max(0)]), s.grid, margin=3)
     if winding is None:  # one tree for the solid voxels and the probes
