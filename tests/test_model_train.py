@@ -2,6 +2,7 @@
 
 import json
 import os
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -268,10 +269,14 @@ def test_onnx_matches_torch(tiny_shards, tmp_path):
 def test_two_process_gloo_training(tiny_shards):
     cfg = write_config(tiny_shards, steps=2, batch_size=1)
     env = os.environ | {"OMP_NUM_THREADS": "1"}
-    r = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_port", "29517",
+    with socket.socket() as s:  # a free port: a fixed one may be taken (EADDRINUSE fails the run)
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    r = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_port", str(port),
                         "-m", "volskel", "train", str(cfg), "--out", str(tiny_shards / "ddp"), "--device", "cpu"],
                        capture_output=True, text=True, env=env, timeout=300)
-    assert r.returncode == 0, r.stderr[-2000:]
+    errors = [line for line in r.stderr.splitlines() if "volskel: error" in line or "Error:" in line]
+    assert r.returncode == 0, "\n".join(errors[:10]) + "\n" + r.stderr[-1500:]
     assert "done at step 2" in r.stdout
     assert (tiny_shards / "ddp" / "checkpoint.pt").is_file()
 
