@@ -20,6 +20,7 @@ COLUMNS = ("skin_prec", "skin_rec", "skin_l1", "deform_mean", "deform_max", "str
            "influences", "top_weight", "unweighted")
 PERCENT = {"skin_prec", "skin_rec", "deform_mean", "deform_max", "stretch", "bleed", "torso_arm", "unweighted"}
 SPREAD = ("skin_prec", "skin_l1", "deform_mean")
+assert set(COLUMNS) <= set(SKIN_COLUMNS), "a column the skinning evaluation does not score"
 
 
 def cell(metric: str, x) -> str:
@@ -61,7 +62,6 @@ def main():
                   + " | ".join(spread(s["per_model"], c) for c in SPREAD) + " |", flush=True)
         for note in r["notes"]:
             print(f"*{note}*")
-    assert set(COLUMNS) <= set(SKIN_COLUMNS)
     if args.json:
         with open(args.json, "w") as f:
             json.dump(out, f, indent=1)

@@ -147,11 +147,10 @@ def graft(positions: np.ndarray, parents: np.ndarray, grid: Grid, cube_positions
     # the cube's tree on the joints kept, each joint hung from its nearest kept ancestor
     kept = np.flatnonzero(keep_cube)
     up = kept_ancestors(cube_parents, keep_cube)
-    # pieces: kept joints grouped by their top
+    # pieces: kept joints grouped by their top (climbed all at once, a level a step)
     top = kept.copy()
-    for i, j in enumerate(kept):
-        while up[top[i]] >= 0:
-            top[i] = up[top[i]]
+    while (up[top] >= 0).any():
+        top = np.where(up[top] >= 0, up[top], top)
     new_index = {int(j): len(stay) + i for i, j in enumerate(kept)}
     old_index = np.full(len(positions), -1)
     old_index[stay] = np.arange(len(stay))
