@@ -16,7 +16,12 @@ joint the distance to the artist's joint of that role in % of the character's he
 90th percentile, count), over every named pair. The goal's figures are over the anatomical
 joints; the spine's intermediate joints (Spine, Chest, UpperChest) are printed apart: where a rig
 puts them is its level of detail, not anatomy (0 A.D.'s artists put ``chest`` at mid-torso, a
-long bone below the clavicles; volskel's UpperChest carries the clavicles).
+long bone below the clavicles; volskel's UpperChest carries the clavicles). The fingers, where
+both rigs name them (with ``--detail``, on artists' rigs with five fingers: the humans'
+``game_engine``, ``mixamo`` and ``default`` levels), are printed apart too, per finger joint
+with both sides together:
+
+    python bench/profile_joints.py --dataset data/humans --split val_mixamo --detail volskel/weights/detail.onnx
 """
 
 from __future__ import annotations
@@ -36,7 +41,7 @@ from volskel.io.mesh import load_mesh  # noqa: E402
 from volskel.io.rignet import read_rignet  # noqa: E402
 from volskel.paths import resolve  # noqa: E402
 from volskel.skeleton.aliases import names_a_humanoid, profile_joints  # noqa: E402
-from volskel.skeleton.naming import HUMANOID_BONES  # noqa: E402
+from volskel.skeleton.naming import FINGERS, HUMANOID_BONES, HUMANOID_FINGERS, PHALANGES  # noqa: E402
 
 SPINE = ("Spine", "Chest", "UpperChest")
 
@@ -61,11 +66,13 @@ def main() -> None:
     ap.add_argument("--split", action="append", required=True, help="its split (train, val, test)")
     ap.add_argument("--json", help="write every character's distances here")
     ap.add_argument("--posed", help="comma-separated frames of the walk to pose each character in")
+    ap.add_argument("--detail", help="a detail-stage model (.onnx) added to the coarse tree")
     args = ap.parse_args()
     from volskel.model.runtime import Predictor
     from volskel.pipeline import predict_skeleton
 
     predictor = Predictor(None)
+    detail = Predictor(args.detail) if args.detail else None
     frames = [int(f) for f in args.posed.split(",")] if args.posed else []
     if frames:
         from volskel.io.mesh import TriangleMesh
@@ -87,7 +94,7 @@ def main() -> None:
                 v, posed = pose(mesh.vertices, ref, clip.local_rotations[f], clip.root_translation[f])
                 cases.append((f"walk {f}", TriangleMesh(v, mesh.faces), posed))
         for state, m, r in cases:
-            pred = predict_skeleton(m, predictor).skeleton
+            pred = predict_skeleton(m, predictor, detail=detail).skeleton
             named = "LeftUpperArm" in pred.names
             dist = profile_distances(pred, r, height) if named else {}
             rows.append({"set": f"{folder.name}/{split}" + ("" if state == "rest" else " posed"), "name": name,
@@ -102,7 +109,7 @@ def main() -> None:
     for s in sets + ["all"]:
         mine = [r for r in rows if s in ("all", r["set"])]
         print(f"\n{s}: {sum(r['profile'] for r in mine)}/{len(mine)} humanoids get the profile")
-        all_d = [d for r in mine for k, d in r["distances"].items() if k not in SPINE]
+        all_d = [d for r in mine for k, d in r["distances"].items() if k in HUMANOID_BONES and k not in SPINE]
         if not all_d:
             continue
         print(f"  anatomical joints: median {100 * np.median(all_d):.1f}%, 90th {100 * np.percentile(all_d, 90):.1f}% "
@@ -112,6 +119,15 @@ def main() -> None:
             d = [r["distances"][role] for r in mine if role in r["distances"]]
             if d:
                 print(f"  | {role} | {100 * np.median(d):.1f} | {100 * np.percentile(d, 90):.1f} | {len(d)} |")
+        fingers = [(f, p) for f in FINGERS for p in PHALANGES[f]]
+        per = {f"{f}{p}": [r["distances"][f"{side}{f}{p}"] for r in mine for side in ("Left", "Right")
+                           if f"{side}{f}{p}" in r["distances"]] for f, p in fingers}
+        named = sum(any(k in HUMANOID_FINGERS for k in r["distances"]) for r in mine)
+        if any(per.values()):
+            print(f"  fingers ({named}/{len(mine)} characters with named fingers on both rigs):")
+            for joint, d in per.items():
+                if d:
+                    print(f"  | {joint} | {100 * np.median(d):.1f} | {100 * np.percentile(d, 90):.1f} | {len(d)} |")
 
 
 if __name__ == "__main__":

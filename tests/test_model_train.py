@@ -27,7 +27,7 @@ def tiny_shards(tmp_path_factory):
     return root
 
 
-def write_config(root: Path, steps=6, modules=2, **train):
+def write_config(root: Path, steps=6, modules=2, model=None, **train):
     opts = {"lr": 0.003, "batch_size": 1, "steps": steps, "warmup_steps": 1, "val_every": 3,
             "checkpoint_minutes": 1000} | train
     cfg = root / "tiny.toml"
@@ -39,8 +39,7 @@ val = ["{root / 'shards'}"]
 [model]
 grid = 16
 modules = {modules}
-[train]
-""" + "\n".join(f"{k} = {json.dumps(v)}" for k, v in opts.items()) + "\n")
+""" + "".join(f"{k} = {json.dumps(v)}\n" for k, v in (model or {}).items()) + "[train]\n" + "\n".join(f"{k} = {json.dumps(v)}" for k, v in opts.items()) + "\n")
     return cfg
 
 
@@ -150,6 +149,15 @@ def test_init_starts_from_other_weights_not_their_optimizer(tiny_shards):
     assert set(mine) < set(two.state_dict()) and any(k.startswith("hourglasses.1.") for k in two.state_dict())
     assert all(torch.equal(v, two.state_dict()[k]) for k, v in mine.items())
     assert load_config(str(write_config(tiny_shards, init="shipped"))).init.endswith("weights/model.pt")
+    # the shipped detail stage (an .onnx alone) starts a run: its weights, at this run's grid
+    detail = load_config(str(write_config(tiny_shards, init="shipped-detail",
+                                          model={"norm": "none", "granularity_encoding": "log"})))
+    assert detail.init.endswith("weights/detail.onnx")
+    detail.out = str(tiny_shards / "init-detail")
+    from volskel.model.checkpoint import load_state
+
+    shipped = load_state(detail.init)["model"]
+    assert all(torch.equal(v, shipped[k]) for k, v in Trainer(detail, quiet=True).model.state_dict().items())
     missing = load_config(str(write_config(tiny_shards, modules=1, init="runs/no-such-run/checkpoint.pt")))
     missing.out = str(tiny_shards / "init3")
     with pytest.raises(InputError, match="no such model to start from: runs/no-such-run"):
@@ -217,6 +225,29 @@ def test_resume_reproduces_the_next_step(tiny_shards):
     rest = Trainer(cfg, resume=True, quiet=True).train()
     assert len(first) == 3 and len(rest) == 2
     np.testing.assert_allclose(first + rest, full, rtol=1e-6)
+
+
+def test_onnx_gives_its_weights_back(tmp_path):
+    """A run can start from a shipped .onnx that has no .pt (the detail stage): a norm-free net's
+    graph initializers are its state dict; a normed one's are folded, and that is refused."""
+    from volskel.model.checkpoint import load_model, load_state
+    from volskel.model.export import export_onnx
+
+    torch.manual_seed(4)
+    net = SkeletonNet(NetConfig(grid=16, modules=2, norm="none")).eval()
+    with torch.no_grad():  # as trained weights are: no two tensors equal (fresh zero inits would merge)
+        for p in net.parameters():
+            p.normal_(0, 0.1)
+    export_onnx(net, tmp_path / "m.onnx")
+    back = load_state(tmp_path / "m.onnx")
+    assert back["net"] == net.cfg.to_dict() and back["model"].keys() == net.state_dict().keys()
+    assert all(torch.equal(back["model"][k], v) for k, v in net.state_dict().items())
+    x, g = torch.rand(1, 5, 16, 16, 16), torch.tensor([0.03])
+    with torch.no_grad():
+        assert torch.equal(load_model(tmp_path / "m.onnx")(x, g)[-1][0], net(x, g)[-1][0])
+    export_onnx(SkeletonNet(NetConfig(grid=16, modules=1, norm="group")).eval(), tmp_path / "g.onnx")
+    with pytest.raises(ValueError, match="PyTorch checkpoint"):
+        load_state(tmp_path / "g.onnx")
 
 
 def test_onnx_matches_torch(tiny_shards, tmp_path):

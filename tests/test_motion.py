@@ -75,10 +75,25 @@ def test_walk_survives_a_bvh_round_trip(motion):
     ("LeftToeBase", "LeftToes"), ("HeadTop_End", "Head_end"), ("LHipJoint", None), ("LowerBack", "Spine"),
     ("lShldr", "LeftUpperArm"), ("rThigh", "RightUpperLeg"), ("lCollar", "LeftShoulder"), ("bip01_l_calf", "LeftLowerLeg"),
     ("Bip01 R UpperArm", "RightUpperArm"), ("bip01_pelvis", "Hips"), ("bip01", None), ("thigh.R", "RightUpperLeg"),
-    ("upper_arm.L", "LeftUpperArm"), ("forearm_L", "LeftLowerArm"), ("LeftHandIndex1", None), ("LeftKnee", "LeftLowerLeg"),
+    ("upper_arm.L", "LeftUpperArm"), ("forearm_L", "LeftLowerArm"), ("LeftHandIndex1", "LeftIndexProximal"), ("LeftKnee", "LeftLowerLeg"),
     ("LeftHip", "LeftUpperLeg"), ("hip", "Hips"), ("LeftElbow", "LeftLowerArm"), ("RightWrist", "RightHand"),
     ("Chest", "Chest"), ("l_arm_2", None), ("finger_L", None)])
 def test_names_are_read_as_the_profile(name, role):
+    assert profile_role(name) == role
+
+
+@pytest.mark.parametrize("name,role", [
+    ("mixamorig:LeftHandThumb1", "LeftThumbMetacarpal"), ("mixamorig:RightHandPinky3", "RightLittleDistal"),
+    ("LeftHandIndex4", "LeftIndex_end"), ("index_01_l", "LeftIndexProximal"), ("thumb_03_r", "RightThumbDistal"),
+    ("finger1-1.L", "LeftThumbMetacarpal"), ("finger2-3.R", "RightIndexDistal"), ("finger5-1.L", "LeftLittleProximal"),
+    ("bip01_l_finger0", "LeftThumbMetacarpal"), ("Bip01 R Finger12", "RightIndexDistal"),
+    ("Bip01 R Finger1Nub", "RightIndex_end"), ("f_pinky.03.R", "RightLittleDistal"), ("Thumb.L", "LeftThumbMetacarpal"),
+    ("Thumb.L.001", "LeftThumbProximal"), ("Thumb.R.002_end", "RightThumb_end"), ("Left Thumb Proximal", "LeftThumbProximal"),
+    ("DEF-THUMB02.R", "RightThumbProximal"), ("LeftMiddleIntermediate", "LeftMiddleIntermediate"),
+    # schemes that do not say which finger: CMU's, 0 A.D.'s mitten, STK's
+    ("LThumb", None), ("LeftHandFinger1", None), ("fingertip_R", None), ("Fingers.L", None), ("Digit_L", None),
+    ("tail_middle", None), ("upper_arm.L.001", None), ("Hand.L_end", "LeftHand_end")])
+def test_finger_names_of_every_scheme(name, role):
     assert profile_role(name) == role
 
 
@@ -107,6 +122,31 @@ def test_the_walker_retargeted_onto_itself_walks_exactly_as_the_source(motion):
     a = retarget(skel, motion)
     # to 0.05 cm: planting the feet also holds the last stance frame, where the source lifts off
     np.testing.assert_allclose(_posed(skel, a), motion.joint_positions(), atol=0.05)
+
+
+def test_a_mixamo_finger_curl_bends_the_rigs_named_fingers():
+    """A source with Mixamo's fingers curling the left index (its three joints 0 → 45° each about
+    the front axis) plays on a rig whose fingers carry the profile's names: the same curl."""
+    from volskel.io.bvh import animation_bvh
+    from volskel.rig import Animation
+
+    body, _ = walker()
+    hand = body.names.index("LeftHand")
+    fingers = [("Index1", "IndexProximal"), ("Index2", "IndexIntermediate"), ("Index3", "IndexDistal")]
+    names = list(body.names) + [f"LeftHand{m}" for m, _ in fingers]
+    tips = body.positions[hand] + np.outer([5.0, 9.0, 12.0], [1.0, 0, 0])
+    parents = np.r_[body.parents, hand, len(body), len(body) + 1]
+    source = Skeleton(names, np.r_[body.positions, tips], parents)
+    F, J = 10, len(source)
+    local = np.tile(np.eye(3), (F, J, 1, 1))
+    curl = Rotation.from_euler("z", np.linspace(0, -45, F)[:, None], degrees=True).as_matrix()
+    local[:, J - 3:] = curl[:, None]
+    clip = animation_bvh(source, Animation(local, np.zeros((F, 3)), 1 / 30))
+    target = Skeleton(list(body.names) + [f"Left{p}" for _, p in fingers], source.positions, parents)
+    played = _posed(target, retarget(target, clip))
+    np.testing.assert_allclose(played, clip.joint_positions(), atol=1e-6)
+    # the tip went down and in as the curl does (before: the fingers kept their rest pose)
+    assert played[-1, -1, 1] < tips[-1, 1] - 4.0 and played[-1, -1, 0] < tips[-1, 0] - 2.0
 
 
 def test_another_frame_units_and_names_change_nothing(motion):

@@ -10,10 +10,11 @@ bones (:data:`LIMB_BONES`: upper arm, forearm, thigh, shin) first get a fixed ro
 the target's rest bone onto the source's (the T- vs A-pose difference, bone by bone), then, in
 every frame, the smallest turn that makes the bone point exactly where the source's points: the
 angle at an elbow or a knee is the source's. The joints below them (hand, foot, toes) inherit
-that rest-pose rotation. The torso, neck and head take no such rotation: their short bones'
-directions say little (a predicted hips-to-spine bone may lean, an end marker may point back),
-and both torsos stand upright in their own axes by construction. Unmapped target joints
-(fingers, a tail, a generic joint inside a limb) keep their rest pose relative to their parent.
+that rest-pose rotation, and so do fingers both sides name (mapped like the hand). The torso,
+neck and head take no such rotation: their short bones' directions say little (a predicted
+hips-to-spine bone may lean, an end marker may point back), and both torsos stand upright in their
+own axes by construction. Unmapped target joints (unnamed fingers, a tail, a generic joint inside a
+limb) keep their rest pose relative to their parent.
 The root moves as the source's hips do, scaled by the ratio of leg lengths, and then, while a
 source foot is in stance, along the ground by as much as keeps the target's foot where it was
 (proportions differ: a longer thigh would otherwise slide the foot). Retargeting needs

@@ -13,9 +13,11 @@ from __future__ import annotations
 
 import re
 
-from .naming import HUMANOID_BONES, HUMANOID_ENDS
+from .naming import FINGERS, HUMANOID_BONES, HUMANOID_ENDS, HUMANOID_FINGERS, PHALANGES
 
 PROFILE = HUMANOID_BONES + HUMANOID_ENDS
+#: every name :func:`profile_role` may answer: the body, its end markers and the fingers
+ROLES = PROFILE + HUMANOID_FINGERS
 
 #: part word (lower case, no separators) → profile joint without its side; sided parts get
 #: ``Left``/``Right`` in front. A part not listed means no profile joint (a finger, a twist bone).
@@ -53,11 +55,15 @@ _PREFIX = re.compile(r"^(?:.*[:|])?(?:mixamorig\d*[_:]?|bip0*1[_ ]?|biped[_ ]?|d
 _SIDE_WORDS = (("left", "Left"), ("right", "Right"))
 
 
+def _words(name: str) -> list[str]:
+    """The lower-case words of a joint name past its prefix, split at separators and camel case."""
+    core = _PREFIX.sub("", name, count=1)
+    return [w.lower() for w in re.split(r"[\s_.\-]+|(?<=[a-z0-9])(?=[A-Z])", core) if w]
+
+
 def _side_and_part(name: str) -> tuple[str, str]:
     """("Left"/"Right"/"", the part word in lower case without separators) of a joint name."""
-    core = _PREFIX.sub("", name, count=1)
-    words = [w for w in re.split(r"[\s_.\-]+|(?<=[a-z0-9])(?=[A-Z])", core) if w]
-    low = [w.lower() for w in words]
+    low = _words(name)
     side = ""
     for word, said in _SIDE_WORDS:
         if word in low:
@@ -72,19 +78,63 @@ def _side_and_part(name: str) -> tuple[str, str]:
             side, low = ("Left" if low[0] == "l" else "Right"), low[1:]
         elif low[-1] in ("l", "r") and len(low) > 1:  # thigh.L, forearm_r
             side, low = ("Left" if low[-1] == "l" else "Right"), low[:-1]
+        else:  # Blender's duplicates and tips: Thumb.L.001, Thumb.R.002_end
+            at = next((k for k in range(len(low) - 1, 0, -1) if low[k] in ("l", "r")), None)
+            if at is not None and all(re.fullmatch(r"\d{3}|end", w) for w in low[at + 1:]):
+                side, low = ("Left" if low[at] == "l" else "Right"), low[:at] + low[at + 1:]
     return side, "".join(low)
 
 
+_FINGER_WORDS = {"thumb": "Thumb", "index": "Index", "middle": "Middle", "ring": "Ring", "pinky": "Little",
+                 "little": "Little"}
+#: a finger joint as the schemes number them, matched on the words joined by "_" (side words
+#: still in): MakeHuman's ``finger2-1.L`` (finger 1 the thumb); 3ds Max biped's ``Finger1``,
+#: ``Finger12``, ``Finger1Nub`` (finger 0 the thumb; the second digit counts from 0);
+#: Mixamo's ``LeftHandIndex1`` … ``4`` (4: the tip), Unreal's ``index_01_l``, Rigify's
+#: ``f_index.01.L``, Blender's duplicates ``Index.L``, ``Index.L.001`` (three digits count from
+#: 0 after the unnumbered first); Unity's ``Left Index Proximal``
+_MAKEHUMAN = re.compile(r"(?:^|_)finger([1-5])_([1-3])(?:_|$)")
+_BIPED = re.compile(r"(?:^|_)finger([0-4])(\d?)(_?nub)?(?:_|$)")
+_NUMBERED = re.compile(r"(?:^|_)(?:hand_?)?(thumb|index|middle|ring|pinky|little)(?:_[lr])?(?:_?(\d{1,3}))?"
+                       r"(?:_[lr])?(_end|_nub|_tip)?(?:_|$)")
+_WORDED = re.compile(r"(?:^|_)(thumb|index|middle|ring|pinky|little)_(metacarpal|proximal|intermediate|distal)(?:_|$)")
+
+
+def _finger_role(name: str, side: str) -> str | None:
+    """The profile finger joint (:data:`~volskel.skeleton.naming.HUMANOID_FINGERS`) ``name``
+    means on ``side``, or None (a finger of a scheme that does not say which one: CMU's
+    ``LThumb``, 0 A.D.'s mitten ``finger_L``)."""
+    joined = "_".join(_words(name))
+    if "hand_finger" in joined:  # CMU's LeftHandFinger1: one chain for four fingers
+        return None
+    if m := _MAKEHUMAN.search(joined):
+        finger, n, end = FINGERS[int(m[1]) - 1], int(m[2]), False
+    elif m := _BIPED.search(joined):
+        finger, n, end = FINGERS[int(m[1])], int(m[2] or 0) + 1, bool(m[3])
+    elif m := _WORDED.search(joined):
+        finger = _FINGER_WORDS[m[1]]
+        phalanx = m[2].capitalize()
+        return f"{side}{finger}{phalanx}" if phalanx in PHALANGES[finger] else None
+    elif m := _NUMBERED.search(joined):
+        finger, digits, end = _FINGER_WORDS[m[1]], m[2], bool(m[3])
+        n = 1 if digits is None else int(digits) + 1 if len(digits) == 3 else int(digits)
+    else:
+        return None
+    if end or n == 4:
+        return f"{side}{finger}_end"
+    return f"{side}{finger}{PHALANGES[finger][n - 1]}" if 1 <= n <= 3 else None
+
+
 def profile_role(name: str) -> str | None:
-    """The profile joint (:data:`PROFILE`) ``name`` means, or None: ``mixamorig:LeftForeArm`` →
+    """The profile joint (:data:`ROLES`) ``name`` means, or None: ``mixamorig:LeftForeArm`` →
     ``LeftLowerArm``, ``bip01_l_calf`` → ``LeftLowerLeg``, ``thigh.R`` → ``RightUpperLeg``,
-    ``HeadTop_End`` → ``Head_end``, ``LeftHandIndex1`` → None."""
-    if name in PROFILE:
+    ``HeadTop_End`` → ``Head_end``, ``LeftHandIndex1`` → ``LeftIndexProximal``."""
+    if name in ROLES:
         return name
     side, part = _side_and_part(name)
     if side:
         role = _SIDED.get(part)
-        return side + role if role else None
+        return side + role if role else _finger_role(name, side)
     return _CENTRE.get(part)
 
 
@@ -113,7 +163,7 @@ def profile_joints(names: list[str], parents=None) -> dict[str, int]:
     from the hips up and given Spine, Chest, UpperChest in turn. (MakeHuman's ``upperarm01`` and
     ``upperleg01`` are the long bones, ``...02`` their twist halves.)"""
     exact = any(n in PROFILE_ONLY for n in names)
-    roles = [(n if n in PROFILE else None) if exact else profile_role(n) for n in names]
+    roles = [(n if n in ROLES else None) if exact else profile_role(n) for n in names]
     found: dict[str, int] = {}
     for i, (n, role) in enumerate(zip(names, roles)):
         if role is None:

@@ -39,7 +39,7 @@ class TrainConfig:
     amp: str = "auto"       # auto: bf16 on a CPU with AMX-BF16 or AVX512-BF16 (fp32 without), fp16/bf16 AMP on CUDA; "bf16"; "off": fp32
     compile: bool = False
     channels_last: bool = True
-    init: str | None = None  # weights to start from (a best.pt, a checkpoint, "shipped": the packaged model)
+    init: str | None = None  # weights to start from (a best.pt, a checkpoint, an exported .onnx; "shipped": the packaged model, "shipped-detail": its detail stage)
 
 
 def load_config(path_or_name: str) -> TrainConfig:
@@ -76,10 +76,11 @@ def load_config(path_or_name: str) -> TrainConfig:
 
 
 def init_path(init: str) -> str:
-    """The file of a config's ``init``: "shipped" is the packaged model, any other path resolves like
-    every path volskel takes (runs/... under $VOLSKEL_HOME)."""
+    """The file of a config's ``init``: "shipped" is the packaged model, "shipped-detail" its detail
+    stage, any other path resolves like every path volskel takes (runs/... under $VOLSKEL_HOME)."""
     from ..paths import resolve
 
-    if init == "shipped":
-        return str(Path(__file__).resolve().parents[1] / "weights" / "model.pt")
+    shipped = {"shipped": "model.pt", "shipped-detail": "detail.onnx"}
+    if init in shipped:
+        return str(Path(__file__).resolve().parents[1] / "weights" / shipped[init])
     return str(resolve(init))

@@ -24,7 +24,7 @@ from torch.nn.parallel import DistributedDataParallel
 from torch.utils.data import DataLoader, DistributedSampler
 
 from ..errors import InputError
-from ..model.checkpoint import save_checkpoint
+from ..model.checkpoint import load_state, save_checkpoint
 from ..model.hourglass import NetConfig, SkeletonNet, masked_bce, parameter_count
 from ..paths import HOME_VARIABLE
 from ..util import progress
@@ -133,7 +133,7 @@ class Trainer:
         if not Path(path).is_file():
             raise InputError(f"no such model to start from: {path} ([train] init; data/ and runs/ paths "
                              f"are under ${HOME_VARIABLE} when it is set)")
-        state = torch.load(path, map_location=self.device, weights_only=False)
+        state = load_state(path, self.device)
         net = state.get("net")
         theirs = NetConfig(**net).to_dict() if isinstance(net, dict) else None
         ours = self.net_cfg.to_dict()
