@@ -231,7 +231,7 @@ def test_repose_is_rigid_grounded_deterministic_and_shared_by_levels(humans_set)
     assert cos > 0.999
 
 
-def test_pose_dataset_splits_rejections_and_resume(humans_set, monkeypatch, tmp_path):
+def test_pose_dataset_splits_rejections_and_resume(humans_set, fake_models, monkeypatch, tmp_path):
     import shutil
 
     from volskel.data import posing
@@ -256,6 +256,12 @@ def test_pose_dataset_splits_rejections_and_resume(humans_set, monkeypatch, tmp_
     assert report["test"] == {"models": 2, "posed": 0, "rejected": 2, "no_weights": 0, "rejection_rate": 1.0,
                               "mean_tries": None}
     assert "test_posed" not in json.loads((out / "split.json").read_text())
+    # a rebuild after posing (more bodies) keeps the posed splits and the rest-pose ones rest
+    # (before: the copies, in the meta with their origin's split, joined val and val_cmu_mb)
+    build.build_humans(out, count=1, start=1, seed=5, levels=("cmu_mb", "game_engine"), models=fake_models)
+    again = json.loads((out / "split.json").read_text())
+    assert again["val"] == split["val"] and again["val_cmu_mb"] == split["val_cmu_mb"] == ["human_5_00001_cmu_mb"]
+    assert again["val_posed"] == split["val_posed"] and again["val_cmu_mb_posed"] == split["val_cmu_mb_posed"]
 
 
 def test_limb_chains_of_a_quadruped():

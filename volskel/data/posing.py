@@ -359,17 +359,26 @@ def pose_dataset(root: Path, splits: list[str] | None = None, copies: int = 1, s
         report[split] = {"models": len(ids), "posed": len(done), "rejected": len(rejected), "no_weights": len(unweighted),
                          "rejection_rate": round(len(rejected) / max((len(ids) - len(unweighted)) * copies, 1), 4),
                          "mean_tries": round(float(np.mean(tries)), 2) if tries else None}
+    write_text_atomic(meta_file, json.dumps(doc, indent=0))
+    write_text_atomic(root / "split.json", json.dumps(with_posed_splits(split_doc, models), indent=0))
+    return report
+
+
+def with_posed_splits(split_doc: dict[str, list[str]], models: dict[str, dict]) -> dict[str, list[str]]:
+    """``split_doc`` with, for each split whose models have posed copies (``models``' meta
+    entries with ``posed_from``), a ``<split>_posed`` split of them, in place of any it had; the
+    copies themselves are taken out of the rest-pose splits (a dataset rebuilt after posing reads
+    them from its meta like any model)."""
     posed_of = {}
     for pid, m in models.items():
         if "posed_from" in m:
             posed_of.setdefault(m["posed_from"], []).append(pid)
-    for name, ids in list(split_doc.items()):
+    out = {}
+    for name, ids in split_doc.items():
         if name.endswith("_posed"):
             continue
-        split_doc.pop(f"{name}_posed", None)
-        copies_of = sorted(p for i in ids for p in posed_of.get(i, []))
+        out[name] = [i for i in ids if "posed_from" not in models.get(i, {})]
+        copies_of = sorted(p for i in out[name] for p in posed_of.get(i, []))
         if copies_of:
-            split_doc[f"{name}_posed"] = copies_of
-    write_text_atomic(meta_file, json.dumps(doc, indent=0))
-    write_text_atomic(root / "split.json", json.dumps(split_doc, indent=0))
-    return report
+            out[f"{name}_posed"] = copies_of
+    return out

@@ -24,6 +24,7 @@ import numpy as np
 from ...io.mesh import format_obj
 from ...io.rignet import format_rignet
 from ...util import progress, write_text_atomic
+from ..posing import with_posed_splits
 from .bodies import LEVELS, load_models, make_body, sample_phenotype
 from .outfits import dress
 
@@ -167,6 +168,8 @@ def build_humans(out: Path, count: int, seed: int = 0, start: int = 0, workers: 
     for s in ("val", "test"):  # one split per level, so that every figure can be read per level
         for level in levels:
             split[f"{s}_{level}"] = sorted(m for m in split[s] if models[m]["level"] == level)
+    # posed copies (volskel data pose) keep their own splits, out of the rest-pose ones
+    split = with_posed_splits(split, models)
     write_text_atomic(out / "split.json", json.dumps(split, indent=0))
     per_level = {}
     for m in models.values():
