@@ -21,7 +21,8 @@ both rigs name them (with ``--detail``, on artists' rigs with five fingers: the 
 ``game_engine``, ``mixamo`` and ``default`` levels), are printed apart too, per finger joint
 with both sides together:
 
-    python bench/profile_joints.py --dataset data/humans --split val_mixamo --detail volskel/weights/detail.onnx
+    python bench/profile_joints.py --dataset data/humans --split val_mixamo --detail volskel/weights/detail.onnx \
+        --granularity reference
 """
 
 from __future__ import annotations
@@ -67,9 +68,13 @@ def main() -> None:
     ap.add_argument("--json", help="write every character's distances here")
     ap.add_argument("--posed", help="comma-separated frames of the walk to pose each character in")
     ap.add_argument("--detail", help="a detail-stage model (.onnx) added to the coarse tree")
+    ap.add_argument("--granularity", choices=("default", "reference"), default="default",
+                    help="reference: each character at its artist's rig's own granularity (the level of its fingers)")
     args = ap.parse_args()
+    from volskel.data.targets import rig_granularity
+    from volskel.defaults import DEFAULT_GRANULARITY
     from volskel.model.runtime import Predictor
-    from volskel.pipeline import predict_skeleton
+    from volskel.pipeline import analyse, run_network_and_extract
 
     predictor = Predictor(None)
     detail = Predictor(args.detail) if args.detail else None
@@ -94,7 +99,9 @@ def main() -> None:
                 v, posed = pose(mesh.vertices, ref, clip.local_rotations[f], clip.root_translation[f])
                 cases.append((f"walk {f}", TriangleMesh(v, mesh.faces), posed))
         for state, m, r in cases:
-            pred = predict_skeleton(m, predictor, detail=detail).skeleton
+            feats, plane = analyse(m, predictor.grid)
+            g = rig_granularity(feats, r) if args.granularity == "reference" else DEFAULT_GRANULARITY
+            pred = run_network_and_extract(feats, plane, predictor, g, detail=detail).skeleton
             named = "LeftUpperArm" in pred.names
             dist = profile_distances(pred, r, height) if named else {}
             rows.append({"set": f"{folder.name}/{split}" + ("" if state == "rest" else " posed"), "name": name,

@@ -319,12 +319,13 @@ def test_predict_with_a_detail_model(run_cli, tmp_path):
     assert code == 0, err
     joints = [(tmp_path / f"{k}.txt").read_text().count("joints ") for k in ("plain", "detail")]
     assert joints[1] != joints[0] and min(joints) >= 10
-    # the packaged detail model (experimental, opt-in): more joints at a fine granularity (the
-    # example's hands are mittens: one more joint there)
-    code, out, err = run_cli("predict", example, "-o", tmp_path / "shipped.txt", "--granularity", "0.004", "--detail")
+    # the packaged detail model (experimental, opt-in) moves the joints of its cubes; the example's
+    # hands are mittens and its feet plain, so it finds as many joints there as the coarse tree
+    code, out, err = run_cli("predict", example, "-o", tmp_path / "shipped.txt", "--detail")
     assert code == 0, err
-    fine = (tmp_path / "shipped.txt").read_text()
-    assert fine.count("joints ") > joints[0] and "LeftHand " in fine
+    shipped = (tmp_path / "shipped.txt").read_text()
+    assert shipped != (tmp_path / "plain.txt").read_text() and "LeftHand " in shipped and "LeftToes " in shipped
+    assert abs(shipped.count("joints ") - joints[0]) <= 2
     code, out, err = run_cli("predict", example, "-o", tmp_path / "x.txt", "--detail", tmp_path / "none.onnx")
     assert code == 2 and err.strip().startswith("volskel: error: no such model") and not (tmp_path / "x.txt").exists()
 

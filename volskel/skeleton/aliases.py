@@ -5,8 +5,10 @@ One table serves every naming scheme volskel meets: its own profile (Unity's / G
 common BVH ones (CMU's ``LowerBack``, ``LeftHip``/``LeftKnee``/``LeftAnkle``, Poser's
 ``lShldr``/``lThigh``/``lShin``), 3ds Max's biped (0 A.D.'s ``bip01_l_calf``), Blender's
 ``thigh.L``/``forearm_l`` and the second artist set's ``arm.upper.L``. A name is reduced to its side and its
-part word; the part's table says the profile joint. Used to retarget motions (source and target
-alike) and to score where volskel puts the profile against the artists' own joints.
+part word; the part's table says the profile joint. Fingers are read by how each scheme numbers
+them (Mixamo's ``LeftHandIndex1``, MakeHuman's ``finger2-1.L``, the biped's ``Finger12``, ...).
+Used to retarget motions (source and target alike) and to score where volskel puts the profile
+against the artists' own joints.
 """
 
 from __future__ import annotations
@@ -20,7 +22,8 @@ PROFILE = HUMANOID_BONES + HUMANOID_ENDS
 ROLES = PROFILE + HUMANOID_FINGERS
 
 #: part word (lower case, no separators) → profile joint without its side; sided parts get
-#: ``Left``/``Right`` in front. A part not listed means no profile joint (a finger, a twist bone).
+#: ``Left``/``Right`` in front. A part not listed means no profile joint (a twist bone), or a
+#: finger (:func:`_finger_role`).
 _CENTRE = {
     "hips": "Hips", "hip": "Hips", "pelvis": "Hips",
     "spine": "Spine", "abdomen": "Spine", "spine0": "Spine", "spine01": "Spine", "lowerback": "Spine",
