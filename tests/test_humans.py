@@ -226,9 +226,18 @@ def test_repose_is_rigid_grounded_deterministic_and_shared_by_levels(humans_set)
         np.testing.assert_array_equal(v, v2)
         roles = profile_joints(s.names, s.parents)
         upper[level] = s.positions[roles["LeftLowerArm"]] - s.positions[roles["LeftUpperArm"]]
+        if level == "game_engine":  # its named fingers curl as the hand's subtree does
+            hand, f1, f2 = (skel.index(n) for n in ("hand_l", "index_01_l", "index_02_l"))
+            bend = [np.degrees(np.arccos(np.clip(_unit_dot(q[f1] - q[hand], q[f2] - q[f1]), -1, 1)))
+                    for q in (skel.positions, s.positions)]
+            assert bend[1] > bend[0] + 3.0
     # the same seed poses every level of a body alike (the profile's parts draw the same numbers)
     cos = upper["cmu_mb"] @ upper["game_engine"] / np.linalg.norm(upper["cmu_mb"]) / np.linalg.norm(upper["game_engine"])
     assert cos > 0.999
+
+
+def _unit_dot(a, b):
+    return float(a @ b / np.linalg.norm(a) / np.linalg.norm(b))
 
 
 def test_pose_dataset_splits_rejections_and_resume(humans_set, fake_models, monkeypatch, tmp_path):

@@ -33,7 +33,7 @@ from ..io.mesh import format_obj
 from ..io.rignet import format_rignet
 from ..motion.retarget import smallest_rotation
 from ..rig import Skeleton
-from ..skeleton.aliases import names_a_humanoid, profile_joints
+from ..skeleton.aliases import PROFILE, names_a_humanoid, profile_joints
 from ..skin.pose import forward_kinematics, linear_blend, posed_joints
 from ..util import progress, write_text_atomic
 from .augment import self_intersection
@@ -280,7 +280,9 @@ def repose(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, seed, tries:
     """A plausible pose of the character (see the module), on the ground as at rest: (posed (V,3)
     vertices, posed skeleton with the same weights, info), or None when ``tries`` poses all
     break the mesh. ``seed``: a sequence of ints (one body's poses are the same at every level)."""
-    roles = profile_joints(skel.names, skel.parents)
+    # the body's roles only: fingers, named or not, curl with the hand's subtree, so that a level
+    # whose finger names say which finger (game_engine's index_01_l) poses as one whose do not
+    roles = {r: j for r, j in profile_joints(skel.names, skel.parents).items() if r in PROFILE}
     humanoid = names_a_humanoid(roles)
     rest_inter = self_intersection(vertices, faces)
     rest_out = bones_outside(vertices, faces, skel)
