@@ -230,6 +230,7 @@ def test_resume_reproduces_the_next_step(tiny_shards):
 def test_onnx_gives_its_weights_back(tmp_path):
     """A run can start from a shipped .onnx that has no .pt (the detail stage): a norm-free net's
     graph initializers are its state dict; a normed one's are folded, and that is refused."""
+    from volskel.errors import InputError
     from volskel.model.checkpoint import load_model, load_state
     from volskel.model.export import export_onnx
 
@@ -246,7 +247,7 @@ def test_onnx_gives_its_weights_back(tmp_path):
     with torch.no_grad():
         assert torch.equal(load_model(tmp_path / "m.onnx")(x, g)[-1][0], net(x, g)[-1][0])
     export_onnx(SkeletonNet(NetConfig(grid=16, modules=1, norm="group")).eval(), tmp_path / "g.onnx")
-    with pytest.raises(ValueError, match="PyTorch checkpoint"):
+    with pytest.raises(InputError, match="PyTorch checkpoint"):
         load_state(tmp_path / "g.onnx")
 
 

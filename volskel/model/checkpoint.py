@@ -9,6 +9,7 @@ from pathlib import Path
 
 import torch
 
+from ..errors import InputError
 from ..util import atomic_path
 from .hourglass import NetConfig, SkeletonNet
 
@@ -22,7 +23,8 @@ def save_checkpoint(path: str | os.PathLike, **state) -> None:
 def load_state(path: str | os.PathLike, device="cpu") -> dict:
     """``{"net": NetConfig fields, "model": state dict}`` of a checkpoint, a ``best.pt``, or an
     exported ``.onnx`` with its ``.json`` beside it (the shipped detail stage has no .pt: its
-    weights are the graph's initializers, named ``net.<state-dict key>`` by ``volskel export``)."""
+    weights are the graph's initializers, named ``net.<state-dict key>`` by ``volskel export-onnx``).
+    An .onnx whose initializers are not the network's state dict is an InputError."""
     path = Path(path)
     if path.suffix != ".onnx":
         return torch.load(path, map_location=device, weights_only=False)
@@ -38,7 +40,7 @@ def load_state(path: str | os.PathLike, device="cpu") -> dict:
     if weights.keys() != expected:
         # the exporter folds norm layers into their convolutions and merges equal tensors (fresh
         # zero-initialised ones): only a trained net without norm layers maps back one to one
-        raise ValueError(f"{path}: its weights do not map back to the network (folded or merged by "
+        raise InputError(f"{path}: its weights do not map back to the network (folded or merged by "
                          "the export); start from its PyTorch checkpoint")
     return {"net": net, "model": weights}
 
