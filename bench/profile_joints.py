@@ -129,9 +129,9 @@ def main() -> None:
         fingers = [(f, p) for f in FINGERS for p in PHALANGES[f]]
         per = {f"{f}{p}": [r["distances"][f"{side}{f}{p}"] for r in mine for side in ("Left", "Right")
                            if f"{side}{f}{p}" in r["distances"]] for f, p in fingers}
-        named = sum(any(k in HUMANOID_FINGERS for k in r["distances"]) for r in mine)
+        with_fingers = sum(any(k in HUMANOID_FINGERS for k in r["distances"]) for r in mine)
         if any(per.values()):
-            print(f"  fingers ({named}/{len(mine)} characters with named fingers on both rigs):")
+            print(f"  fingers ({with_fingers}/{len(mine)} characters with named fingers on both rigs):")
             for joint, d in per.items():
                 if d:
                     print(f"  | {joint} | {100 * np.median(d):.1f} | {100 * np.percentile(d, 90):.1f} | {len(d)} |")

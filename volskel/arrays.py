@@ -44,3 +44,9 @@ def referenced(indices: np.ndarray, n: int = 0, return_inverse: bool = False):
     if not return_inverse:
         return values
     return values, (np.cumsum(used, dtype=np.int64) - 1)[indices]
+
+
+def normalized_rows(w: np.ndarray) -> np.ndarray:
+    """(N,K) ``w`` with each row divided by its sum; rows summing to zero (or less) stay zero."""
+    total = w.sum(axis=1, keepdims=True)
+    return np.divide(w, total, out=np.zeros_like(w), where=total > 0)

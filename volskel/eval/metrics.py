@@ -12,6 +12,7 @@ import igl
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ..arrays import normalized_rows
 from ..features.sdf import inside_mesh
 from ..rig import Skeleton
 
@@ -346,9 +347,8 @@ def tree_hops(skel: Skeleton) -> np.ndarray:
 
 def _rows(weights, n_vertices: int) -> np.ndarray:
     """(V,J) dense weights normalized per row (rows without weight stay zero)."""
-    W = np.asarray(weights.todense() if hasattr(weights, "todense") else weights, dtype=np.float64)[:n_vertices]
-    total = W.sum(axis=1, keepdims=True)
-    return np.divide(W, total, out=np.zeros_like(W), where=total > 0)
+    return normalized_rows(np.asarray(weights.todense() if hasattr(weights, "todense") else weights,
+                                      dtype=np.float64)[:n_vertices])
 
 
 def rest_edges(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

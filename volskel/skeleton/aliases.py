@@ -64,9 +64,10 @@ def _words(name: str) -> list[str]:
     return [w.lower() for w in re.split(r"[\s_.\-]+|(?<=[a-z0-9])(?=[A-Z])", core) if w]
 
 
-def _side_and_part(name: str) -> tuple[str, str]:
-    """("Left"/"Right"/"", the part word in lower case without separators) of a joint name."""
-    low = _words(name)
+def _side_and_part(words: list[str]) -> tuple[str, str]:
+    """("Left"/"Right"/"", the part word in lower case without separators) of a joint name's
+    :func:`_words`."""
+    low = list(words)
     side = ""
     for word, said in _SIDE_WORDS:
         if word in low:
@@ -103,11 +104,11 @@ _NUMBERED = re.compile(r"(?:^|_)(?:hand_?)?(thumb|index|middle|ring|pinky|little
 _WORDED = re.compile(r"(?:^|_)(thumb|index|middle|ring|pinky|little)_(metacarpal|proximal|intermediate|distal)(?:_|$)")
 
 
-def _finger_role(name: str, side: str) -> str | None:
-    """The profile finger joint (:data:`~volskel.skeleton.naming.HUMANOID_FINGERS`) ``name``
-    means on ``side``, or None (a finger of a scheme that does not say which one: CMU's
+def _finger_role(words: list[str], side: str) -> str | None:
+    """The profile finger joint (:data:`~volskel.skeleton.naming.HUMANOID_FINGERS`) a name's
+    :func:`_words` mean on ``side``, or None (a finger of a scheme that does not say which one: CMU's
     ``LThumb``, 0 A.D.'s mitten ``finger_L``)."""
-    joined = "_".join(_words(name))
+    joined = "_".join(words)
     if "hand_finger" in joined:  # CMU's LeftHandFinger1: one chain for four fingers
         return None
     if m := _MAKEHUMAN.search(joined):
@@ -134,10 +135,11 @@ def profile_role(name: str) -> str | None:
     ``HeadTop_End`` → ``Head_end``, ``LeftHandIndex1`` → ``LeftIndexProximal``."""
     if name in ROLES:
         return name
-    side, part = _side_and_part(name)
+    words = _words(name)
+    side, part = _side_and_part(words)
     if side:
         role = _SIDED.get(part)
-        return side + role if role else _finger_role(name, side)
+        return side + role if role else _finger_role(words, side)
     return _CENTRE.get(part)
 
 

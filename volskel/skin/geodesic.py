@@ -24,7 +24,7 @@ import numpy as np
 import scipy.sparse as sp
 import skfmm
 
-from ..arrays import unique_rows
+from ..arrays import normalized_rows, unique_rows
 from ..errors import InputError
 from ..eval.metrics import tree_hops
 from ..features.grid import grid_for_bounds, trilinear
@@ -247,11 +247,6 @@ def ratio_falloff(distance: np.ndarray, falloff: float, reach: float) -> np.ndar
     if reach <= 1:
         return rho ** (-falloff)
     return rho ** (-falloff) * np.maximum(0.0, 1.0 - ((rho - 1.0) / (reach - 1.0)) ** 2) ** 2
-
-
-def normalized_rows(w: np.ndarray) -> np.ndarray:
-    total = w.sum(axis=1, keepdims=True)
-    return np.divide(w, total, out=np.zeros_like(w), where=total > 0)
 
 
 def follow_contacts(u: np.ndarray, edges: np.ndarray, near: np.ndarray, max_share: float) -> np.ndarray:

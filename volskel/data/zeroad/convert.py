@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
+from ...arrays import normalized_rows
 from ...features.sdf import inside_mesh
 from ...rig import Skeleton, reroot_forest, unique_names
 from .pmd import PMD
@@ -152,8 +153,7 @@ def convert_pmd(pmd: PMD, name: str, skeletons: list[StandardSkeleton]) -> ZeroA
     target[target < 0] = int(np.flatnonzero(new_parents < 0)[0])
     W = np.zeros((len(verts), len(idx)))
     np.add.at(W.T, target, weights.T)
-    total = W.sum(axis=1, keepdims=True)
-    W = np.divide(W, total, out=np.zeros_like(W), where=total > 0)
+    W = normalized_rows(W)
     names = [std.names[j] for j in idx]
     positions = joints[idx]
     turned = _faces_backwards(verts, positions, names)
