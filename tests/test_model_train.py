@@ -380,13 +380,17 @@ def test_shipped_configs_load(name):
                 "ablation-full-seed1": (4, None, True)}
     # the granularity fine-tune, the runs from model v2 and the width pair read log2(g / 0.02);
     # the recipes that reproduce model v1 read raw g
-    log_g = name in ("cpu-48-thickness", "cpu-48-stk", "cpu-48-humans") or name.startswith(("cmp-", "cpu-64", "detail-"))
+    log_g = name in ("cpu-48-thickness", "cpu-48-stk", "cpu-48-humans", "cpu-48-v3") or name.startswith(("cmp-", "cpu-64", "detail-"))
     assert cfg.net.granularity_encoding == ("log" if log_g else "raw")
     if name == "detail-32":  # the detail stage: cubes only, a shorter stack from the shipped model
         assert (cfg.net.modules, cfg.init.endswith("weights/model.pt")) == (2, True)
         assert all("/detail-" in d for d in cfg.train + cfg.val)
-    if name == "cpu-48-humans":  # v3's coarse run: the humans' levels and every set's posed copies
+    if name in ("cpu-48-humans", "cpu-48-v3"):  # v3's coarse runs: the humans' levels and every set's posed copies
         assert {"humans-48-train", "humans-48-train_posed", "zeroad-48-train_posed"} <= {d.rsplit("/", 1)[1] for d in cfg.train}
+    if name == "cpu-48-v3":  # the second weighs STK up against what the first forgot there
+        first = load_config("cpu-48-humans")
+        share = {c.name: dict(zip((d.rsplit("/", 1)[1] for d in c.train), c.repeat))["stk-48-train"] for c in (first, cfg)}
+        assert share["cpu-48-v3"] > share["cpu-48-humans"] and cfg.lr < first.lr
     if name == "cmp-width-12":  # the equal-time pair: the same recipe, wider, fewer steps
         narrow = load_config("cmp-width-8")
         assert (narrow.net.widths, cfg.net.widths) == ([8, 16, 24, 36], [12, 24, 36, 54])

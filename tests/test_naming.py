@@ -252,3 +252,66 @@ def test_landmarks_find_both_arms_of_a_torso_leaning_over_them():
             if parts.label[first] == "leg"}
     assert legs == {"l": ("l_hip", "hips"), "r": ("r_hip", "hips")}
     assert parts.head == names.index("head")
+
+
+def _humanoid_from(joints: dict) -> tuple[list[str], np.ndarray, np.ndarray]:
+    names = list(joints)
+    pos = np.array([p for p, _ in joints.values()], float)
+    parents = np.array([-1 if q is None else names.index(q) for _, q in joints.values()])
+    return names, pos, parents
+
+
+def _legs_and_head(hip_parents=("hips", "hips")) -> dict:
+    return {"hips": ((0, 1, 0), None), "l_hip": ((.1, .98, 0), hip_parents[0]), "l_knee": ((.1, .5, 0), "l_hip"),
+            "l_foot": ((.1, .05, 0), "l_knee"), "l_toe": ((.1, 0, .12), "l_foot"),
+            "r_hip": ((-.1, .98, 0), hip_parents[1]), "r_knee": ((-.12, .55, .1), "r_hip"),
+            "r_foot": ((-.12, .1, -.05), "r_knee"), "r_toe": ((-.12, .03, .07), "r_foot")}
+
+
+def test_landmarks_name_a_humanoid_whose_spine_hangs_from_one_hip():
+    """The network's pelvis of two joints: the root, a right hip off it, and a left hip that
+    carries the left leg and the whole spine. The spine leaves the legs at the left hip, so the
+    hips are looked for from there up (from the root, the left leg would hold the arms)."""
+    joints = _legs_and_head() | {
+        "spine": ((.02, 1.2, 0), "l_hip"), "chest": ((0, 1.4, 0), "spine"), "neck": ((0, 1.55, 0), "chest"),
+        "head": ((0, 1.7, 0), "neck"),
+        "l_arm": ((.15, 1.45, 0), "chest"), "l_elbow": ((.32, 1.25, .05), "l_arm"), "l_hand": ((.4, 1.02, .1), "l_elbow"),
+        "r_arm": ((-.15, 1.45, 0), "chest"), "r_elbow": ((-.3, 1.2, -.05), "r_arm"), "r_hand": ((-.35, 1.0, 0), "r_elbow")}
+    names, pos, parents = _humanoid_from(joints)
+    got, _, new_pos = name_joints(pos, parents, pos[:, 0], None, side_tolerance=0.01)
+    for side, s in (("Left", "l"), ("Right", "r")):
+        for role, joint in (("LowerArm", "elbow"), ("Hand", "hand"), ("LowerLeg", "knee"), ("Foot", "foot")):
+            np.testing.assert_allclose(new_pos[got.index(side + role)], pos[names.index(f"{s}_{joint}")])
+    np.testing.assert_allclose(new_pos[got.index("Head")], pos[names.index("neck")])
+
+
+def test_landmarks_name_a_humanoid_with_both_hands_raised_above_its_head():
+    """Arms straight up: the highest leaves are the hands, and they point up; the head is the next
+    highest leaf, and raised arms are taken when no other is found."""
+    joints = _legs_and_head() | {
+        "spine": ((0, 1.2, 0), "hips"), "chest": ((0, 1.4, 0), "spine"), "neck": ((0, 1.55, 0), "chest"),
+        "head": ((0, 1.7, 0), "neck"),
+        "l_arm": ((.15, 1.5, 0), "chest"), "l_elbow": ((.22, 1.78, .02), "l_arm"), "l_hand": ((.25, 2.05, 0), "l_elbow"),
+        "r_arm": ((-.15, 1.5, 0), "chest"), "r_elbow": ((-.2, 1.75, -.03), "r_arm"), "r_hand": ((-.28, 2.0, 0), "r_elbow")}
+    names, pos, parents = _humanoid_from(joints)
+    got, _, _ = name_joints(pos, parents, pos[:, 0], None, side_tolerance=0.01)
+    assert got[names.index("l_elbow")] == "LeftLowerArm" and got[names.index("r_elbow")] == "RightLowerArm"
+    assert got[names.index("neck")] == "Head" and got[names.index("head")] == "Head_end"
+
+
+def test_landmarks_hang_an_arm_that_leaves_the_spine_above_its_twin_from_the_chest():
+    """The left arm leaves the chest, the right one two spine joints higher, at the neck's base
+    (the network's tree of a torso turned in a pose): the right arm is hung from the chest beside
+    its twin, and the spine keeps its joints."""
+    joints = _legs_and_head() | {
+        "spine": ((0, 1.2, 0), "hips"), "chest": ((0, 1.36, 0), "spine"), "upper": ((.01, 1.43, 0), "chest"),
+        "neckbase": ((0, 1.5, 0), "upper"), "neck": ((0, 1.6, 0), "neckbase"), "head": ((0, 1.72, 0), "neck"),
+        "l_arm": ((.15, 1.42, 0), "chest"), "l_elbow": ((.35, 1.3, .1), "l_arm"), "l_hand": ((.5, 1.2, .2), "l_elbow"),
+        "r_arm": ((-.15, 1.45, 0), "neckbase"), "r_elbow": ((-.4, 1.4, 0), "r_arm"), "r_hand": ((-.62, 1.38, 0), "r_elbow")}
+    names, pos, parents = _humanoid_from(joints)
+    got, new_parents, _ = name_joints(pos, parents, pos[:, 0], None, side_tolerance=0.01)
+    named = {n: got[names.index(n)] for n in ("chest", "upper", "neckbase", "neck", "r_arm", "r_elbow", "l_elbow")}
+    assert named == {"chest": "Chest", "upper": "Neck", "neckbase": "neck_2", "neck": "Head",
+                     "r_arm": "RightUpperArm", "r_elbow": "RightLowerArm", "l_elbow": "LeftLowerArm"}, named
+    for side in ("Left", "Right"):
+        assert got[new_parents[got.index(side + "Shoulder")]] == "Chest"

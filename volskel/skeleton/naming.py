@@ -284,6 +284,8 @@ LOOSE_PLANE = 0.03
 #: A foot found from the extremities may be lifted (a stride): its tip within this share of the
 #: rig's size above the lowest joint.
 FOOT_LIFT = 0.25
+#: Leaves tried as the head, highest first (hands raised above it come first).
+HEAD_TRIES = 3
 
 
 def _arm_joints(pos: np.ndarray, chain: list[int], kids: list[list[int]], attach: int) -> tuple[int, int, int] | None:
@@ -507,11 +509,13 @@ def landmark_parts(positions: np.ndarray, parents: np.ndarray) -> tuple[np.ndarr
     """A humanoid found from its extremities alone, for a rig the symmetry plane cannot label (a
     character in a pose, whose tree hangs one leg from the other): (J,) parents made humanoid and
     its :class:`BodyParts`, or None. The feet are the lowest leaf on either side of the joints'
-    median x, the head the highest leaf; the hips the first joint near the midline (the joints'
-    median x, or midway between the feet, for a torso that leans) on the way from where the
-    feet's paths meet to the head (the tree is re-rooted there); the hands the leaves reaching
-    furthest from the spine (hips to head) on either side, above the hips (either side of the
-    joints' median, or where none lies on one side, of the spine joint each leaves). A leg
+    median x, the head the highest leaf (or the next highest, :data:`HEAD_TRIES` in all, for
+    hands raised above it); the hips the first joint near the midline (the joints' median x, or
+    midway between the feet, for a torso that leans) on the way to the head from where the spine
+    leaves the legs (a two-joint pelvis may hang the spine from one hip; the tree is re-rooted
+    there); the hands the leaves reaching furthest from the spine (hips to head) on either side,
+    above the hips (either side of the joints' median, or where none lies on one side, of the
+    spine joint each leaves), pointing down or sideways, or up where no other is found. A leg
     or an arm that hangs from its twin is moved to the hips or to the spine joint the arms leave
     the spine from (the chest)."""
     pos = np.asarray(positions, dtype=np.float64)
@@ -527,10 +531,25 @@ def landmark_parts(positions: np.ndarray, parents: np.ndarray) -> tuple[np.ndarr
     others = [j for j in leaves if j not in feet]
     if min(feet) < 0 or not others:
         return None
-    head = max(others, key=lambda j: pos[j, 1])
+    # the head is the highest leaf, unless a hand is raised above it: the next highest are tried
+    for head in sorted(others, key=lambda j: -pos[j, 1])[:HEAD_TRIES]:
+        found = _landmarks_from(pos, parents.copy(), feet, others, head, mid, extent)
+        if found is not None:
+            return found
+    return None
+
+
+def _landmarks_from(pos: np.ndarray, parents: np.ndarray, feet: list[int], others: list[int], head: int,
+                    mid: float, extent: float) -> tuple[np.ndarray, BodyParts] | None:
+    """:func:`landmark_parts` with its feet, the other leaves and a choice of head."""
+    J = len(pos)
     # the hips lie between the feet, whichever way the torso leans
     between = 0.5 * (pos[feet[0], 0] + pos[feet[1], 0])
-    central = [j for j in _path(parents, _lca(parents, *feet), head)
+    up = _path(parents, _lca(parents, *feet), head)
+    # where the spine leaves the legs: a pelvis of two joints may hang the spine from one hip
+    on_up = set(up)
+    leaves_legs = max(up.index(next(j for j in _path(parents, f, head) if j in on_up)) for f in feet)
+    central = [j for j in up[leaves_legs:]
                if min(abs(pos[j, 0] - mid), abs(pos[j, 0] - between)) <= LOOSE_PLANE * extent]
     if not central:
         return None
@@ -559,10 +578,11 @@ def landmark_parts(positions: np.ndarray, parents: np.ndarray) -> tuple[np.ndarr
             j = parents[j]
         return j
 
-    def hand(s: int, from_spine: bool) -> int:
+    def hand(s: int, from_spine: bool, raised: bool = False) -> int:
         """The leaf on side ``s`` (+1 left) reaching furthest from the spine as an arm does, or -1.
         Its side: where it lies from the joints' median, or (``from_spine``) from the spine
-        joint its arm leaves, for a torso that leans or turns and has both hands on one side."""
+        joint its arm leaves, for a torso that leans or turns and has both hands on one side;
+        ``raised``: an arm may point up."""
         best, reach = -1, ARM_REACH * extent
         for j in others:
             if j == head or j in in_legs:
@@ -570,23 +590,31 @@ def landmark_parts(positions: np.ndarray, parents: np.ndarray) -> tuple[np.ndarr
             a = attach(j)
             d = pos[j] - pos[a]
             if ((d[0] if from_spine else pos[j, 0] - mid) * s <= 0 or pos[a, 1] < pos[hips, 1] + ARM_RISE * extent
-                    or d[1] > ARM_UP * np.linalg.norm(d)):
+                    or (d[1] > ARM_UP * np.linalg.norm(d) and not raised)):
                 continue
             if np.linalg.norm(d) > reach:
                 best, reach = j, float(np.linalg.norm(d))
         return best
 
     hands = [hand(1, False), hand(-1, False)]
-    if min(hands) < 0:
-        hands = [hand(1, True), hand(-1, True)]
+    for from_spine, raised in ((True, False), (False, True), (True, True)):
+        if min(hands) < 0:
+            hands = [hand(1, from_spine, raised), hand(-1, from_spine, raised)]
     if min(hands) < 0:
         return None
     chest = attach(_lca(parents, *hands))
     if chest == head:
         return None
     arm_firsts = untwin(hands, chest)
-    for first in arm_firsts:  # the neck hangs from a shoulder: it goes to the chest
-        if first in on_spine:
+    for i, first in enumerate(arm_firsts):
+        if first not in on_spine:
+            continue
+        leaves_at = attach(hands[i])
+        if leaves_at != first:
+            # the arm leaves the spine above its twin: it hangs from the chest with it
+            arm_firsts[i] = _path(parents, leaves_at, hands[i])[1]
+            parents[arm_firsts[i]] = chest
+        else:  # the neck hangs from a shoulder: it goes to the chest
             parents[spine[spine.index(first) + 1]] = chest
     spine = _path(parents, hips, head)
     kids = _children(parents)
