@@ -380,12 +380,12 @@ def test_shipped_configs_load(name):
                 "ablation-full-seed1": (4, None, True)}
     # the granularity fine-tune, the runs from model v2 and the width pair read log2(g / 0.02);
     # the recipes that reproduce model v1 read raw g
-    log_g = name in ("cpu-48-thickness", "cpu-48-stk", "cpu-48-humans", "cpu-48-v3") or name.startswith(("cmp-", "cpu-64", "detail-"))
+    log_g = name in ("cpu-48-thickness", "cpu-48-stk", "cpu-48-humans", "cpu-48-v3", "cpu-48-v3-mix") or name.startswith(("cmp-", "cpu-64", "detail-"))
     assert cfg.net.granularity_encoding == ("log" if log_g else "raw")
     if name == "detail-32":  # the detail stage: cubes only, a shorter stack from the shipped model
         assert (cfg.net.modules, cfg.init.endswith("weights/model.pt")) == (2, True)
         assert all("/detail-" in d for d in cfg.train + cfg.val)
-    if name in ("cpu-48-humans", "cpu-48-v3"):  # v3's coarse runs: the humans' levels and every set's posed copies
+    if name in ("cpu-48-humans", "cpu-48-v3", "cpu-48-v3-mix"):  # v3's coarse runs: the humans' levels and every set's posed copies
         assert {"humans-48-train", "humans-48-train_posed", "zeroad-48-train_posed"} <= {d.rsplit("/", 1)[1] for d in cfg.train}
     if name == "cpu-48-v3":  # the second weighs STK up against what the first forgot there
         first = load_config("cpu-48-humans")

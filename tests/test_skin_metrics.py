@@ -114,6 +114,20 @@ def test_a_leaf_without_an_end_marker_owns_what_lies_beyond_it(humanoid):
         assert not len(cut.children(j)) and W[:, j].sum() > 5, name
 
 
+def test_a_tip_joint_not_named_as_a_marker_still_moves_the_tip(humanoid):
+    """The end markers renamed (a detail stage's fingertip branch, an artist's last tail joint):
+    joints at the very tip of their part, with nothing beyond them, each carry the tip."""
+    V, F, S, bare, _ = humanoid
+    tips = [j for j, n in enumerate(bare.names) if n.endswith("_end")]
+    renamed = Skeleton([n.replace("_end", "_last") if j in tips else n for j, n in enumerate(bare.names)],
+                       bare.positions, bare.parents)
+    W = geodesic_weights(V, F, renamed).toarray()
+    assert (W[:, tips].sum(axis=0) > 0.5).all(), [renamed.names[j] for j in tips if W[:, j].sum() <= 0.5]
+    # the tip's vertices stay mostly its parent's: the joint owns its own voxel, not the part
+    for j in tips:
+        assert W[:, j].sum() < W[:, renamed.parents[j]].sum()
+
+
 def test_volskel_weights_are_sharp_and_close_to_the_generators(humanoid):
     V, F, S, bare, W = humanoid
     r = skin_scores(W, S.weights, bare, V, F)

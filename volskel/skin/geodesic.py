@@ -302,8 +302,10 @@ def bone_seeds(skel: Skeleton, grid, solid: np.ndarray) -> list[np.ndarray]:
     bone's direction, as far as the parent bone is long (or three times the body's depth at the
     joint, if more) or until the path leaves the solid (a hand
     joint at the wrist owns the hand, a head joint the head). End markers own nothing (empty): a
-    leaf named as one (``*_end``, ``*nub``, ``*_tip``) or with less solid beyond it than between
-    it and the surface (a tip at the very end of a part)."""
+    leaf named as one (``*_end``, ``*nub``, ``*_tip``). A leaf with less solid beyond it than
+    between it and the surface (a joint at the very tip of a part, not named as its marker: a
+    fingertip branch of the detail stage, an artist's last tail joint) owns the voxel it lies in:
+    a joint that is not an end marker moves what lies around it."""
     from scipy import ndimage
 
     depth = ndimage.distance_transform_edt(solid)  # voxels to the nearest empty voxel
@@ -332,7 +334,7 @@ def bone_seeds(skel: Skeleton, grid, solid: np.ndarray) -> list[np.ndarray]:
             run = len(ray) if inside.all() else int(np.argmin(inside))  # the solid run from the joint
             beyond = run * reach / max(len(ray) - 1, 1) / grid.voxel_size
             own = beyond >= at
-            pts = ray[: max(run, 1)] if own else np.zeros((0, 3))
+            pts = ray[: max(run, 1)] if own else p[j][None]
         out.append(unique_rows(grid.voxel_index(pts)) if len(pts) else np.zeros((0, 3), np.int64))
     return out
 
