@@ -315,3 +315,40 @@ def test_landmarks_hang_an_arm_that_leaves_the_spine_above_its_twin_from_the_che
                      "r_arm": "RightUpperArm", "r_elbow": "RightLowerArm", "l_elbow": "LeftLowerArm"}, named
     for side in ("Left", "Right"):
         assert got[new_parents[got.index(side + "Shoulder")]] == "Chest"
+
+
+def _hand(s: str, x: float) -> dict:
+    """A hand at the end of a T-posed arm along ``x`` (+1 left): thumb in front (+z), four
+    fingers of three joints and a tip, their knuckles on a curved line; the tree hangs each
+    knuckle from the one before it (as the minimum spanning tree does: the knuckles are nearer
+    one another than the wrist), and a lone bump by the wrist hangs from the hand."""
+    joints = {f"{s}_hand": ((x * .7, 1.4, 0), f"{s}_elbow"), f"{s}_bump": ((x * .72, 1.41, 0), f"{s}_hand"),
+              f"{s}_thumb1": ((x * .72, 1.39, .04), f"{s}_hand"), f"{s}_thumb2": ((x * .75, 1.385, .07), f"{s}_thumb1"),
+              f"{s}_thumb3": ((x * .78, 1.38, .09), f"{s}_thumb2"), f"{s}_thumb4": ((x * .8, 1.38, .1), f"{s}_thumb3")}
+    before = f"{s}_hand"
+    for finger, (kx, z) in zip(("index", "middle", "ring", "little"), ((.78, .03), (.785, .01), (.78, -.01), (.77, -.03))):
+        joints[f"{s}_{finger}1"] = ((x * kx, 1.4, z), before)
+        for k, dx in ((2, .035), (3, .06), (4, .08)):
+            joints[f"{s}_{finger}{k}"] = ((x * (kx + dx), 1.4, z), f"{s}_{finger}{k - 1}")
+        before = f"{s}_{finger}1"
+    return joints
+
+
+def test_knuckles_the_tree_chained_are_hung_from_the_hand_and_five_fingers_named():
+    joints = _legs_and_head() | {
+        "spine": ((0, 1.2, 0), "hips"), "chest": ((0, 1.4, 0), "spine"), "neck": ((0, 1.55, 0), "chest"),
+        "head": ((0, 1.7, 0), "neck"), "l_arm": ((.15, 1.42, 0), "chest"), "l_elbow": ((.45, 1.4, 0), "l_arm"),
+        "r_arm": ((-.15, 1.42, 0), "chest"), "r_elbow": ((-.45, 1.4, 0), "r_arm")} | _hand("l", 1) | _hand("r", -1)
+    names, pos, parents = _humanoid_from(joints)
+    got, new_parents, _ = name_joints(pos, parents, pos[:, 0], None, side_tolerance=0.01)
+    for side, s in (("Left", "l"), ("Right", "r")):
+        hand = got.index(side + "Hand")
+        assert hand == names.index(f"{s}_hand")
+        for finger in ("Index", "Middle", "Ring", "Little"):
+            chain = [got[names.index(f"{s}_{finger.lower()}{k}")] for k in range(1, 5)]
+            assert chain == [f"{side}{finger}{p}" for p in ("Proximal", "Intermediate", "Distal")] + [f"{side}{finger}_end"]
+            assert new_parents[names.index(f"{s}_{finger.lower()}1")] == hand
+        assert [got[names.index(f"{s}_thumb{k}")] for k in range(1, 4)] == [side + p for p in (
+            "ThumbMetacarpal", "ThumbProximal", "ThumbDistal")]
+        assert new_parents[names.index(f"{s}_thumb2")] == names.index(f"{s}_thumb1")  # the thumb stays whole
+        assert not any(f in got[names.index(f"{s}_bump")] for f in ("Thumb", "Index", "Middle", "Ring", "Little"))

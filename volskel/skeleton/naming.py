@@ -734,11 +734,14 @@ def name_joints(positions: np.ndarray, parents: np.ndarray, side: np.ndarray, mi
         for j, bone in human.items():
             names[j] = bone
         at = {bone: j for j, bone in human.items()}
-        for side in ("Left", "Right"):
-            if f"{side}Hand" in at and f"{side}LowerArm" in at:
-                names_of = finger_names(pos, kids, main, at[f"{side}Hand"], at[f"{side}LowerArm"], side)
-                for j, name in names_of.items():
-                    names[j] = name
+        hands = [side for side in ("Left", "Right") if f"{side}Hand" in at and f"{side}LowerArm" in at]
+        for side in hands:
+            parents = hang_knuckles(pos, parents, at[f"{side}Hand"], at[f"{side}LowerArm"])
+        kids, main = _children(parents), main_children(pos, parents)
+        for side in hands:
+            names_of = finger_names(pos, kids, main, at[f"{side}Hand"], at[f"{side}LowerArm"], side)
+            for j, name in names_of.items():
+                names[j] = name
     if mirror is not None:  # a right joint takes its left twin's name, so pairs always match
         for j in range(J):
             k = int(mirror[j])
@@ -760,25 +763,67 @@ def name_joints(positions: np.ndarray, parents: np.ndarray, side: np.ndarray, mi
     return names, parents, pos
 
 
+def _hand_frame(pos: np.ndarray, hand: int, elbow: int) -> tuple[np.ndarray, np.ndarray]:
+    """Unit (3,) vectors at a hand: along the forearm (elbow to wrist), and across it from the
+    little finger to the thumb (+z, the front, across the forearm; up, +y, when the forearm
+    points forward)."""
+    axis = pos[hand] - pos[elbow]
+    axis = axis / max(np.linalg.norm(axis), 1e-300)
+    front = np.array([0.0, 0.0, 1.0]) - axis[2] * axis
+    if np.linalg.norm(front) < 0.5:
+        front = np.array([0.0, 1.0, 0.0]) - axis[1] * axis
+    return axis, front / max(np.linalg.norm(front), 1e-300)
+
+
+#: A bone below a knuckle that runs within ~45° of the knuckles' line (across the hand) goes to
+#: the next knuckle, not along a finger.
+ACROSS_HAND = 0.7
+
+
+def hang_knuckles(pos: np.ndarray, parents: np.ndarray, hand: int, elbow: int) -> np.ndarray:
+    """(J,) parents with each knuckle hung from the hand joint ``hand`` (``elbow`` the joint
+    before it): a joint two bones below the hand whose bone runs across the hand (along the
+    knuckles' line, :data:`ACROSS_HAND`) and no further from the wrist is the next finger's
+    first joint, which the tree hung
+    from its neighbour's (the minimum spanning tree takes the shorter edge), so the neighbour
+    would carry that finger; it moves to the hand, and so, in turn, do the joints so brought two
+    bones below it. A finger's own next joint runs along the hand or bends toward the palm."""
+    parents = parents.copy()
+    _, across = _hand_frame(pos, hand, elbow)
+    reach = np.linalg.norm(pos - pos[hand], axis=1)
+    moved = True
+    while moved:
+        moved = False
+        for first in np.flatnonzero(parents == hand):
+            for j in np.flatnonzero(parents == first):
+                bone = np.linalg.norm(pos[j] - pos[first])
+                # along the knuckles' line, and no further from the wrist (a thumb's next joint
+                # runs across the hand too, but away from the wrist)
+                if (abs((pos[j] - pos[first]) @ across) > ACROSS_HAND * bone
+                        and reach[j] - reach[first] < 0.5 * bone):
+                    parents[j] = hand
+                    moved = True
+    return parents
+
+
 def finger_names(pos: np.ndarray, kids: list[list[int]], main: np.ndarray, hand: int, elbow: int,
                  side: str) -> dict[int, str]:
     """{joint: name} for the fingers of the hand joint ``hand`` (the wrist; ``elbow`` the joint
     before it; ``side`` "Left" or "Right"): each chain that leaves the hand (or a palm joint
-    that is the hand's one child) is a finger, along its main children. The thumb is the one
+    that is the hand's one child) is a finger, along its main children (call
+    :func:`hang_knuckles` first); a lone joint among two or more longer ones is not. The thumb is the one
     furthest to the front of the hand (+z across the forearm; up, +y, when the forearm points
     forward), the others follow front to back: index, middle, ring, little. That holds with the
     palms down, in, or facing each other; a hand of one chain has no fingers to name."""
     roots = list(kids[hand])
     if len(roots) == 1 and len(kids[roots[0]]) >= 2:  # a palm joint between the wrist and the fingers
         roots = list(kids[roots[0]])
+    longer = [r for r in roots if kids[r]]
+    if len(longer) >= 2:  # a lone joint beside fingers of two joints or more is a bump, not one
+        roots = longer
     if len(roots) < 2:
         return {}
-    axis = pos[hand] - pos[elbow]
-    axis = axis / max(np.linalg.norm(axis), 1e-300)
-    front = np.array([0.0, 0.0, 1.0]) - axis[2] * axis
-    if np.linalg.norm(front) < 0.5:
-        front = np.array([0.0, 1.0, 0.0]) - axis[1] * axis
-    front /= max(np.linalg.norm(front), 1e-300)
+    _, front = _hand_frame(pos, hand, elbow)
     chains = [_main_chain(main, r) for r in roots]
     ahead = [float((pos[c].mean(axis=0) - pos[hand]) @ front) for c in chains]
     out = {}
