@@ -9,7 +9,8 @@ Each of the profile's finger joints (LeftIndexProximal ... RightLittleDistal, th
 is turned 45° about its bone's own X axis alone; printed: the largest vertex displacement (% of
 the character's height) and the share of the mesh's vertices that move more than 0.1% (and 1%) of height,
 and, as a leak check, the largest displacement of a vertex on the other side of the body. With a
-PNG path, all fingers are curled at once and the left hand rendered close up (Cycles, CPU).
+PNG path, the left hand is rendered close up (Cycles, CPU) at rest (``*_rest.png``) and with
+every finger joint curled 50°.
 """
 import math
 import sys
@@ -62,21 +63,21 @@ for pb in fingers:
           f"({np.mean(moved > 1) * 100:5.2f}% by > 1%)  "
           f"other side max {moved[other].max():5.2f}%")
 print(f"dead finger joints: {dead} of {len(fingers)}")
-if len(argv) > 1:
-    for pb in fingers:
-        pb.rotation_mode = "XYZ"
-        pb.rotation_euler = (math.radians(50), 0, 0)
+if len(argv) > 1:  # the left hand close up, at rest (OUT_rest.png) and every finger curled (OUT)
     bpy.ops.object.mode_set(mode="OBJECT")
     hand = arm.matrix_world @ arm.pose.bones["LeftHand"].head
     cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam")); scene.collection.objects.link(cam); scene.camera = cam
-    cam.location = hand + Vector((0.05 * height, -0.25 * height, 0.08 * height))
-    cam.rotation_euler = (hand - cam.location).to_track_quat("-Z", "Y").to_euler()
+    cam.location = hand + Vector((0.2 * height, -0.16 * height, 0.0))  # outside the left hand, in front
+    cam.rotation_euler = (hand + Vector((0, 0, -0.04 * height)) - cam.location).to_track_quat("-Z", "Y").to_euler()
     sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", "SUN")); sun.data.energy = 3.0
     sun.rotation_euler = (math.radians(50), 0, math.radians(30)); scene.collection.objects.link(sun)
     world = bpy.data.worlds.new("w"); scene.world = world; world.color = (0.8, 0.8, 0.85)
-    arm.show_in_front = True; arm.data.display_type = "STICK"
     scene.render.engine = "CYCLES"; scene.cycles.device = "CPU"; scene.cycles.use_denoising = False; scene.cycles.samples = 32
-    scene.render.resolution_x, scene.render.resolution_y = 420, 420
-    scene.render.filepath = argv[1]
-    bpy.ops.render.render(write_still=True)
-    print("rendered", argv[1])
+    scene.render.resolution_x, scene.render.resolution_y = 360, 420
+    for curl, path in ((0, argv[1].replace(".png", "_rest.png")), (50, argv[1])):
+        for pb in fingers:
+            pb.rotation_mode = "XYZ"
+            pb.rotation_euler = (math.radians(curl), 0, 0)
+        scene.render.filepath = path
+        bpy.ops.render.render(write_still=True)
+        print("rendered", path)

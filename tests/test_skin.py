@@ -236,3 +236,48 @@ def test_a_mesh_without_area_is_refused_not_crashed_on():
     skel = Skeleton(["a", "b"], [[0, 0, 0], [1, 0, 0]], [-1, 0])
     with pytest.raises(InputError, match="no faces of non-zero area"):
         geodesic_weights(V, np.array([[0, 1, 2]]), skel)
+
+
+def _arm_with_fingers():
+    """A 1.6 m body bar along x with a palm and four fingers (1 cm wide, 6 mm apart: a fifth of
+    the whole body's binding voxel) at its end; one box per part, a polygon soup like a game's."""
+    from volskel.io.mesh import TriangleMesh
+
+    parts = [trimesh.creation.box(extents=(1.5, 0.12, 0.12)).apply_translation((0.75, 0, 0)),  # the body to the wrist
+             trimesh.creation.box(extents=(0.08, 0.02, 0.062)).apply_translation((1.54, 0, 0))]  # the palm
+    zs = (-0.024, -0.008, 0.008, 0.024)
+    for z in zs:
+        parts.append(trimesh.creation.box(extents=(0.08, 0.014, 0.01)).apply_translation((1.62, 0, z)))
+    soup = trimesh.util.concatenate(parts)
+    finger_of = np.full(len(soup.vertices), -1)  # the finger each vertex belongs to (boxes have 8)
+    finger_of[16:] = np.repeat(np.arange(4), 8)
+    names = ["Hips", "LeftLowerArm", "LeftHand"]
+    pos = [(0.1, 0, 0), (1.2, 0, 0), (1.5, 0, 0)]
+    parents = [-1, 0, 1]
+    for f, z in zip(("Index", "Middle", "Ring", "Little"), zs):
+        for k, (p, x) in enumerate((("Proximal", 1.585), ("Intermediate", 1.615), ("Distal", 1.64), ("_end", 1.66))):
+            names.append(f"Left{f}{p}")
+            pos.append((x, 0, z))
+            parents.append(2 if k == 0 else len(names) - 2)
+    return TriangleMesh(np.asarray(soup.vertices), np.asarray(soup.faces)), Skeleton(names, np.array(pos), np.array(parents)), finger_of
+
+
+def test_a_hand_with_fingers_is_bound_again_on_its_own_grid():
+    """At the whole body's grid the four fingers are one solid and share their joints; bound again
+    on the hand's own grid, each finger's vertices go to its own joints, and the hand's share of
+    every vertex (its blend into the forearm) is the whole body's binding's."""
+    from volskel.skin.geodesic import SkinSettings
+
+    mesh, skel, finger_of = _arm_with_fingers()
+    fine = skin_mesh(mesh, skel).weights.toarray()
+    coarse = skin_mesh(mesh, skel, settings=SkinSettings(hands=False)).weights.toarray()
+    fingers = np.array([[skel.index(f"Left{f}{p}") for p in ("Proximal", "Intermediate", "Distal")]
+                        for f in ("Index", "Middle", "Ring", "Little")])
+    own = lambda w: np.array([w[finger_of == k][:, fingers[k]].sum(axis=1).mean() for k in range(4)])  # noqa: E731
+    assert own(coarse).min() < 0.75  # the body's grid lends a finger's vertices its neighbours' joints
+    assert own(fine).min() > 0.9, own(fine)
+    hand = [skel.index("LeftHand")] + fingers.ravel().tolist() + [skel.index(f"Left{f}_end") for f in ("Index", "Middle", "Ring", "Little")]
+    # (the influence limit, applied again to the rows bound again, moves a share by a few %)
+    np.testing.assert_allclose(fine[:, hand].sum(axis=1), coarse[:, hand].sum(axis=1), atol=0.05)
+    np.testing.assert_allclose(fine.sum(axis=1), 1.0)
+    assert ((fine > 0).sum(axis=1) <= 4).all()

@@ -12,13 +12,15 @@ distances, so two vertices a sliver apart get almost the same weights and their 
 tear when posed; a joint whose bone lies outside the surface first, seen from the vertex (an arm
 against the flank: the voxels join them, the mesh does not), keeps only part of its weight
 (:func:`outside_first`); a small piece that touches a far part of the tree (one hand of a clasp, a
-paw on a paw) follows the part it touches, as artists weight it (:func:`follow_contacts`).
+paw on a paw) follows the part it touches, as artists weight it (:func:`follow_contacts`). A
+hand with fingers is bound again on a grid of its own, finer than the gaps between the fingers
+(:func:`refine_hands`).
 """
 
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.sparse as sp
@@ -48,7 +50,9 @@ class SkinSettings:
     contact_share: a piece that touches a far part of the tree follows that part when it holds at
     most this share of its connected mesh (0: never); probe, probe_floor: a joint whose bone
     lies outside the surface first, seen from the vertex (the arm beside a flank it touches),
-    keeps down to probe_floor of its weight, tested this many voxels off the vertex (0: never)."""
+    keeps down to probe_floor of its weight, tested this many voxels off the vertex (0: never);
+    hands, hand_grid: a hand with fingers is bound again on a grid of its own, of this many voxels
+    across (:func:`refine_hands`)."""
 
     falloff: float = 6.0
     reach: float = 2.0
@@ -58,6 +62,8 @@ class SkinSettings:
     outside_speed: float = 0.1
     min_weight: float = 0.03
     grid: int = 56
+    hands: bool = True
+    hand_grid: int = 40
     max_hops: int = 2
     contact_share: float = 0.5
     probe: float = 0.5
@@ -393,6 +399,57 @@ def check_joints_near(vertices: np.ndarray, skeleton: Skeleton, reach: float = 2
                          "give the rig in the mesh's own frame")
 
 
+#: A hand is bound again on its own grid when this many fingers (chains of two joints or more)
+#: leave it: fewer are a mitten or a thumb, which the whole body's grid resolves.
+HAND_FINGERS = 3
+
+
+def refine_hands(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, W: sp.csr_matrix,
+                 settings: SkinSettings | None = None) -> sp.csr_matrix:
+    """(V,J) weights ``W`` with each hand's share of them bound again on a grid of the hand's own.
+
+    The whole body's binding grid (56³: a voxel about 2 cm on a 1.2 m body) is coarser than the
+    gaps between fingers, so the fingers are one solid there and a fingertip shares its
+    neighbours' joints (a fist crumples). For each joint the profile reads as a hand
+    (``LeftHand``, ``mixamorig:RightHand``, ...; :func:`volskel.skeleton.aliases.profile_joints`)
+    with :data:`HAND_FINGERS` fingers or more, the vertices that carry its subtree's weight are
+    bound again to that subtree alone on a grid fitted to them (``hand_grid`` voxels across, the
+    mesh's faces among them: a voxel of 5 mm on that body): each vertex keeps the hand's share
+    of its weight from the whole body's binding (the wrist's blend into the forearm) and takes
+    how it splits among the hand and the fingers from the hand's own."""
+    from ..skeleton.aliases import profile_joints
+
+    roles = profile_joints(skel.names, skel.parents)
+    hands = [roles[r] for r in ("LeftHand", "RightHand") if r in roles]
+    fingered = [h for h in hands if sum(len(skel.children(c)) > 0 for c in skel.children(h)) >= HAND_FINGERS]
+    if not fingered:
+        return W
+    w = W.toarray()
+    s = settings or SkinSettings()
+    for h in fingered:
+        members = [h]  # the hand's subtree, the hand first (it is the local tree's root)
+        for j in members:
+            members.extend(int(c) for c in skel.children(j))
+        share = w[:, members].sum(axis=1)
+        verts = np.flatnonzero(share > s.min_weight)
+        local = -np.ones(len(vertices), np.int64)
+        local[verts] = np.arange(len(verts))
+        sub_faces = local[faces[(local[faces] >= 0).all(axis=1)]]
+        if len(verts) < 4 or not len(sub_faces):
+            continue
+        column = {j: i for i, j in enumerate(members)}
+        hand_tree = Skeleton([skel.names[j] for j in members], skel.positions[members],
+                             np.array([-1] + [column[int(skel.parents[j])] for j in members[1:]]))
+        try:
+            mine = geodesic_weights(vertices[verts], sub_faces, hand_tree, replace(s, grid=s.hand_grid)).toarray()
+        except InputError:  # no face of the hand with area: the body's binding stands
+            continue
+        bound = mine.sum(axis=1) > 0
+        rows = verts[bound]
+        w[np.ix_(rows, members)] = share[rows, None] * normalized_rows(mine[bound])
+    return sp.csr_matrix(limit_influences(w, s.max_influences, s.min_weight))
+
+
 def skin_mesh(mesh: TriangleMesh, skeleton: Skeleton, features=None, settings: SkinSettings | None = None) -> Skeleton:
     """The skeleton with geodesic weights for ``mesh`` (both in the mesh's frame). ``features``
     of that mesh lend their face orientation."""
@@ -404,6 +461,8 @@ def skin_mesh(mesh: TriangleMesh, skeleton: Skeleton, features=None, settings: S
             winding = lambda p: features.winding(features.normalization.to_canonical(p))  # noqa: E731
     W = geodesic_weights(np.asarray(mesh.vertices), np.asarray(mesh.faces), skeleton, settings, outward,
                          winding=winding)
+    if (settings or SkinSettings()).hands:
+        W = refine_hands(np.asarray(mesh.vertices), np.asarray(mesh.faces), skeleton, W, settings)
     empty = np.asarray(W.sum(axis=1)).ravel() <= 0
     if empty.any():
         W = W.tolil()
