@@ -426,6 +426,7 @@ def refine_hands(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, W: sp.
         return W
     w = W.toarray()
     s = settings or SkinSettings()
+    touched = np.zeros(len(vertices), dtype=bool)
     for h in fingered:
         members = [h]  # the hand's subtree, the hand first (it is the local tree's root)
         for j in members:
@@ -447,7 +448,11 @@ def refine_hands(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, W: sp.
         bound = mine.sum(axis=1) > 0
         rows = verts[bound]
         w[np.ix_(rows, members)] = share[rows, None] * normalized_rows(mine[bound])
-    return sp.csr_matrix(limit_influences(w, s.max_influences, s.min_weight))
+        touched[rows] = True
+    # the rows bound again may hold more joints than allowed (the forearm's and the hand's); both
+    # parts lost their small weights already, so only the count is limited
+    w[touched] = limit_influences(w[touched], s.max_influences, 0.0)
+    return sp.csr_matrix(w)
 
 
 def skin_mesh(mesh: TriangleMesh, skeleton: Skeleton, features=None, settings: SkinSettings | None = None) -> Skeleton:
