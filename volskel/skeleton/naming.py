@@ -596,8 +596,8 @@ def _landmarks_from(pos: np.ndarray, parents: np.ndarray, feet: list[int], other
                 best, reach = j, float(np.linalg.norm(d))
         return best
 
-    hands = [hand(1, False), hand(-1, False)]
-    for from_spine, raised in ((True, False), (False, True), (True, True)):
+    hands = [-1, -1]
+    for from_spine, raised in ((False, False), (True, False), (False, True), (True, True)):
         if min(hands) < 0:
             hands = [hand(1, from_spine, raised), hand(-1, from_spine, raised)]
     if min(hands) < 0:
@@ -763,16 +763,15 @@ def name_joints(positions: np.ndarray, parents: np.ndarray, side: np.ndarray, mi
     return names, parents, pos
 
 
-def _hand_frame(pos: np.ndarray, hand: int, elbow: int) -> tuple[np.ndarray, np.ndarray]:
-    """Unit (3,) vectors at a hand: along the forearm (elbow to wrist), and across it from the
-    little finger to the thumb (+z, the front, across the forearm; up, +y, when the forearm
-    points forward)."""
+def _hand_front(pos: np.ndarray, hand: int, elbow: int) -> np.ndarray:
+    """(3,) unit vector across a hand from the little finger to the thumb: +z, the front, across
+    the forearm (elbow to wrist); up, +y, when the forearm points forward."""
     axis = pos[hand] - pos[elbow]
     axis = axis / max(np.linalg.norm(axis), 1e-300)
     front = np.array([0.0, 0.0, 1.0]) - axis[2] * axis
     if np.linalg.norm(front) < 0.5:
         front = np.array([0.0, 1.0, 0.0]) - axis[1] * axis
-    return axis, front / max(np.linalg.norm(front), 1e-300)
+    return front / max(np.linalg.norm(front), 1e-300)
 
 
 #: A bone below a knuckle that runs within ~45° of the knuckles' line (across the hand) goes to
@@ -784,23 +783,23 @@ def hang_knuckles(pos: np.ndarray, parents: np.ndarray, hand: int, elbow: int) -
     """(J,) parents with each knuckle hung from the hand joint ``hand`` (``elbow`` the joint
     before it): a joint two bones below the hand whose bone runs across the hand (along the
     knuckles' line, :data:`ACROSS_HAND`) and no further from the wrist is the next finger's
-    first joint, which the tree hung
-    from its neighbour's (the minimum spanning tree takes the shorter edge), so the neighbour
-    would carry that finger; it moves to the hand, and so, in turn, do the joints so brought two
-    bones below it. A finger's own next joint runs along the hand or bends toward the palm."""
+    first joint, which the tree hung from its neighbour's (the minimum spanning tree takes the
+    shorter edge), so the neighbour would carry that finger; it moves to the hand, and so, in
+    turn, do the joints so brought two bones below it. A finger's own next joint runs along the
+    hand or bends toward the palm."""
     parents = parents.copy()
-    _, across = _hand_frame(pos, hand, elbow)
+    across = _hand_front(pos, hand, elbow)
     reach = np.linalg.norm(pos - pos[hand], axis=1)
     moved = True
     while moved:
         moved = False
         for first in np.flatnonzero(parents == hand):
             for j in np.flatnonzero(parents == first):
-                bone = np.linalg.norm(pos[j] - pos[first])
+                bone = pos[j] - pos[first]
+                length = np.linalg.norm(bone)
                 # along the knuckles' line, and no further from the wrist (a thumb's next joint
                 # runs across the hand too, but away from the wrist)
-                if (abs((pos[j] - pos[first]) @ across) > ACROSS_HAND * bone
-                        and reach[j] - reach[first] < 0.5 * bone):
+                if abs(bone @ across) > ACROSS_HAND * length and reach[j] - reach[first] < 0.5 * length:
                     parents[j] = hand
                     moved = True
     return parents
@@ -811,10 +810,10 @@ def finger_names(pos: np.ndarray, kids: list[list[int]], main: np.ndarray, hand:
     """{joint: name} for the fingers of the hand joint ``hand`` (the wrist; ``elbow`` the joint
     before it; ``side`` "Left" or "Right"): each chain that leaves the hand (or a palm joint
     that is the hand's one child) is a finger, along its main children (call
-    :func:`hang_knuckles` first); a lone joint among two or more longer ones is not. The thumb is the one
-    furthest to the front of the hand (+z across the forearm; up, +y, when the forearm points
-    forward), the others follow front to back: index, middle, ring, little. That holds with the
-    palms down, in, or facing each other; a hand of one chain has no fingers to name."""
+    :func:`hang_knuckles` first); a lone joint among two or more longer ones is not. The thumb is
+    the one furthest to the front of the hand (+z across the forearm; up, +y, when the forearm
+    points forward), the others follow front to back: index, middle, ring, little. That holds
+    with the palms down, in, or facing each other; a hand of one chain has no fingers to name."""
     roots = list(kids[hand])
     if len(roots) == 1 and len(kids[roots[0]]) >= 2:  # a palm joint between the wrist and the fingers
         roots = list(kids[roots[0]])
@@ -823,7 +822,7 @@ def finger_names(pos: np.ndarray, kids: list[list[int]], main: np.ndarray, hand:
         roots = longer
     if len(roots) < 2:
         return {}
-    _, front = _hand_frame(pos, hand, elbow)
+    front = _hand_front(pos, hand, elbow)
     chains = [_main_chain(main, r) for r in roots]
     ahead = [float((pos[c].mean(axis=0) - pos[hand]) @ front) for c in chains]
     out = {}
