@@ -23,6 +23,11 @@ def test_every_plan_is_a_valid_rig(plan):
     np.testing.assert_allclose(W.sum(axis=1), 1.0, atol=1e-6)
     assert (np.count_nonzero(W, axis=1) <= 4).all()
     assert V[:, 1].min() == pytest.approx(0.0, abs=1e-9)
+    # as in artists' rigs, only a tip marker is weightless, and it says so in its name
+    leaf = ~np.isin(np.arange(len(S)), S.parents)
+    weightless = W.sum(axis=0) <= 0
+    assert all(leaf[weightless]), [n for n, w, l in zip(S.names, weightless, leaf) if w and not l]
+    assert all(S.names[j].endswith("_end") for j in np.flatnonzero(weightless))
 
 
 def test_deterministic_from_seed():

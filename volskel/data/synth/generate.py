@@ -111,6 +111,29 @@ def drop_outside_leaves(skel: Skeleton, V: np.ndarray, F: np.ndarray) -> Skeleto
         skel = skel.without(drop)
 
 
+def drop_coincident_joints(skel: Skeleton) -> Skeleton:
+    """Remove weightless joints that sit on a child (a neck's last joint where the head starts: a
+    bone of length zero that no animator could rotate and no binding could give geometry)."""
+    mass = np.asarray(skel.weights.sum(axis=0)).ravel() if skel.weights is not None else np.zeros(len(skel))
+    child = np.flatnonzero(skel.parents >= 0)
+    parent = skel.parents[child]
+    length = np.linalg.norm(skel.positions[child] - skel.positions[parent], axis=1)
+    extent = float(np.ptp(skel.positions, axis=0).max()) or 1.0
+    drop = np.unique(parent[(length < 1e-6 * extent) & (mass[parent] <= 0)])
+    return skel.without(drop[drop != skel.root]) if len(drop) else skel
+
+
+def name_weightless_tips(skel: Skeleton) -> Skeleton:
+    """A copy where every leaf joint with no skin weight is named ``<name>_end``: a tip marker
+    (a wing's or a tail's last joint beyond its last primitive) says so in its name, as the
+    artists' conventions and volskel's own rigs do, so a binding that gives every other joint
+    geometry is scored against a reference that follows the same rule."""
+    leaf = ~np.isin(np.arange(len(skel)), skel.parents[skel.parents >= 0])
+    mass = np.asarray(skel.weights.sum(axis=0)).ravel() if skel.weights is not None else np.zeros(len(skel))
+    names = [f"{n}_end" if leaf[j] and mass[j] <= 0 and not n.endswith("_end") else n for j, n in enumerate(skel.names)]
+    return Skeleton(names, skel.positions, skel.parents, skel.weights)
+
+
 def generate_character(index: int, seed: int = 0, plan: str | None = None):
     """Character ``index`` of the set drawn with ``seed``: (vertices (V,3), faces (F,3),
     Skeleton with (V,J) weights, meta dict). Deterministic in (seed, index)."""
@@ -162,7 +185,7 @@ def generate_character(index: int, seed: int = 0, plan: str | None = None):
         W[: body_weights.shape[0]] = body_weights
     for start, n, owner in owner_parts:
         W[start:start + n, owner] = 1.0
-    skel = drop_outside_leaves(Skeleton(names, positions, parents, W.tocsr()), V, F).validate()
+    skel = name_weightless_tips(drop_coincident_joints(drop_outside_leaves(Skeleton(names, positions, parents, W.tocsr()), V, F))).validate()
     posed = bool(rng.random() < ASYMMETRIC_FRACTION)
     if posed:
         R = random_rotations(skel, rng, fraction=0.3, angles=(10.0, 35.0), symmetric=False)
@@ -177,7 +200,7 @@ def generate_character(index: int, seed: int = 0, plan: str | None = None):
     V = V + shift
     skel = skel.with_positions(skel.positions + shift)
     meta = {"body_plan": plan, "params": c.params, "asymmetric_pose": posed, "hard_surface": c.hard,
-            "vertices": len(V), "faces": len(F), "joints": J, "components": 1 + len(c.parts) if c.prims else len(c.parts),
+            "vertices": len(V), "faces": len(F), "joints": len(skel), "components": 1 + len(c.parts) if c.prims else len(c.parts),
             "category": plan_category(plan)}
     return V, F, skel, meta
 
