@@ -206,6 +206,29 @@ def test_a_piece_touching_a_far_part_follows_it():
     np.testing.assert_allclose(follow_contacts(u, edges, near, max_share=0.1), u)
 
 
+def test_a_piece_that_holds_no_joint_moves_with_one_joint():
+    from volskel.skin.geodesic import SkinSettings
+
+    V, F, S, _ = generate_character(3, 0, plan="humanoid")
+    bare = Skeleton(S.names, S.positions, S.parents)
+    shoulder, elbow, hand = (S.positions[S.index(f"l_{n}")] for n in ("upperarm", "forearm", "hand"))
+    band = trimesh.creation.box([0.03, 0.12, 0.12])  # an armband around the upper arm, on no joint
+    band.apply_translation(0.6 * shoulder + 0.4 * elbow)
+    glove = trimesh.creation.box([0.08, 0.08, 0.08])  # around the wrist joint: a part, not a prop
+    glove.apply_translation(hand)
+    pieces = [V, band.vertices, glove.vertices]
+    starts = np.cumsum([0] + [len(p) for p in pieces])
+    V2 = np.concatenate(pieces)
+    F2 = np.concatenate([F, np.asarray(band.faces) + starts[1], np.asarray(glove.faces) + starts[2]])
+    W = geodesic_weights(V2, F2, bare).toarray()
+    c, g = W[starts[1]:starts[2]], W[starts[2]:]
+    assert (np.count_nonzero(c, axis=1) == 1).all() and (c == c[0]).all()  # rigid, on one joint
+    assert S.names[c[0].argmax()] == "l_upperarm"
+    assert len(np.unique(g.round(6), axis=0)) > 1  # the glove holds the wrist: it bends with it
+    free = geodesic_weights(V2, F2, bare, SkinSettings(rigid_share=0.0)).toarray()[starts[1]:starts[2]]
+    assert len(np.unique(free.round(6), axis=0)) > 1  # bound vertex by vertex, the band blends
+
+
 def test_a_bone_in_front_of_the_surface_loses_its_weight():
     from volskel.features.grid import grid_for_bounds
     from volskel.features.sdf import WindingNumber

@@ -12,7 +12,9 @@ distances, so two vertices a sliver apart get almost the same weights and their 
 tear when posed; a joint whose bone lies outside the surface first, seen from the vertex (an arm
 against the flank: the voxels join them, the mesh does not), keeps only part of its weight
 (:func:`outside_first`); a small piece that touches a far part of the tree (one hand of a clasp, a
-paw on a paw) follows the part it touches, as artists weight it (:func:`follow_contacts`). A
+paw on a paw) follows the part it touches, as artists weight it (:func:`follow_contacts`); a
+separate piece that holds no joint (teeth, a prop) moves rigidly with one joint
+(:func:`rigid_pieces`). A
 hand with fingers is bound again on a grid of its own, finer than the gaps between the fingers
 (:func:`refine_hands`).
 """
@@ -52,7 +54,8 @@ class SkinSettings:
     lies outside the surface first, seen from the vertex (the arm beside a flank it touches),
     keeps down to probe_floor of its weight, tested this many voxels off the vertex (0: never);
     hands, hand_grid: a hand with fingers is bound again on a grid of its own, of this many voxels
-    across (:func:`refine_hands`)."""
+    across (:func:`refine_hands`); rigid_share: a separate piece that holds no joint moves with the
+    one joint that carries this share of its weight or more (0: never; :func:`rigid_pieces`)."""
 
     falloff: float = 6.0
     reach: float = 2.0
@@ -68,6 +71,7 @@ class SkinSettings:
     contact_share: float = 0.5
     probe: float = 0.5
     probe_floor: float = 0.3
+    rigid_share: float = 0.5
 
 
 def skin_available() -> bool:
@@ -196,6 +200,8 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
         u = (1 - s.smooth_amount) * u + s.smooth_amount * (A @ u)
     if s.contact_share > 0:
         u = follow_contacts(u, edges, near > 0, s.contact_share)
+    if s.rigid_share > 0:
+        u = rigid_pieces(u, P, f, v, skel.positions, s.rigid_share)
     w = limit_influences(P @ u, s.max_influences, s.min_weight)
     return sp.csr_matrix(w)
 
@@ -287,6 +293,46 @@ def follow_contacts(u: np.ndarray, edges: np.ndarray, near: np.ndarray, max_shar
         touched = np.where(members[cut[across, 0]], cut[across, 1], cut[across, 0])
         if len(touched):
             u[members] = u[touched].mean(axis=0)
+    return u
+
+
+def rigid_pieces(u: np.ndarray, P: sp.csr_matrix, faces: np.ndarray, vertices: np.ndarray, joints: np.ndarray,
+                 min_share: float) -> np.ndarray:
+    """(U,J) weights on unique positions where a separate piece of the mesh holds no joint (teeth,
+    a lamp's shade, a brooch, a hand's prop: what artists weight to one joint): the piece moves
+    rigidly with the joint that carries at least ``min_share`` of its weight. Bound vertex by
+    vertex, such a piece takes blends that differ across it and stretches in any pose. ``P``:
+    (V,U) vertices to unique positions; (F,3) ``faces`` and (V,3) ``vertices``; (J,3) joints."""
+    from scipy.sparse.csgraph import connected_components
+    import igl
+
+    n = len(u)
+    inverse = P.indices  # one unique position per vertex row
+    fu = inverse[faces]
+    e = np.concatenate([fu[:, [0, 1]], fu[:, [1, 2]]])
+    count, piece = connected_components(sp.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n)),
+                                        directed=False)
+    if count < 2:
+        return u
+    sizes = np.bincount(piece, minlength=count)
+    pos = np.zeros((n, 3))
+    pos[inverse] = vertices
+    lo, hi = np.full((count, 3), np.inf), np.full((count, 3), -np.inf)
+    np.minimum.at(lo, piece, pos)
+    np.maximum.at(hi, piece, pos)
+    mass = np.zeros((count, u.shape[1]))
+    np.add.at(mass, piece, u)
+    share = mass.max(axis=1) / np.maximum(mass.sum(axis=1), 1e-300)
+    rigid = (share >= min_share) & (sizes < sizes.max())
+    boxed = ((joints[None] >= lo[:, None]) & (joints[None] <= hi[:, None])).all(axis=2)  # (pieces, J)
+    face_piece = piece[fu[:, 0]]
+    for p in np.flatnonzero(rigid & boxed.any(axis=1)):  # only pieces whose box holds a joint: a few
+        wn = igl.fast_winding_number(pos, np.ascontiguousarray(fu[face_piece == p], np.int64), joints[boxed[p]])
+        rigid[p] = not (np.abs(wn) > 0.5).any()
+    moved = rigid[piece]
+    u = u.copy()
+    u[moved] = 0.0
+    u[moved, mass.argmax(axis=1)[piece[moved]]] = 1.0
     return u
 
 
