@@ -157,6 +157,23 @@ def test_hands_on_the_thighs_take_no_leg_weight():
     assert r["hand_leg"] < 0.01 and r["bleed"] < 0.14 and r["torso_arm"] < 0.14
 
 
+def test_limbs_are_read_from_an_artists_names_in_any_pose():
+    from volskel.eval.metrics import limb_joints
+
+    # a Mixamo-named stick figure, its left hand across the chest to the right, its right arm
+    # raised, a stride: no mirror plane or T-pose tells the limbs apart here, the names do
+    names = ["mixamorig:Hips", "mixamorig:Spine", "mixamorig:LeftShoulder", "mixamorig:LeftArm", "mixamorig:LeftForeArm",
+             "mixamorig:LeftHand", "mixamorig:RightShoulder", "mixamorig:RightArm", "mixamorig:RightForeArm",
+             "mixamorig:RightHand", "mixamorig:LeftUpLeg", "mixamorig:LeftLeg", "mixamorig:RightUpLeg", "mixamorig:RightLeg"]
+    parents = [-1, 0, 1, 2, 3, 4, 1, 6, 7, 8, 0, 10, 0, 12]
+    pos = [[0, 1, 0], [0, 1.4, 0], [0.1, 1.4, 0], [0.2, 1.4, 0], [0.15, 1.2, 0.25], [-0.15, 1.25, 0.2],
+           [-0.1, 1.4, 0], [-0.2, 1.4, 0], [-0.25, 1.7, 0], [-0.3, 1.95, 0.05],
+           [0.1, 0.95, 0], [0.1, 0.55, 0.35], [-0.1, 0.95, 0], [-0.1, 0.5, -0.25]]
+    arm, leg = limb_joints(Skeleton(names, pos, parents))
+    assert [names[j] for j in np.flatnonzero(arm)] == [names[j] for j in (3, 4, 5, 7, 8, 9)]  # clavicles: torso
+    assert [names[j] for j in np.flatnonzero(leg)] == [names[j] for j in (10, 11, 12, 13)]
+
+
 def test_segment_bones_give_each_child_and_leaf_a_bone():
     s = chain(3)
     bones, owner = segment_bones(s)

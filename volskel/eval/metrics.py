@@ -390,13 +390,27 @@ def own_stretch(skel: Skeleton, vertices: np.ndarray, faces: np.ndarray) -> floa
 
 
 def limb_joints(skel: Skeleton) -> tuple[np.ndarray, np.ndarray]:
-    """(J,) bool masks of the arm and leg joints of a rig in the canonical frame (+y up, +x the
-    character's left), by :func:`volskel.skeleton.naming.label_joints` with the joints' mirror
-    pairs; all False where it finds no arms or legs. The arm starts at the upper arm: the first
-    joint of an arm of four or more joints is its clavicle, which artists weight to the chest."""
+    """(J,) bool masks of the arm and leg joints of a rig: the subtrees of its upper arms and
+    upper legs where its names give all four (:func:`volskel.skeleton.aliases.profile_joints`:
+    an artist's rig in any pose), else by :func:`volskel.skeleton.naming.label_joints` in the
+    canonical frame (+y up, +x the character's left) with the joints' mirror pairs; all False
+    where neither finds arms and legs. The arm starts at the upper arm: a clavicle (by name, or
+    the first joint of an arm of four or more) is the torso's, as artists weight it."""
     from ..data.augment import mirror_pairs
+    from ..skeleton.aliases import profile_joints
     from ..skeleton.naming import label_joints
 
+    roles = profile_joints(skel.names, skel.parents)
+    limbs = ("LeftUpperArm", "RightUpperArm", "LeftUpperLeg", "RightUpperLeg")
+    if all(r in roles for r in limbs):
+        masks = []
+        for pair in (limbs[:2], limbs[2:]):
+            mask = np.zeros(len(skel), dtype=bool)
+            mask[[roles[r] for r in pair]] = True
+            for j in skel.depth_first():  # parents come first
+                mask[j] |= skel.parents[j] >= 0 and mask[skel.parents[j]]
+            masks.append(mask)
+        return masks[0], masks[1]
     p = skel.positions
     mid = 0.5 * (p[:, 0].min() + p[:, 0].max())
     mirror = mirror_pairs(skel.with_positions(p - [mid, 0.0, 0.0]), tolerance=0.03)  # across the rig's middle
