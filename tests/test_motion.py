@@ -4,6 +4,7 @@ rigs in other frames, units and rest poses, and the clip in every format and cli
 import json
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -324,3 +325,18 @@ def test_blender_plays_the_clip_with_the_source_elbows(example_rig, motion, tmp_
         k = int(np.floor(frame))
         expect = source[k] if frame == k else source[k] + (frame - k) * (source[min(k + 1, len(source) - 1)] - source[k])
         np.testing.assert_allclose(played, expect, atol=3.0)  # Blender resamples the clip at 24 fps
+
+
+@pytest.mark.skipif(shutil.which("godot3") is None or shutil.which("xvfb-run") is None,
+                    reason="Godot 3 is not installed (apt-get install godot3 xvfb)")
+def test_godot_skins_every_bone_of_the_example(example_rig):
+    """Godot's import of the rig (bench/godot_check.py): as many binds as bones, and every bone
+    but an end marker moves the surface as Godot skins it."""
+    out = subprocess.run([sys.executable, str(Path(__file__).parents[1] / "bench" / "godot_check.py"), str(example_rig[0])],
+                         capture_output=True, text=True, timeout=600, check=True).stdout
+    bones = next(line for line in out.splitlines() if line.startswith("bones "))
+    n_bones, n_binds = int(bones.split()[1]), int(bones.split()[3])
+    assert n_bones == len(example_rig[3]) and n_binds == n_bones, bones
+    dead = next(line for line in out.splitlines() if line.startswith("dead bones: "))
+    assert dead.startswith("dead bones: 0 of "), dead
+    assert "left_lower_arm " in out  # the profile's names, as Godot 3 spells them
