@@ -45,7 +45,8 @@ def main() -> None:
     ap.add_argument("--json", help="write every model's scores here")
     ap.add_argument("--limit", type=int, help="only the first N meshes of each pose")
     ap.add_argument("--weights", help="model weights (default: the shipped model)")
-    ap.add_argument("--granularity", choices=("default", "reference"), default="default")
+    ap.add_argument("--granularity", default="default",
+                    help="default (0.02), reference (each rig's own), or a number for every mesh")
     ap.add_argument("--detail", help="a detail-stage model (.onnx, or a run's best.pt) to add to the coarse tree")
     args = ap.parse_args()
     from volskel.data.targets import rig_granularity
@@ -69,9 +70,9 @@ def main() -> None:
         for ids in meshes:
             mesh, _ = data.load(ids[0])
             feats, plane = analyse(mesh, predictor.grid)
-            g = DEFAULT_GRANULARITY
-            if args.granularity == "default":
-                pred = run_network_and_extract(feats, plane, predictor, detail=detail).skeleton
+            g = DEFAULT_GRANULARITY if args.granularity in ("default", "reference") else float(args.granularity)
+            if args.granularity != "reference":
+                pred = run_network_and_extract(feats, plane, predictor, g, detail=detail).skeleton
             for mid in ids:
                 ref = read_rignet(data.rig_path(mid), n_vertices=len(mesh.vertices))
                 if args.granularity == "reference":
