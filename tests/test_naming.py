@@ -352,3 +352,23 @@ def test_knuckles_the_tree_chained_are_hung_from_the_hand_and_five_fingers_named
             "ThumbMetacarpal", "ThumbProximal", "ThumbDistal")]
         assert new_parents[names.index(f"{s}_thumb2")] == names.index(f"{s}_thumb1")  # the thumb stays whole
         assert not any(f in got[names.index(f"{s}_bump")] for f in ("Thumb", "Index", "Middle", "Ring", "Little"))
+
+
+def test_a_finger_hung_from_its_neighbours_knuckle_goes_on_from_its_own():
+    """The tree leaves the little finger's knuckle a lone joint on the hand and hangs the rest of
+    that finger from the ring finger's knuckle beside it (the shorter edge): the chain is
+    re-hung from its own knuckle, and the ring knuckle keeps only its finger."""
+    joints = _legs_and_head() | {
+        "spine": ((0, 1.2, 0), "hips"), "chest": ((0, 1.4, 0), "spine"), "neck": ((0, 1.55, 0), "chest"),
+        "head": ((0, 1.7, 0), "neck"), "l_arm": ((.15, 1.42, 0), "chest"), "l_elbow": ((.45, 1.4, 0), "l_arm"),
+        "r_arm": ((-.15, 1.42, 0), "chest"), "r_elbow": ((-.45, 1.4, 0), "r_arm")} | _hand("l", 1) | _hand("r", -1)
+    for s in ("l", "r"):
+        joints[f"{s}_little1"] = (joints[f"{s}_little1"][0], f"{s}_hand")
+        joints[f"{s}_little2"] = (joints[f"{s}_little2"][0], f"{s}_ring1")
+    names, pos, parents = _humanoid_from(joints)
+    got, new_parents, _ = name_joints(pos, parents, pos[:, 0], None, side_tolerance=0.01)
+    for side, s in (("Left", "l"), ("Right", "r")):
+        chain = [got[names.index(f"{s}_little{k}")] for k in range(1, 4)]
+        assert chain == [f"{side}Little{p}" for p in ("Proximal", "Intermediate", "Distal")]
+        assert new_parents[names.index(f"{s}_little2")] == names.index(f"{s}_little1")
+        assert got[names.index(f"{s}_ring2")] == f"{side}RingIntermediate"

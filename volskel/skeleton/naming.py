@@ -774,9 +774,11 @@ def _hand_front(pos: np.ndarray, hand: int, elbow: int) -> np.ndarray:
     return front / max(np.linalg.norm(front), 1e-300)
 
 
-#: A bone below a knuckle that runs within ~45° of the knuckles' line (across the hand) goes to
+#: A bone below a knuckle that runs within ~53° of the knuckles' line (across the hand) goes to
 #: the next knuckle, not along a finger.
-ACROSS_HAND = 0.7
+ACROSS_HAND = 0.6
+#: A finger's joints run within ~35° of one straight line (cosine between successive bones).
+FINGER_STRAIGHT = 0.82
 
 
 def hang_knuckles(pos: np.ndarray, parents: np.ndarray, hand: int, elbow: int) -> np.ndarray:
@@ -802,6 +804,28 @@ def hang_knuckles(pos: np.ndarray, parents: np.ndarray, hand: int, elbow: int) -
                 if abs(bone @ across) > ACROSS_HAND * length and reach[j] - reach[first] < 0.5 * length:
                     parents[j] = hand
                     moved = True
+    # a finger whose knuckle the tree left as a lone joint on the hand, its next joints hung from
+    # the neighbouring finger's knuckle beside it: the chain goes on from the lone knuckle
+    def unit(x):
+        return x / max(np.linalg.norm(x), 1e-300)
+
+    for lone in [j for j in np.flatnonzero(parents == hand) if not (parents == j).any()]:
+        for first in np.flatnonzero(parents == hand):
+            below = np.flatnonzero(parents == first)
+            if len(below) < 2:  # a knuckle's one chain is its own finger
+                continue
+            own = below[np.argmax([unit(pos[j] - pos[first]) @ unit(pos[first] - pos[hand]) for j in below])]
+            for j in below[below != own]:
+                after = np.flatnonzero(parents == j)
+                if not len(after):
+                    continue
+                step, on = pos[j] - pos[lone], pos[after].mean(axis=0) - pos[j]
+                cos = step @ on / max(np.linalg.norm(step) * np.linalg.norm(on), 1e-300)
+                if cos > FINGER_STRAIGHT and np.linalg.norm(step) < 2 * np.linalg.norm(pos[j] - pos[first]):
+                    parents[j] = lone
+                    break
+            if (parents == lone).any():
+                break
     return parents
 
 
