@@ -125,5 +125,6 @@ func _idle(_delta):
 		if frames == 8 or hand == null:
 			quit()
 		else:  # outside the left hand (+x), a little in front
-			cam.look_at_from_position(hand + Vector3(1.6 * hand_size, 0.2 * hand_size, 1.2 * hand_size), hand, Vector3(0, 1, 0))
+			var aim = hand
+			cam.look_at_from_position(aim + Vector3(1.1 * hand_size, -0.1 * hand_size, 0.8 * hand_size), aim, Vector3(0, 1, 0))
 	return false
