@@ -229,6 +229,35 @@ def test_a_piece_that_holds_no_joint_moves_with_one_joint():
     assert len(np.unique(free.round(6), axis=0)) > 1  # bound vertex by vertex, the band blends
 
 
+def test_rigid_pieces_one_joint_or_the_pieces_mean_and_never_a_piece_with_a_joint():
+    import scipy.sparse as sp
+    from volskel.skin.geodesic import rigid_pieces
+
+    # the body (the largest piece), a prop with no dominant joint, a prop on one joint, and a
+    # piece that holds joint 2: 3 joints, one unique position per vertex
+    boxes = [trimesh.creation.box([2.0, 2.0, 2.0]).subdivide(), trimesh.creation.box([0.2] * 3),
+             trimesh.creation.box([0.2] * 3), trimesh.creation.box([0.2] * 3)]
+    for b, x in zip(boxes[1:], (3.0, 5.0, 7.0)):
+        b.apply_translation([x, 0, 0])
+    pieces = trimesh.util.concatenate(boxes)
+    V, F = np.asarray(pieces.vertices), np.asarray(pieces.faces)
+    joints = np.array([[0.0, 0, 0], [0.0, 0.5, 0], [7.0, 0, 0]])
+    rng = np.random.default_rng(0)
+    u = rng.dirichlet([1, 1, 1], size=len(V))
+    ends = np.cumsum([len(b.vertices) for b in boxes])
+    body, mixed, one, holder = (slice(a, b) for a, b in zip(np.r_[0, ends[:-1]], ends))
+    u[mixed] = rng.dirichlet([4, 4, 3], size=8)  # the first prop: no joint near half its weight
+    x = rng.uniform(0, 0.3, 8)
+    u[one] = np.c_[np.full(8, 0.7), x, 0.3 - x]  # the second: joint 0 carries 70%
+    P = sp.identity(len(V), format="csr")
+    out = rigid_pieces(u, P, F, V, joints, 0.5)
+    np.testing.assert_allclose(out[body], u[body])  # the body as it was
+    np.testing.assert_allclose(out[mixed], np.tile(u[mixed].mean(axis=0), (8, 1)))  # its mean, rigid
+    np.testing.assert_allclose(out[one], np.tile([1.0, 0, 0], (8, 1)))  # its one joint
+    np.testing.assert_allclose(out[holder], u[holder])  # it holds joint 2: it bends with it
+    np.testing.assert_allclose(rigid_pieces(u, P, F, V, joints, 0.5, blend=False)[mixed], u[mixed])
+
+
 def test_a_bone_in_front_of_the_surface_loses_its_weight():
     from volskel.features.grid import grid_for_bounds
     from volskel.features.sdf import WindingNumber

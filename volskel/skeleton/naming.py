@@ -788,7 +788,10 @@ def hang_knuckles(pos: np.ndarray, parents: np.ndarray, hand: int, elbow: int) -
     first joint, which the tree hung from its neighbour's (the minimum spanning tree takes the
     shorter edge), so the neighbour would carry that finger; it moves to the hand, and so, in
     turn, do the joints so brought two bones below it. A finger's own next joint runs along the
-    hand or bends toward the palm."""
+    hand or bends toward the palm. Then a knuckle left alone on the hand takes a chain hung from
+    a neighbouring knuckle (not that knuckle's own finger, the straightest on from it) when the
+    chain runs straight on from the lone one (:data:`FINGER_STRAIGHT`): the tree gave the little
+    finger's middle joints to the ring's knuckle, which is nearer."""
     parents = parents.copy()
     across = _hand_front(pos, hand, elbow)
     reach = np.linalg.norm(pos - pos[hand], axis=1)

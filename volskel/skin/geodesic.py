@@ -13,7 +13,7 @@ tear when posed; a joint whose bone lies outside the surface first, seen from th
 against the flank: the voxels join them, the mesh does not), keeps only part of its weight
 (:func:`outside_first`); a small piece that touches a far part of the tree (one hand of a clasp, a
 paw on a paw) follows the part it touches, as artists weight it (:func:`follow_contacts`); a
-separate piece that holds no joint (teeth, a prop) moves rigidly with one joint
+separate piece that holds no joint (teeth, a prop) moves rigidly, with one joint or its mean weights
 (:func:`rigid_pieces`). A
 hand with fingers is bound again on a grid of its own, finer than the gaps between the fingers
 (:func:`refine_hands`).
@@ -54,8 +54,9 @@ class SkinSettings:
     lies outside the surface first, seen from the vertex (the arm beside a flank it touches),
     keeps down to probe_floor of its weight, tested this many voxels off the vertex (0: never);
     hands, hand_grid: a hand with fingers is bound again on a grid of its own, of this many voxels
-    across (:func:`refine_hands`); rigid_share: a separate piece that holds no joint moves with the
-    one joint that carries this share of its weight or more (0: never; :func:`rigid_pieces`)."""
+    across (:func:`refine_hands`); rigid_share, rigid_blend: a separate piece that holds no joint
+    moves with the one joint that carries this share of its weight or more (0: never), and where
+    none does, with its mean weights (rigid_blend; :func:`rigid_pieces`)."""
 
     falloff: float = 6.0
     reach: float = 2.0
@@ -72,6 +73,7 @@ class SkinSettings:
     probe: float = 0.5
     probe_floor: float = 0.3
     rigid_share: float = 0.5
+    rigid_blend: bool = True
 
 
 def skin_available() -> bool:
@@ -201,7 +203,7 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
     if s.contact_share > 0:
         u = follow_contacts(u, edges, near > 0, s.contact_share)
     if s.rigid_share > 0:
-        u = rigid_pieces(u, P, f, v, skel.positions, s.rigid_share)
+        u = rigid_pieces(u, P, f, v, skel.positions, s.rigid_share, s.rigid_blend)
     w = limit_influences(P @ u, s.max_influences, s.min_weight)
     return sp.csr_matrix(w)
 
@@ -297,12 +299,13 @@ def follow_contacts(u: np.ndarray, edges: np.ndarray, near: np.ndarray, max_shar
 
 
 def rigid_pieces(u: np.ndarray, P: sp.csr_matrix, faces: np.ndarray, vertices: np.ndarray, joints: np.ndarray,
-                 min_share: float) -> np.ndarray:
+                 min_share: float, blend: bool = True) -> np.ndarray:
     """(U,J) weights on unique positions where a separate piece of the mesh holds no joint (teeth,
-    a lamp's shade, a brooch, a hand's prop: what artists weight to one joint): the piece moves
-    rigidly with the joint that carries at least ``min_share`` of its weight. Bound vertex by
-    vertex, such a piece takes blends that differ across it and stretches in any pose. ``P``:
-    (V,U) vertices to unique positions; (F,3) ``faces`` and (V,3) ``vertices``; (J,3) joints."""
+    a lamp's shade, a brooch, a staff held in both hands: what artists weight to one joint): the
+    piece moves rigidly, with the joint that carries at least ``min_share`` of its weight, or
+    (``blend``) where none does, with the piece's mean weights. Bound vertex by vertex, such a
+    piece takes blends that differ across it and stretches in any pose. ``P``: (V,U) vertices to
+    unique positions; (F,3) ``faces`` and (V,3) ``vertices``; (J,3) joints."""
     from scipy.sparse.csgraph import connected_components
     import igl
 
@@ -322,17 +325,21 @@ def rigid_pieces(u: np.ndarray, P: sp.csr_matrix, faces: np.ndarray, vertices: n
     np.maximum.at(hi, piece, pos)
     mass = np.zeros((count, u.shape[1]))
     np.add.at(mass, piece, u)
-    share = mass.max(axis=1) / np.maximum(mass.sum(axis=1), 1e-300)
-    rigid = (share >= min_share) & (sizes < sizes.max())
+    mean = mass / np.maximum(mass.sum(axis=1, keepdims=True), 1e-300)
+    free = sizes < sizes.max()  # pieces that hold no joint (never the largest, the body)
     boxed = ((joints[None] >= lo[:, None]) & (joints[None] <= hi[:, None])).all(axis=2)  # (pieces, J)
     face_piece = piece[fu[:, 0]]
-    for p in np.flatnonzero(rigid & boxed.any(axis=1)):  # only pieces whose box holds a joint: a few
+    for p in np.flatnonzero(free & boxed.any(axis=1)):  # only pieces whose box holds a joint: a few
         wn = igl.fast_winding_number(pos, np.ascontiguousarray(fu[face_piece == p], np.int64), joints[boxed[p]])
-        rigid[p] = not (np.abs(wn) > 0.5).any()
-    moved = rigid[piece]
+        free[p] = not (np.abs(wn) > 0.5).any()
+    one = free & (mean.max(axis=1) >= min_share)
     u = u.copy()
+    if blend:
+        mixed = (free & ~one)[piece]
+        u[mixed] = mean[piece[mixed]]
+    moved = one[piece]
     u[moved] = 0.0
-    u[moved, mass.argmax(axis=1)[piece[moved]]] = 1.0
+    u[moved, mean.argmax(axis=1)[piece[moved]]] = 1.0
     return u
 
 
