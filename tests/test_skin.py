@@ -258,6 +258,23 @@ def test_rigid_pieces_one_joint_or_the_pieces_mean_and_never_a_piece_with_a_join
     np.testing.assert_allclose(rigid_pieces(u, P, F, V, joints, 0.5, blend=False)[mixed], u[mixed])
 
 
+def test_the_probe_aims_past_the_first_quarter_of_a_bone():
+    from volskel.features.grid import grid_for_bounds
+    from volskel.features.sdf import solid_voxels
+    from volskel.skin.geodesic import bone_seeds, probe_targets
+
+    tube = trimesh.creation.cylinder(radius=0.1, height=2.0, sections=16)
+    tube.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 0, 1]))  # along x
+    V, F = np.asarray(tube.vertices), np.asarray(tube.faces)
+    skel = Skeleton(["a", "b", "c"], [[-0.9, 0, 0], [0.1, 0, 0], [0.9, 0, 0]], [-1, 0, 1])
+    grid = grid_for_bounds(np.stack([V.min(0), V.max(0)]), 40, margin=2)
+    seeds = bone_seeds(skel, grid, solid_voxels(V, F, grid))
+    aimed = probe_targets(skel, grid, seeds)
+    x = grid.to_canonical(aimed[0].astype(np.float64))[:, 0]
+    assert x.min() >= -0.9 + 0.25 * 1.0 - grid.voxel_size and x.max() == pytest.approx(0.1, abs=grid.voxel_size)
+    assert len(aimed[0]) < len(seeds[0]) and np.array_equal(aimed[2], seeds[2])  # the leaf's as they are
+
+
 def test_a_bone_in_front_of_the_surface_loses_its_weight():
     from volskel.features.grid import grid_for_bounds
     from volskel.features.sdf import WindingNumber

@@ -189,7 +189,8 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
     d = np.maximum(dist[:, owners], 0.5)  # voxels: a vertex on a bone is half a voxel from it
     w[:, owners] = ratio_falloff(d, s.falloff, s.reach)
     if s.probe > 0:
-        w = w * outside_first(v, w, seeds_of, grid, unit_winding, s.probe, s.probe_floor, s.max_influences)
+        w = w * outside_first(v, w, probe_targets(skel, grid, seeds_of), grid, unit_winding, s.probe,
+                              s.probe_floor, s.max_influences)
     near = (tree_hops(skel) <= s.max_hops).astype(np.float64)  # (J,J): joints that may share a vertex
     # each joint keeps the share of the vertex's weight that lies on joints near it in the tree
     # (a continuous form of "only joints near the strongest one")
@@ -208,12 +209,38 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
     return sp.csr_matrix(w)
 
 
+#: The outside-first probe aims past this share of each of a joint's bones: near the joint the
+#: bone is still inside the parent's part (the shoulder), and from there the straight line to it
+#: runs inside the body even from the flank beneath the arm.
+PROBE_SKIP = 0.25
+
+
+def probe_targets(skel: Skeleton, grid, seeds_of: list) -> list[np.ndarray]:
+    """Per joint, the (S',3) seed voxels (of :func:`bone_seeds`) that :func:`outside_first` aims
+    at: a joint's bones past :data:`PROBE_SKIP` of their length (all its seeds where none lie
+    there, and a leaf's as they are)."""
+    out = []
+    p = skel.positions
+    for j, seeds in enumerate(seeds_of):
+        kids = skel.children(j)
+        if not len(kids) or not len(seeds):
+            out.append(seeds)
+            continue
+        at = grid.to_canonical(seeds.astype(np.float64))
+        past = np.zeros(len(seeds), bool)
+        for k in kids:
+            bone = p[k] - p[j]
+            past |= (at - p[j]) @ bone >= PROBE_SKIP * max(bone @ bone, 1e-300)
+        out.append(seeds[past] if past.any() else seeds)
+    return out
+
+
 def outside_first(vertices: np.ndarray, w: np.ndarray, seeds_of: list, grid, winding, probe: float, floor: float,
                   k: int = 4, share: float = 0.1) -> np.ndarray:
     """(V,J) factors on (V,J) weights: for each vertex's ``k`` strongest joints with more than
     ``share`` of its weight (where it has two or more: one alone is all the weight anyway), the
     winding number ``probe`` voxels (at most half the way) from the vertex towards the joint's
-    nearest seed voxel says whether the bone lies behind the surface (inside: factor 1) or in
+    nearest voxel of ``seeds_of`` (:func:`probe_targets`) says whether the bone lies behind the surface (inside: factor 1) or in
     front of it (outside: down to ``floor``, linearly between winding 0.5 and 0.1). Where voxels
     join parts that touch (an arm hanging against the flank), the interior distance cannot tell
     them apart; the mesh can, one step off its surface. Only a vertex with at least one joint
