@@ -275,6 +275,23 @@ def test_the_probe_aims_past_the_first_quarter_of_a_bone():
     assert len(aimed[0]) < len(seeds[0]) and np.array_equal(aimed[2], seeds[2])  # the leaf's as they are
 
 
+def test_a_joint_that_owns_little_does_not_part_its_neighbours():
+    from volskel.skin.geodesic import near_through_owners
+
+    # pelvis 0 - hip helper 1 - thigh 2 - shin 3, and a spine 4 on the pelvis: the helper is the
+    # strongest joint on one vertex, the leg's joints on 80 each, the others on 40
+    skel = Skeleton(["pelvis", "helper", "thigh", "shin", "spine"], np.zeros((5, 3)), [-1, 0, 1, 2, 0])
+    top = np.r_[np.repeat([0, 2, 3, 4], [40, 80, 80, 40]), 1]
+    near = near_through_owners(skel, top, max_hops=2)
+    assert near[2, 4] and near[3, 0]  # through the helper: one bone, not two
+    assert not near[3, 4]
+    busy = near_through_owners(skel, np.r_[top, np.full(40, 1)], max_hops=2)  # the helper owns its share
+    assert not busy[2, 4] and busy[2, 0]
+    # a finger's knuckle owns little too, but what hangs from it is no large part: two bones
+    finger = near_through_owners(skel, np.r_[np.repeat([0, 2, 3, 4], [40, 20, 20, 40]), 1], max_hops=2)
+    assert not finger[2, 4]
+
+
 def test_a_bone_in_front_of_the_surface_loses_its_weight():
     from volskel.features.grid import grid_for_bounds
     from volskel.features.sdf import WindingNumber

@@ -202,7 +202,7 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
     for _ in range(s.smooth_iterations):
         u = (1 - s.smooth_amount) * u + s.smooth_amount * (A @ u)
     if s.contact_share > 0:
-        u = follow_contacts(u, edges, near > 0, s.contact_share)
+        u = follow_contacts(u, edges, near_through_owners(skel, u.argmax(axis=1), s.max_hops), s.contact_share)
     if s.rigid_share > 0:
         u = rigid_pieces(u, P, f, v, skel.positions, s.rigid_share, s.rigid_blend)
     w = limit_influences(P @ u, s.max_influences, s.min_weight)
@@ -288,6 +288,41 @@ def ratio_falloff(distance: np.ndarray, falloff: float, reach: float) -> np.ndar
     if reach <= 1:
         return rho ** (-falloff)
     return rho ** (-falloff) * np.maximum(0.0, 1.0 - ((rho - 1.0) / (reach - 1.0)) ** 2) ** 2
+
+
+#: A joint that is the strongest on fewer vertices than this share of the median joint's count,
+#: with at least HELPED times that count below it, is a helper that owns too little to stand
+#: between two parts (:func:`near_through_owners`).
+FEW_OWNED = 0.25
+HELPED = 3.0
+
+
+def near_through_owners(skel: Skeleton, top: np.ndarray, max_hops: int) -> np.ndarray:
+    """(J,J) bool: joints at most ``max_hops`` bones apart, given (U,) each vertex's strongest
+    joint ``top``; a bone to or from a helper joint, one that owns little above a large part
+    (:data:`FEW_OWNED`, :data:`HELPED`: an artist's joint between the pelvis and a leg), counts
+    half. Without this, a leg whose hip helper owns nothing
+    is three bones from the pelvis, cut off from it where the weights change hands, and
+    :func:`follow_contacts` hands the whole leg to the other side (a giraffe's right hind leg on
+    the left one's: 0 A.D.'s training characters, L1 0.618 -> 0.597)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import shortest_path
+
+    owned = np.bincount(top, minlength=len(skel))
+    if not (owned > 0).any():
+        return tree_hops(skel) <= max_hops
+    median = float(np.median(owned[owned > 0]))
+    below = owned.copy()  # what each joint's subtree owns
+    for j in reversed(skel.depth_first()):
+        if skel.parents[j] >= 0:
+            below[skel.parents[j]] += below[j]
+    # a helper: it owns little, and what hangs from it is a large part (a leg, not a finger)
+    helper = (owned < FEW_OWNED * median) & (below - owned >= HELPED * median)
+    b = skel.bones
+    length = np.where(helper[b[:, 0]] | helper[b[:, 1]], 0.5, 1.0)
+    g = coo_matrix((length, (b[:, 0], b[:, 1])), shape=(len(skel),) * 2)
+    return shortest_path(g.tocsr(), directed=False) <= max_hops + 1e-6
+
 
 
 def follow_contacts(u: np.ndarray, edges: np.ndarray, near: np.ndarray, max_share: float) -> np.ndarray:
