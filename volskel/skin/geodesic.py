@@ -13,10 +13,9 @@ tear when posed; a joint whose bone lies outside the surface first, seen from th
 against the flank: the voxels join them, the mesh does not), keeps only part of its weight
 (:func:`outside_first`); a small piece that touches a far part of the tree (one hand of a clasp, a
 paw on a paw) follows the part it touches, as artists weight it (:func:`follow_contacts`); a
-separate piece that holds no joint (teeth, a prop) moves rigidly, with one joint or its mean weights
-(:func:`rigid_pieces`). A
-hand with fingers is bound again on a grid of its own, finer than the gaps between the fingers
-(:func:`refine_hands`).
+separate piece that holds no joint (teeth, a prop) moves rigidly, with one joint or its mean
+weights (:func:`rigid_pieces`). A hand with fingers is bound again on a grid of its own, finer
+than the gaps between the fingers (:func:`refine_hands`).
 """
 
 from __future__ import annotations
@@ -240,8 +239,9 @@ def outside_first(vertices: np.ndarray, w: np.ndarray, seeds_of: list, grid, win
     """(V,J) factors on (V,J) weights: for each vertex's ``k`` strongest joints with more than
     ``share`` of its weight (where it has two or more: one alone is all the weight anyway), the
     winding number ``probe`` voxels (at most half the way) from the vertex towards the joint's
-    nearest voxel of ``seeds_of`` (:func:`probe_targets`) says whether the bone lies behind the surface (inside: factor 1) or in
-    front of it (outside: down to ``floor``, linearly between winding 0.5 and 0.1). Where voxels
+    nearest voxel of ``seeds_of`` (:func:`probe_targets`) says whether the bone lies behind the
+    surface (inside: factor 1) or in front of it (outside: down to ``floor``, linearly between
+    winding 0.5 and 0.1). Where voxels
     join parts that touch (an arm hanging against the flank), the interior distance cannot tell
     them apart; the mesh can, one step off its surface. Only a vertex with at least one joint
     behind it is changed, so inside-out pieces and open sheets (whose winding is ~0.5 or wrong)
@@ -301,10 +301,10 @@ def near_through_owners(skel: Skeleton, top: np.ndarray, max_hops: int) -> np.nd
     """(J,J) bool: joints at most ``max_hops`` bones apart, given (U,) each vertex's strongest
     joint ``top``; a bone to or from a helper joint, one that owns little above a large part
     (:data:`FEW_OWNED`, :data:`HELPED`: an artist's joint between the pelvis and a leg), counts
-    half. Without this, a leg whose hip helper owns nothing
-    is three bones from the pelvis, cut off from it where the weights change hands, and
-    :func:`follow_contacts` hands the whole leg to the other side (a giraffe's right hind leg on
-    the left one's: 0 A.D.'s training characters, L1 0.618 -> 0.597)."""
+    half. Without this, a leg whose hip helper owns nothing is three bones from the pelvis, cut
+    off from it where the weights change hands, and :func:`follow_contacts` hands the whole leg
+    to the other side (a giraffe's right hind leg to the left one: 0 A.D.'s training characters,
+    L1 0.618 -> 0.598)."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import shortest_path
 
@@ -322,7 +322,6 @@ def near_through_owners(skel: Skeleton, top: np.ndarray, max_hops: int) -> np.nd
     length = np.where(helper[b[:, 0]] | helper[b[:, 1]], 0.5, 1.0)
     g = coo_matrix((length, (b[:, 0], b[:, 1])), shape=(len(skel),) * 2)
     return shortest_path(g.tocsr(), directed=False) <= max_hops + 1e-6
-
 
 
 def follow_contacts(u: np.ndarray, edges: np.ndarray, near: np.ndarray, max_share: float) -> np.ndarray:
