@@ -231,7 +231,7 @@ def test_a_piece_that_holds_no_joint_moves_with_one_joint():
 
 def test_rigid_pieces_one_joint_or_the_pieces_mean_and_never_a_piece_with_a_joint():
     import scipy.sparse as sp
-    from volskel.skin.geodesic import rigid_pieces
+    from volskel.skin.geodesic import _vertex_adjacency, rigid_pieces
 
     # the body (the largest piece), a prop with no dominant joint, a prop on one joint, and a
     # piece that holds joint 2: 3 joints, one unique position per vertex
@@ -250,12 +250,13 @@ def test_rigid_pieces_one_joint_or_the_pieces_mean_and_never_a_piece_with_a_join
     x = rng.uniform(0, 0.3, 8)
     u[one] = np.c_[np.full(8, 0.7), x, 0.3 - x]  # the second: joint 0 carries 70%
     P = sp.identity(len(V), format="csr")
-    out = rigid_pieces(u, P, F, V, joints, 0.5)
+    edges = _vertex_adjacency(V, F)[2]  # every box's corners are distinct: unique positions = vertices
+    out = rigid_pieces(u, P, F, V, edges, joints, 0.5)
     np.testing.assert_allclose(out[body], u[body])  # the body as it was
     np.testing.assert_allclose(out[mixed], np.tile(u[mixed].mean(axis=0), (8, 1)))  # its mean, rigid
     np.testing.assert_allclose(out[one], np.tile([1.0, 0, 0], (8, 1)))  # its one joint
     np.testing.assert_allclose(out[holder], u[holder])  # it holds joint 2: it bends with it
-    np.testing.assert_allclose(rigid_pieces(u, P, F, V, joints, 0.5, blend=False)[mixed], u[mixed])
+    np.testing.assert_allclose(rigid_pieces(u, P, F, V, edges, joints, 0.5, blend=False)[mixed], u[mixed])
 
 
 def test_the_probe_aims_past_the_first_quarter_of_a_bone():

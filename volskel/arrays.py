@@ -50,3 +50,10 @@ def normalized_rows(w: np.ndarray) -> np.ndarray:
     """(N,K) ``w`` with each row divided by its sum; rows summing to zero (or less) stay zero."""
     total = w.sum(axis=1, keepdims=True)
     return np.divide(w, total, out=np.zeros_like(w), where=total > 0)
+
+
+def unit_vectors(v) -> np.ndarray:
+    """(...,D) ``v`` as float64, scaled to unit length along its last axis; vectors shorter than
+    1e-12 are divided by 1e-12 instead (a zero vector stays zero)."""
+    v = np.asarray(v, dtype=np.float64)
+    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)

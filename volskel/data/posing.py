@@ -28,6 +28,7 @@ import igl
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from ..arrays import unit_vectors
 from ..eval.metrics import edge_stretch, rest_edges, sample_bones
 from ..io.mesh import format_obj
 from ..io.rignet import format_rignet
@@ -88,12 +89,8 @@ class _Pose:
         self.R[j] = smallest_rotation(d, parent.T @ target)
 
 
-def _unit(v):
-    return v / max(np.linalg.norm(v), 1e-12)
-
-
 def _bone(skel: Skeleton, a: int, b: int) -> np.ndarray:
-    return _unit(skel.positions[b] - skel.positions[a])
+    return unit_vectors(skel.positions[b] - skel.positions[a])
 
 
 def _subtree(skel: Skeleton, j: int) -> np.ndarray:
@@ -151,7 +148,7 @@ def humanoid_pose(skel: Skeleton, roles: dict[str, int], rng: np.random.Generato
                   "forward": FRONT - UP * np.tan(np.radians(-10 + 50 * a)) + 0.15 * (b - 0.5) * out,
                   "raised": UP * np.tan(np.radians(30 + 50 * a)) + out * 0.7 + FRONT * 0.4 * b}.get(state)
         if target is not None:
-            P.aim(shoulder, elbow, _unit(target))
+            P.aim(shoulder, elbow, unit_vectors(target))
         d = _bone(skel, shoulder, elbow)
         P.turn(elbow, _toward(d, FRONT, 110 * c ** 1.5))
         if wrist is not None:
@@ -255,7 +252,7 @@ def creature_pose(skel: Skeleton, rng: np.random.Generator) -> tuple[np.ndarray,
             for j in rest[:2]:
                 P.turn(j, _toward(_bone(skel, j, ch.joints[ch.joints.index(j) + 1]), -FRONT, back / 2))
         elif ch.kind in ("tail", "neck"):
-            axis = _unit(np.cross(d, rng.choice([UP, LEFT]))) * rng.choice([-1.0, 1.0])
+            axis = unit_vectors(np.cross(d, rng.choice([UP, LEFT]))) * rng.choice([-1.0, 1.0])
             total = (20 + 50 * rng.uniform()) if ch.kind == "tail" else (10 + 35 * rng.uniform())
             for j in [base, *rest]:  # a smooth bend: the whole chain turns by ``total`` degrees
                 P.turn(j, _rot(axis, total / (1 + len(rest))))

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..arrays import unit_vectors
 from ..errors import InputError
 from ..io.bvh import BVHMotion
 from ..rig import Animation, Skeleton
@@ -97,20 +98,16 @@ def stance(feet: np.ndarray, frame_time: float, leg: float) -> np.ndarray:
     return np.r_[speed < STANCE_SPEED * leg, False]
 
 
-def _unit(v: np.ndarray) -> np.ndarray:
-    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
-
-
 def smallest_rotation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(...,3,3) the smallest rotations taking directions (...,3) ``a`` to (...,3) ``b``
     (Rodrigues; opposite directions turn half a circle about any axis perpendicular to them)."""
-    a, b = _unit(a), _unit(b)
+    a, b = unit_vectors(a), unit_vectors(b)
     axis = np.cross(a, b)
     s = np.linalg.norm(axis, axis=-1)
     c = np.clip((a * b).sum(-1), -1.0, 1.0)
     spare = np.cross(a, np.where(np.abs(a[..., :1]) < 0.9, [1.0, 0, 0], [0, 1.0, 0]))
     axis = np.where((s < 1e-9)[..., None] & (c < 0)[..., None], spare, axis)
-    k = _unit(axis)
+    k = unit_vectors(axis)
     K = np.zeros(k.shape[:-1] + (3, 3))
     K[..., 0, 1], K[..., 0, 2], K[..., 1, 2] = -k[..., 2], k[..., 1], -k[..., 0]
     K = K - np.swapaxes(K, -1, -2)

@@ -38,6 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..arrays import unit_vectors
 from ..rig import main_children
 
 GROUND = 0.12
@@ -809,22 +810,18 @@ def hang_knuckles(pos: np.ndarray, parents: np.ndarray, hand: int, elbow: int) -
                     moved = True
     # a finger whose knuckle the tree left as a lone joint on the hand, its next joints hung from
     # the neighbouring finger's knuckle beside it: the chain goes on from the lone knuckle
-    def unit(x):
-        return x / max(np.linalg.norm(x), 1e-300)
-
     for lone in [j for j in np.flatnonzero(parents == hand) if not (parents == j).any()]:
         for first in np.flatnonzero(parents == hand):
             below = np.flatnonzero(parents == first)
             if len(below) < 2:  # a knuckle's one chain is its own finger
                 continue
-            own = below[np.argmax([unit(pos[j] - pos[first]) @ unit(pos[first] - pos[hand]) for j in below])]
+            own = below[np.argmax(unit_vectors(pos[below] - pos[first]) @ unit_vectors(pos[first] - pos[hand]))]
             for j in below[below != own]:
                 after = np.flatnonzero(parents == j)
                 if not len(after):
                     continue
                 step, on = pos[j] - pos[lone], pos[after].mean(axis=0) - pos[j]
-                cos = step @ on / max(np.linalg.norm(step) * np.linalg.norm(on), 1e-300)
-                if cos > FINGER_STRAIGHT and np.linalg.norm(step) < 2 * np.linalg.norm(pos[j] - pos[first]):
+                if unit_vectors(step) @ unit_vectors(on) > FINGER_STRAIGHT and np.linalg.norm(step) < 2 * np.linalg.norm(pos[j] - pos[first]):
                     parents[j] = lone
                     break
             if (parents == lone).any():

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..arrays import unit_vectors
 from ..features.surface import local_frames
 from .shape import ShapeQuery
 
@@ -35,18 +36,17 @@ def joint_axes(positions: np.ndarray, parents: np.ndarray) -> tuple[np.ndarray, 
     bones; a leaf's is its bone's."""
     J = len(positions)
     n_child = np.bincount(parents[parents >= 0], minlength=J)
-    unit = lambda v: v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)  # noqa: E731
     axes = np.zeros((J, 3))
     has_parent = parents >= 0
-    axes[has_parent] = unit(positions[has_parent] - positions[parents[has_parent]])
+    axes[has_parent] = unit_vectors(positions[has_parent] - positions[parents[has_parent]])
     # add the direction to the (only) child
     only = np.flatnonzero(has_parent & (n_child == 1)) if J else np.zeros(0, int)
     child_of = np.full(J, -1)
     kids = np.flatnonzero(has_parent)
     child_of[parents[kids]] = kids
-    axes[only] = unit(axes[only] + unit(positions[child_of[only]] - positions[only]))
+    axes[only] = unit_vectors(axes[only] + unit_vectors(positions[child_of[only]] - positions[only]))
     root_one = np.flatnonzero(~has_parent & (n_child == 1))
-    axes[root_one] = unit(positions[child_of[root_one]] - positions[root_one])
+    axes[root_one] = unit_vectors(positions[child_of[root_one]] - positions[root_one])
     branching = (n_child >= 2) | (~has_parent & (n_child != 1))
     bad = np.linalg.norm(axes, axis=1) < 0.5
     return np.where(bad[:, None], [[0.0, 1.0, 0.0]], axes), branching | bad

@@ -203,7 +203,7 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
     if s.contact_share > 0:
         u = follow_contacts(u, edges, near_through_owners(skel, u.argmax(axis=1), s.max_hops), s.contact_share)
     if s.rigid_share > 0:
-        u = rigid_pieces(u, P, f, v, skel.positions, s.rigid_share, s.rigid_blend)
+        u = rigid_pieces(u, P, f, v, edges, skel.positions, s.rigid_share, s.rigid_blend)
     w = limit_influences(P @ u, s.max_influences, s.min_weight)
     return sp.csr_matrix(w)
 
@@ -359,23 +359,23 @@ def follow_contacts(u: np.ndarray, edges: np.ndarray, near: np.ndarray, max_shar
     return u
 
 
-def rigid_pieces(u: np.ndarray, P: sp.csr_matrix, faces: np.ndarray, vertices: np.ndarray, joints: np.ndarray,
-                 min_share: float, blend: bool = True) -> np.ndarray:
+def rigid_pieces(u: np.ndarray, P: sp.csr_matrix, faces: np.ndarray, vertices: np.ndarray, edges: np.ndarray,
+                 joints: np.ndarray, min_share: float, blend: bool = True) -> np.ndarray:
     """(U,J) weights on unique positions where a separate piece of the mesh holds no joint (teeth,
     a lamp's shade, a brooch, a staff held in both hands: what artists weight to one joint): the
     piece moves rigidly, with the joint that carries at least ``min_share`` of its weight, or
     (``blend``) where none does, with the piece's mean weights. Bound vertex by vertex, such a
     piece takes blends that differ across it and stretches in any pose. ``P``: (V,U) vertices to
-    unique positions; (F,3) ``faces`` and (V,3) ``vertices``; (J,3) joints."""
+    unique positions; (F,3) ``faces`` and (V,3) ``vertices``; (E,2) ``edges`` between unique
+    positions (:func:`_vertex_adjacency`'s); (J,3) joints."""
     from scipy.sparse.csgraph import connected_components
     import igl
 
     n = len(u)
     inverse = P.indices  # one unique position per vertex row
     fu = inverse[faces]
-    e = np.concatenate([fu[:, [0, 1]], fu[:, [1, 2]]])
-    count, piece = connected_components(sp.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n)),
-                                        directed=False)
+    count, piece = connected_components(sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])),
+                                                      shape=(n, n)), directed=False)
     if count < 2:
         return u
     sizes = np.bincount(piece, minlength=count)

@@ -7,21 +7,17 @@ from dataclasses import dataclass, field
 import numpy as np
 import trimesh
 
+from ...arrays import unit_vectors
 from .sdf import Primitive
-
-
-def unit(v) -> np.ndarray:
-    v = np.asarray(v, dtype=np.float64)
-    return v / max(np.linalg.norm(v), 1e-12)
 
 
 def frame_along(direction, up=(0.0, 1.0, 0.0)) -> np.ndarray:
     """(3,3) rows: unit axes with the first along ``direction``."""
-    x = unit(direction)
+    x = unit_vectors(direction)
     u = np.asarray(up, float)
-    if abs(x @ unit(u)) > 0.95:
+    if abs(x @ unit_vectors(u)) > 0.95:
         u = np.array([0.0, 0.0, 1.0]) if abs(x[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    z = unit(np.cross(x, u))
+    z = unit_vectors(np.cross(x, u))
     y = np.cross(z, x)
     return np.stack([x, y, z])
 
@@ -119,8 +115,8 @@ class Creature:
         self.part(ball, owner, a)
 
     def eyes(self, head: int, center, spacing: float, radius: float, forward=(0, 0, 1)) -> None:
-        f = unit(forward)
-        side = unit(np.cross([0, 1, 0], f)) if abs(f[1]) < 0.9 else np.array([1.0, 0, 0])
+        f = unit_vectors(forward)
+        side = unit_vectors(np.cross([0, 1, 0], f)) if abs(f[1]) < 0.9 else np.array([1.0, 0, 0])
         for s in (-1, 1):
             eye = trimesh.creation.icosphere(2, radius=radius)
             self.part(eye, head, np.asarray(center, float) + s * spacing * side)

@@ -111,10 +111,15 @@ def drop_outside_leaves(skel: Skeleton, V: np.ndarray, F: np.ndarray) -> Skeleto
         skel = skel.without(drop)
 
 
+def _joint_mass(skel: Skeleton) -> np.ndarray:
+    """(J,) the skin weight each joint carries over all vertices (zeros without weights)."""
+    return np.asarray(skel.weights.sum(axis=0)).ravel() if skel.weights is not None else np.zeros(len(skel))
+
+
 def drop_coincident_joints(skel: Skeleton) -> Skeleton:
     """Remove weightless joints that sit on a child (a neck's last joint where the head starts: a
     bone of length zero that no animator could rotate and no binding could give geometry)."""
-    mass = np.asarray(skel.weights.sum(axis=0)).ravel() if skel.weights is not None else np.zeros(len(skel))
+    mass = _joint_mass(skel)
     child = np.flatnonzero(skel.parents >= 0)
     parent = skel.parents[child]
     length = np.linalg.norm(skel.positions[child] - skel.positions[parent], axis=1)
@@ -129,7 +134,7 @@ def name_weightless_tips(skel: Skeleton) -> Skeleton:
     artists' conventions and volskel's own rigs do, so a binding that gives every other joint
     geometry is scored against a reference that follows the same rule."""
     leaf = ~np.isin(np.arange(len(skel)), skel.parents[skel.parents >= 0])
-    mass = np.asarray(skel.weights.sum(axis=0)).ravel() if skel.weights is not None else np.zeros(len(skel))
+    mass = _joint_mass(skel)
     names = [f"{n}_end" if leaf[j] and mass[j] <= 0 and not n.endswith("_end") else n for j, n in enumerate(skel.names)]
     return Skeleton(names, skel.positions, skel.parents, skel.weights)
 

@@ -8,7 +8,8 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
-from .creature import Creature, frame_along, unit
+from ...arrays import unit_vectors
+from .creature import Creature, frame_along
 
 SIDES = ((1.0, "l"), (-1.0, "r"))
 
@@ -45,7 +46,7 @@ def head(c: Creature, parent: int, base, direction, length: float, radius: float
          eyes=True, snout: float = 0.0, horns: str | None = None, ears: bool = False) -> int:
     """A head joint at ``base`` and its end joint ``length`` along ``direction``; an ellipsoid skull,
     optional snout, eyes, ears and horns/antlers (horns are rigid skin: no joints)."""
-    d = unit(direction)
+    d = unit_vectors(direction)
     h = c.joint(name, base, parent)
     tip = np.asarray(base, float) + d * length
     c.joint(f"{name}_end", np.asarray(base, float) + d * length * 0.85, h)  # inside the skull
@@ -57,7 +58,7 @@ def head(c: Creature, parent: int, base, direction, length: float, radius: float
     up = np.array([0.0, 1.0, 0.0])
     if eyes:
         fwd = d if abs(d[1]) < 0.8 else np.array([0, 0, 1.0])
-        side = unit(np.cross(up, fwd))
+        side = unit_vectors(np.cross(up, fwd))
         eye_c = center + fwd * radius * 0.55 + up * radius * 0.35
         er = radius * U(c, 0.12, 0.22)
         for s in (-1, 1):
@@ -111,11 +112,11 @@ def leg(c: Creature, parent: int, top, prefix: str, length: float, radius: float
 def arm(c: Creature, parent: int, shoulder, prefix: str, direction, lengths, radius: float,
         fingers: int = 0, claw: float = 0.0) -> list[int]:
     """Upper arm, forearm, hand (+ fingers) from ``shoulder`` along ``direction`` with a slight elbow bend."""
-    d = unit(direction)
+    d = unit_vectors(direction)
     pts = [np.asarray(shoulder, float)]
     bend = np.array([0, 0, -0.12])
     for k, L in enumerate(lengths):
-        step = unit(d + (bend if k == 1 else 0))
+        step = unit_vectors(d + (bend if k == 1 else 0))
         pts.append(pts[-1] + step * L)
     names = [f"{prefix}_upperarm", f"{prefix}_forearm", f"{prefix}_hand", f"{prefix}_hand_end"][: len(pts)]
     radii = np.linspace(radius, radius * 0.6, len(pts))
@@ -124,11 +125,11 @@ def arm(c: Creature, parent: int, shoulder, prefix: str, direction, lengths, rad
     if fingers:
         hand_pos = c.pos(hand)
         span = np.linspace(-1, 1, fingers) if fingers > 1 else np.zeros(1)
-        side_ax = unit(np.cross(d, [0, 1, 0])) if abs(d[1]) < 0.9 else np.array([0, 0, 1.0])
+        side_ax = unit_vectors(np.cross(d, [0, 1, 0])) if abs(d[1]) < 0.9 else np.array([0, 0, 1.0])
         flen = lengths[-1] * U(c, 0.7, 1.0)
         for f, s in enumerate(span):
             base = hand_pos + d * lengths[-1] * 0.55 + side_ax * s * radius * 0.8
-            fdir = unit(d + side_ax * s * 0.25)
+            fdir = unit_vectors(d + side_ax * s * 0.25)
             fp = [base + fdir * flen * t for t in (0.0, 0.45, 0.8, 1.0)]
             c.chain(f"{prefix}_finger{f + 1}", hand, fp, radius * 0.22, link=True)
     if claw > 0:
@@ -154,7 +155,7 @@ def body_blobs(c: Creature, joints: list[int], widths, heights, owner_shift: int
 
 def tail(c: Creature, parent: int, base, direction, length: float, n: int, radius: float, prefix="tail",
          droop: float = 0.2, fin: str | None = None) -> list[int]:
-    d = unit(direction)
+    d = unit_vectors(direction)
     end = np.asarray(base, float) + d * length
     pts = curve(base, end, n, bend=(0, -droop * length, 0))
     joints = c.chain(prefix, parent, pts, np.linspace(radius, radius * 0.25, n), link=True)
@@ -174,12 +175,12 @@ def wing(c: Creature, parent: int, root, prefix: str, side: float, span: float, 
     root = np.asarray(root, float)
     sweep = U(c, -0.25, 0.1)
     lift = U(c, -0.1, 0.35)
-    d = unit([side, lift, sweep])
+    d = unit_vectors([side, lift, sweep])
     lens = np.array([0.3, 0.35, 0.35]) * span
     pts = [root]
     for L in lens:
         pts.append(pts[-1] + d * L)
-        d = unit(d + np.array([0, -0.1 * lift, sweep * 0.5]))
+        d = unit_vectors(d + np.array([0, -0.1 * lift, sweep * 0.5]))
     names = [f"{prefix}_wing_{i + 1:02d}" for i in range(len(pts))]
     joints = c.chain(f"{prefix}_wing", parent, pts, np.linspace(chord * 0.12, chord * 0.05, len(pts)), names=names)
     for i in range(len(pts) - 1):
@@ -274,7 +275,7 @@ def quadruped(c: Creature, leg_scale=1.0, neck_scale=1.0, tail_scale=1.0, horns=
             h = head(c, nk[-1], end, [0, -U(c, 0.2, 0.8), 1], hr * U(c, 2.2, 3.2), hr, name=hname,
                      snout=U(c, 0.4, 0.8), horns=horns, ears=c.rng.random() < 0.6)
             if trunk:
-                hp = c.pos(h) + unit([0, -0.5, 1]) * hr * 2.5
+                hp = c.pos(h) + unit_vectors([0, -0.5, 1]) * hr * 2.5
                 n_tr = I(c, 5, 8, "trunk_joints")
                 tl = U(c, 0.5, 0.9) * leg_len + hr
                 c.chain("trunk", h, curve(hp, hp + [0, -tl, tl * 0.25], n_tr, bend=(0, 0, tl * 0.3), include_start=True),
@@ -369,7 +370,7 @@ def serpent(c: Creature, worm: bool = False) -> None:
         for i in range(n - 1):
             c.ellipsoid((pts[i] + pts[i + 1]) / 2, [radii[i] * 1.25, radii[i] * 1.25, np.linalg.norm(pts[i + 1] - pts[i]) * 0.6],
                         spine[i], frame_along(pts[i + 1] - pts[i])[[1, 2, 0]])
-    head(c, spine[0], pts[0], unit(pts[0] - pts[1]), r * U(c, 2.5, 4.0), r * U(c, 1.0, 1.5), eyes=not worm,
+    head(c, spine[0], pts[0], unit_vectors(pts[0] - pts[1]), r * U(c, 2.5, 4.0), r * U(c, 1.0, 1.5), eyes=not worm,
          snout=0.5 if not worm else 0.0)
 
 
