@@ -585,3 +585,46 @@ def test_a_tip_past_the_end_of_its_part_is_pulled_in_not_dropped():
     # every joint in a gap dropped, as before: the tip goes
     old = extract_skeleton(jp, bone_map(g, canon), mask, g, None, replace(s, pull_tips=False), shape, feats.surface)
     assert len(old) == 2
+
+
+def _neck_and_head(head: bool, earring: bool = False):
+    """A neck narrowing upwards (radius 0.45 at y = 0 to 0.3 at y = 1) and, with ``head``, a
+    ball of radius 0.8 on it (centre y = 1.6), one mesh of overlapping closed pieces (without,
+    the neck goes on narrowing up to y = 2.4, radius 0.09, as a body whose head is a prop); with
+    ``earring`` a small ball hanging beside the neck, from the head (centre (0.6, 0.95, 0))."""
+    import trimesh
+
+    from volskel.skeleton.shape import ShapeQuery
+
+    neck = trimesh.creation.cylinder(radius=1.0, height=1.0, sections=48)  # z in [-0.5, 0.5]
+    v = neck.vertices[:, [0, 2, 1]] * [1, 1, -1] + [0, 0.5, 0]  # the axis along +y, still wound outward
+    v[:, 1] *= 1.0 if head else 2.4
+    v[:, [0, 2]] *= (0.45 - 0.15 * v[:, 1])[:, None]
+    parts = [trimesh.Trimesh(v, neck.faces)]
+    if head:
+        parts.append(trimesh.creation.icosphere(subdivisions=3, radius=0.8).apply_translation([0, 1.6, 0]))
+    if earring:
+        parts.append(trimesh.creation.icosphere(subdivisions=2, radius=0.15).apply_translation([0.6, 0.95, 0]))
+    mesh = trimesh.util.concatenate(parts)
+    assert mesh.volume > 0
+    return ShapeQuery(mesh.vertices, mesh.faces)
+
+
+def test_a_head_joint_high_in_the_head_moves_down_to_the_neck():
+    from volskel.skeleton.refine import seat_head
+
+    parents = np.array([-1, 0, 1])
+    pos = np.array([[0.0, 0.05, 0.0], [0.05, 2.2, 0.0], [0.05, 2.25, 0.5]])  # chest, head at the crown, its tip
+    got = seat_head(pos, parents, 1, _neck_and_head(head=True))
+    # to the narrowest cross-section below the ball (the neck's top, y 0.8-1.0), centred in it
+    assert 0.8 <= got[1, 1] <= 1.0
+    np.testing.assert_allclose(got[1, [0, 2]], 0.0, atol=0.02)
+    np.testing.assert_array_equal(got[[0, 2]], pos[[0, 2]])
+    # a body without a head (a prop's seat) narrows all the way up: its joint stays
+    np.testing.assert_array_equal(seat_head(pos, parents, 1, _neck_and_head(head=False)), pos)
+    # a bone the move would take out of the body keeps the joint where it is: from the crown down
+    # through the head to an earring is inside; from the neck across to it, through the air
+    ring = pos.copy()
+    ring[2] = [0.6, 0.95, 0.0]
+    np.testing.assert_array_equal(seat_head(ring, parents, 1, _neck_and_head(head=True, earring=True)), ring)
+

@@ -153,3 +153,65 @@ def pull_tips_inside(positions: np.ndarray, parents: np.ndarray, outside: np.nda
     pos[tips[ok]] = new[ok]
     moved[tips[ok]] = True
     return pos, moved
+
+
+#: Samples along the bone into the head, and the stretch of it (shares from the parent) where the
+#: neck is looked for: not at the parent itself (a bone of no length), nor in the head's own top.
+HEAD_SAMPLES = 21
+NECK_SEARCH = (0.15, 0.85)
+#: The head above the neck must be this much wider than the neck's narrowest cross-section.
+HEAD_WIDER = 1.3
+#: The most of a bone at the moved head that may lie outside the mesh (where it was inside).
+HEAD_OUTSIDE = 0.1
+
+
+def seat_head(positions: np.ndarray, parents: np.ndarray, head: int, shape: ShapeQuery) -> np.ndarray:
+    """(J,3) joints with the head joint moved down its parent's bone to the neck's narrowest
+    cross-section, where the skull turns on the neck (Mixamo's and the artists' ``Head``), when
+    the coarse map put it high in the head (on a full head it peaks near the crown: the bone
+    from the neck then runs through the whole head and the head joint moves only its top).
+
+    Along the bone parent → head, :data:`HEAD_SAMPLES` points each cast :data:`AXIS_PAIRS` × 2
+    rays across the bone; the median first-hit distance is the part's half-width there. The
+    head moves to the narrowest sample within :data:`NECK_SEARCH` of the bone when the part
+    is at least :data:`HEAD_WIDER` times as wide somewhere above it: a head on a neck. A body
+    whose head is a separate prop (0 A.D.'s) narrows all the way up and keeps its joint."""
+    pos = np.array(positions, dtype=np.float64, copy=True)
+    parent = int(parents[head])
+    if parent < 0:
+        return pos
+    a, b = pos[parent], pos[head]
+    axis = b - a
+    if np.linalg.norm(axis) <= 0:
+        return pos
+    t1, t2 = local_frames(unit_vectors(axis[None]))
+    ang = np.arange(2 * AXIS_PAIRS) * np.pi / AXIS_PAIRS
+    dirs = np.cos(ang)[:, None] * t1 + np.sin(ang)[:, None] * t2
+    t = np.linspace(0.0, 1.0, HEAD_SAMPLES)
+    pts = a + t[:, None] * axis
+    h = shape.hits(np.repeat(pts, len(dirs), axis=0), np.tile(dirs, (len(pts), 1))).reshape(len(pts), -1)
+    width = np.median(h, axis=1)
+    width[~shape.inside(pts) | ~np.isfinite(width)] = np.nan
+    search = np.flatnonzero((t >= NECK_SEARCH[0]) & (t <= NECK_SEARCH[1]) & np.isfinite(width))
+    if not len(search):
+        return pos
+    neck = search[np.argmin(width[search])]
+    if not np.any(width[neck + 1:] >= HEAD_WIDER * width[neck]):
+        return pos
+    # centred in the neck's cross-section (the bone is not the neck's axis: the neck leans)
+    hp, hm = h[neck, :AXIS_PAIRS], h[neck, AXIS_PAIRS:]
+    ok = np.isfinite(hp) & np.isfinite(hm)
+    off = np.where(ok, 0.5 * (hp - hm), 0.0)
+    seat = pts[neck] + (2.0 / max(ok.sum(), 1)) * (off[:, None] * dirs[:AXIS_PAIRS]).sum(axis=0)
+    if not shape.inside(seat[None])[0]:
+        seat = pts[neck]
+    # kept only if no bone at the head leaves the body more than before (a bone from the neck to
+    # a hat or a ponytail, or one in front of a concave face)
+    bones = np.array([(parent, head)] + [(head, k) for k in np.flatnonzero(parents == head)])
+    moved = pos.copy()
+    moved[head] = seat
+    s = np.linspace(0.0, 1.0, 9)[None, :, None]
+    share = [(~shape.inside((p[bones[:, :1]] + s * (p[bones[:, 1:]] - p[bones[:, :1]])).reshape(-1, 3))
+              ).reshape(len(bones), -1).mean(axis=1) for p in (pos, moved)]
+    return pos if np.any(share[1] > np.maximum(share[0], HEAD_OUTSIDE)) else moved
+
