@@ -372,3 +372,24 @@ def test_a_finger_hung_from_its_neighbours_knuckle_goes_on_from_its_own():
         assert chain == [f"{side}Little{p}" for p in ("Proximal", "Intermediate", "Distal")]
         assert new_parents[names.index(f"{s}_little2")] == names.index(f"{s}_little1")
         assert got[names.index(f"{s}_ring2")] == f"{side}RingIntermediate"
+
+
+def test_a_spur_off_the_elbow_is_not_taken_for_the_hand():
+    # a sleeve's or a pouch's joint hangs from each elbow: a fork with a whole forearm below it.
+    # Narrowed to a human's proportions (the elbow half the hips' height from the chest, the
+    # generator's 0.7), since a fork as far out as a wrist is the hand whatever hangs below it
+    names, pos, parents = creature("humanoid", 0)
+    pos = pos * [0.75, 1.0, 1.0]
+    for side, x in (("l", 1), ("r", -1)):
+        elbow = names.index(f"{side}_forearm")
+        names, parents = names + [f"{side}_spur"], np.r_[parents, elbow]
+        pos = np.vstack([pos, pos[elbow] + [0.01 * x, -0.06, 0.0]])
+    got, _, _ = name_joints(pos, parents, pos[:, 0], mirror_of(pos))
+    right, checked = humanoid_truth(names, got)
+    assert checked >= 17 and right == checked, [(a, b) for a, b in zip(names, got) if a != b]
+    assert got[names.index("l_spur")].startswith("l_arm_branch")
+    # a hand holding a sword: the fork at the wrist is the hand though the blade runs on past it
+    hand = names.index("l_hand")
+    sword = np.vstack([pos, pos[hand] + [0.02, 0.0, 0.1], pos[hand] + [0.04, 0.0, 0.5]])
+    armed = name_joints(sword, np.r_[parents, hand, len(pos)], sword[:, 0])[0]
+    assert armed[hand] == "LeftHand" and armed[names.index("l_forearm")] == "LeftLowerArm"

@@ -263,6 +263,11 @@ def _main_chain(main: np.ndarray, first: int) -> list[int]:
 #: (0.19, 0.52, 0.80) and the synthetic humanoids' (0.3, 0.6, 0.88). Measured from the midline,
 #: so an arm whose tree starts at the clavicle and one that starts at the shoulder read alike.
 ARM_JOINTS_AT = (0.24, 0.56, 0.84)
+#: A fork of the arm is the elbow with a spur, not the hand, when it is nearer the chest than this
+#: share of the hips' height (a human's elbow 0.45 of it, the wrist 0.8) and more than
+#: ``HAND_REACH`` of the arm up to it follows (a hand's fingers: a quarter).
+SPUR_BEFORE = 0.6
+HAND_REACH = 0.6
 #: Where an inserted clavicle sits between the chest joint and the upper arm.
 CLAVICLE_AT = 0.35
 #: Where inserted toes (the ball of the foot) sit between the ankle and the toe tip.
@@ -289,17 +294,23 @@ FOOT_LIFT = 0.25
 HEAD_TRIES = 3
 
 
-def _arm_joints(pos: np.ndarray, chain: list[int], kids: list[list[int]], attach: int) -> tuple[int, int, int] | None:
+def _arm_joints(pos: np.ndarray, chain: list[int], kids: list[list[int]], attach: int, hip_height: float = np.inf
+                ) -> tuple[int, int, int] | None:
     """Indices in ``chain`` of the upper arm, forearm and hand joints: the increasing triple
     nearest :data:`ARM_JOINTS_AT` by arc length from the chest joint ``attach``, the hand being
-    the first joint past the elbow where the chain branches (fingers) if there is one. None for a
-    chain of fewer than 3 joints."""
+    the first joint past the elbow where the chain branches (fingers) if there is one: not a fork
+    nearer the chest than :data:`SPUR_BEFORE` of ``hip_height`` (the hips' height above the
+    ground, a ruler for the arm) with more than :data:`HAND_REACH` of the arm up to it below it,
+    which is the elbow with a spur (a sleeve's joint, a pouch). None for a chain of fewer than 3
+    joints."""
     if len(chain) < 3:
         return None
     path = pos[[attach] + chain]
     arc = np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))
     triples = np.array(list(itertools.combinations(range(len(chain)), 3)))
-    branching = [i for i in range(2, len(chain)) if len(kids[chain[i]]) > 1]
+    # the chain past a hand can be as long (a held sword): only a fork at the elbow's distance is a spur
+    branching = [i for i in range(2, len(chain)) if len(kids[chain[i]]) > 1
+                 and not (arc[i] < SPUR_BEFORE * hip_height and arc[-1] - arc[i] > HAND_REACH * arc[i])]
     if branching:
         triples = triples[triples[:, 2] == branching[0]]
         t = arc / max(arc[branching[0]] / ARM_JOINTS_AT[2], 1e-300)
@@ -411,7 +422,7 @@ def humanoid_bones(parts: BodyParts, positions: np.ndarray, parents: np.ndarray
         side = "Left" if parts.side[first] == "l" else "Right"
         if k in arms:
             chain = _far_path(parents, kids, pos, first, lambda p, a=pos[attach]: np.linalg.norm(p - a))
-            at = _arm_joints(pos, chain, kids, attach)
+            at = _arm_joints(pos, chain, kids, attach, pos[hips, 1] - ground)
             if at is None:
                 return None
             named = dict(zip(at, ("UpperArm", "LowerArm", "Hand")))
