@@ -105,6 +105,23 @@ def test_overfit_one_sample_lowers_the_loss(tiny_shards):
         assert 0 <= cd < 100 and 0 <= iou <= 100 and joints >= 1 and 0 <= float(r["shards_bad_bones"]) <= 100
 
 
+
+def test_an_exported_run_extracts_as_its_validation_did(tiny_shards, run_cli):
+    # a run's best.pt is chosen with the shipped model's extraction: the exported model carries it
+    import json
+
+    from volskel.model.checkpoint import save_checkpoint
+    from volskel.model.runtime import Predictor, model_meta
+
+    net = SkeletonNet(NetConfig(grid=24, modules=1))
+    save_checkpoint(tiny_shards / "to-export.pt", model=net.state_dict(), net=net.cfg.to_dict())
+    code, out, err = run_cli("export-onnx", tiny_shards / "to-export.pt", "-o", tiny_shards / "exported.onnx")
+    assert code == 0, err
+    meta = json.loads((tiny_shards / "exported.json").read_text())
+    assert meta["extraction"] == model_meta()["extraction"] and meta["extraction"]["threshold"] > 0
+    assert Predictor(str(tiny_shards / "exported.onnx")).extraction == model_meta()["extraction"]
+
+
 def test_init_starts_from_other_weights_not_their_optimizer(tiny_shards):
     from volskel.errors import InputError
     from volskel.train.config import load_config

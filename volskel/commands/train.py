@@ -56,10 +56,16 @@ def cmd_export(args) -> int:
     except Exception as exc:  # not a checkpoint of ours: one line naming the file
         detail = str(exc).strip().splitlines()[0][:160] if str(exc).strip() else type(exc).__name__
         raise InputError(f"cannot load the checkpoint {ckpt}: {detail}") from None
+    from ..model.runtime import model_meta
+
     output = resolve(args.output)  # runs/... under $VOLSKEL_HOME, where tune and eval will look for it
+    # the extraction its validation chose best.pt with (the shipped model's tuned settings); without
+    # them predict would use ExtractionSettings' defaults, tuned for no model. `volskel tune` replaces them
     export_onnx(model, output, meta={"step": state.get("step"), "val_loss": state.get("val_loss"),
-                                     "config": state.get("config"), "channels": state.get("channels")})
-    print(f"wrote {output} and {output.with_suffix('.json')}")
+                                     "config": state.get("config"), "channels": state.get("channels"),
+                                     "extraction": model_meta().get("extraction")})
+    print(f"wrote {output} and {output.with_suffix('.json')} (extraction: the shipped model's; "
+          f"volskel tune picks this model's own)")
     return 0
 
 
