@@ -264,7 +264,7 @@ def _main_chain(main: np.ndarray, first: int) -> list[int]:
 #: so an arm whose tree starts at the clavicle and one that starts at the shoulder read alike.
 ARM_JOINTS_AT = (0.24, 0.56, 0.84)
 #: A fork of the arm is the elbow with a spur, not the hand, when it is nearer the chest than this
-#: share of the hips' height (a human's elbow 0.45 of it, the wrist 0.8) and more than
+#: share of the hips' height (a human's elbow about half of it, the wrist three quarters) and more than
 #: ``HAND_REACH`` of the arm up to it follows (a hand's fingers: a quarter).
 SPUR_BEFORE = 0.6
 HAND_REACH = 0.6

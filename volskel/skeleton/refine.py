@@ -11,7 +11,9 @@ A move that would leave the mesh, or one with too few pairs hitting (an open she
 
 The same rays judge the joints the map puts outside the mesh: in a gap between two parts
 (:func:`in_gaps`), inside a part whose surface is open (:func:`in_open_part`), or just past the
-end of a part (:func:`pull_tips_inside` moves such a tip back in).
+end of a part (:func:`pull_tips_inside` moves such a tip back in). And the humanoid's head joint,
+which the map puts near the crown, is seated where the skull turns on the neck
+(:func:`seat_head`).
 """
 
 from __future__ import annotations
