@@ -22,17 +22,14 @@ from volskel.paths import resolve  # noqa: E402
 
 
 def pieces(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """(V,) piece label of each vertex (coincident vertices merged)."""
-    import scipy.sparse as sp
+    """(V,) piece label of each vertex: the components of the skinning's own adjacency
+    (coincident vertices merged), the pieces ``rigid_pieces`` binds whole."""
     from scipy.sparse.csgraph import connected_components
 
-    from volskel.arrays import unique_rows
+    from volskel.skin.geodesic import _vertex_adjacency
 
-    _, inv = unique_rows(np.round(vertices / np.ptp(vertices, axis=0).max(), 6), return_inverse=True)
-    f = inv[faces]
-    n = int(inv.max()) + 1
-    adj = sp.coo_matrix((np.ones(f.size), (f.ravel(), np.roll(f, 1, axis=1).ravel())), shape=(n, n))
-    return connected_components(adj, directed=False)[1][inv]
+    adjacency, to_unique, _ = _vertex_adjacency(vertices, faces)
+    return connected_components(adjacency, directed=False)[1][to_unique.indices]
 
 
 def main() -> None:

@@ -57,6 +57,8 @@ def main() -> None:
     data = RigDataset(args.data)
     predictor = Predictor(args.weights)
     detail = Predictor(args.detail) if args.detail else None
+    # one granularity for every mesh; reference mode sets each rig's own below
+    g = DEFAULT_GRANULARITY if args.granularity in ("default", "reference") else float(args.granularity)
     rows = []
     for pose, split in (("rest", args.split), ("posed", f"{args.split}_posed")):
         if split not in data.splits:
@@ -70,7 +72,6 @@ def main() -> None:
         for ids in meshes:
             mesh, _ = data.load(ids[0])
             feats, plane = analyse(mesh, predictor.grid)
-            g = DEFAULT_GRANULARITY if args.granularity in ("default", "reference") else float(args.granularity)
             if args.granularity != "reference":
                 pred = run_network_and_extract(feats, plane, predictor, g, detail=detail).skeleton
             for mid in ids:

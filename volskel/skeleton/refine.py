@@ -216,4 +216,3 @@ def seat_head(positions: np.ndarray, parents: np.ndarray, head: int, shape: Shap
     share = [(~shape.inside((p[bones[:, :1]] + s * (p[bones[:, 1:]] - p[bones[:, :1]])).reshape(-1, 3))
               ).reshape(len(bones), -1).mean(axis=1) for p in (pos, moved)]
     return pos if np.any(share[1] > np.maximum(share[0], HEAD_OUTSIDE)) else moved
-
