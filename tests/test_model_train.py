@@ -397,7 +397,7 @@ def test_shipped_configs_load(name):
                 "ablation-full-seed1": (4, None, True)}
     # the granularity fine-tune, the runs from model v2 and the width pair read log2(g / 0.02);
     # the recipes that reproduce model v1 read raw g
-    log_g = name in ("cpu-48-thickness", "cpu-48-stk", "cpu-48-humans", "cpu-48-v3", "cpu-48-v3-mix", "cpu-48-v3-stk1", "cpu-48-no-humans") or name.startswith(("cmp-", "cpu-64", "detail-"))
+    log_g = name.startswith(("cpu-48-", "cmp-", "cpu-64", "detail-"))
     assert cfg.net.granularity_encoding == ("log" if log_g else "raw")
     if name == "detail-32":  # the detail stage: cubes only, a shorter stack from the shipped model
         assert (cfg.net.modules, cfg.init.endswith("weights/model.pt")) == (2, True)

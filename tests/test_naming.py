@@ -317,6 +317,67 @@ def test_landmarks_hang_an_arm_that_leaves_the_spine_above_its_twin_from_the_che
         assert got[new_parents[got.index(side + "Shoulder")]] == "Chest"
 
 
+def test_landmarks_take_an_arms_side_from_its_shoulder_when_the_hand_reaches_across():
+    """A left arm across the body (a hand on the right hip or a shield's grip): both hands lie right
+    of the joints' median and of the chest; the left arm's first joint off the spine lies left of
+    it, which names the arm (the posed humans' val copies had 4 of 7 misses so)."""
+    from volskel.skeleton.naming import landmark_parts
+
+    joints = _legs_and_head() | {
+        "spine": ((0, 1.2, 0), "hips"), "chest": ((0, 1.4, 0), "spine"), "neck": ((0, 1.55, 0), "chest"),
+        "head": ((0, 1.7, 0), "neck"),
+        "l_arm": ((.15, 1.45, 0), "chest"), "l_elbow": ((.1, 1.25, .25), "l_arm"), "l_hand": ((-.12, 1.15, .3), "l_elbow"),
+        "r_arm": ((-.15, 1.45, 0), "chest"), "r_elbow": ((-.3, 1.2, -.05), "r_arm"), "r_hand": ((-.38, 1.0, 0), "r_elbow")}
+    names, pos, parents = _humanoid_from(joints)
+    assert pos[names.index("l_hand"), 0] < min(np.median(pos[:, 0]), pos[names.index("chest"), 0])
+    _, parts = landmark_parts(pos, parents)
+    arms = {parts.side[first]: names[first] for first, _, _ in parts.limbs if parts.label[first] == "arm"}
+    assert arms == {"l": "l_arm", "r": "r_arm"}
+    got, _, _ = name_joints(pos, parents, pos[:, 0], None, side_tolerance=0.01)
+    assert [got[names.index(n)] for n in ("l_elbow", "l_hand", "r_elbow")] == ["LeftLowerArm", "LeftHand", "RightLowerArm"]
+
+
+def test_landmarks_do_not_take_two_tips_of_one_crossing_arm_for_both_hands():
+    """The right arm crosses the chest and its hand forks (fingers and thumb), one tip reaching
+    further left than the bent left arm's hand: the two tips share the whole arm as a stem, far
+    longer than a clavicle, so they are one arm's, and the left hand is the left arm's own."""
+    joints = _legs_and_head() | {
+        "spine": ((0, 1.2, 0), "hips"), "chest": ((0, 1.4, 0), "spine"), "neck": ((0, 1.55, 0), "chest"),
+        "head": ((0, 1.7, 0), "neck"),
+        "l_arm": ((.15, 1.45, 0), "chest"), "l_elbow": ((.3, 1.25, -.05), "l_arm"), "l_hand": ((.28, 1.1, .1), "l_elbow"),
+        "r_arm": ((-.15, 1.45, 0), "chest"), "r_elbow": ((-.3, 1.2, .1), "r_arm"), "r_wrist": ((-.05, 1.2, .3), "r_elbow"),
+        "r_tip1": ((.35, 1.3, .4), "r_wrist"), "r_tip2": ((-.1, 1.15, .38), "r_wrist")}
+    names, pos, parents = _humanoid_from(joints)
+    chest = pos[names.index("chest")]
+    reach = {n: np.linalg.norm(pos[names.index(n)] - chest) for n in ("l_hand", "r_tip1")}
+    assert reach["r_tip1"] > reach["l_hand"]  # the furthest leaf on the left is the right arm's
+    got, _, _ = name_joints(pos, parents, pos[:, 0], None, side_tolerance=0.01)
+    named = {n: got[names.index(n)] for n in ("l_elbow", "l_hand", "r_elbow", "r_wrist")}
+    assert named == {"l_elbow": "LeftLowerArm", "l_hand": "LeftHand", "r_elbow": "RightLowerArm",
+                     "r_wrist": "RightHand"}, named
+
+
+def test_landmarks_find_a_foot_raised_to_knee_height_and_an_arm_hung_low_on_the_spine():
+    """A knee raised to the hips lifts the foot above the stride's reach (a quarter of the rig's
+    size), and the network hangs the left arm from the spine's first joint, below the chest: the
+    foot is found at the second lift, and the arm by its first joint's height (the posed humans'
+    val copies had 3 misses of the 8 left so)."""
+    from volskel.skeleton.naming import landmark_parts
+
+    joints = _legs_and_head() | {
+        "spine1": ((0, 1.08, 0), "hips"), "spine": ((0, 1.2, 0), "spine1"), "chest": ((0, 1.4, 0), "spine"),
+        "neck": ((0, 1.55, 0), "chest"), "head": ((0, 1.7, 0), "neck"),
+        "l_arm": ((.15, 1.45, 0), "spine1"), "l_elbow": ((.3, 1.22, .05), "l_arm"), "l_hand": ((.36, 1.02, .1), "l_elbow"),
+        "r_arm": ((-.15, 1.45, 0), "chest"), "r_elbow": ((-.3, 1.2, -.05), "r_arm"), "r_hand": ((-.35, 1.0, 0), "r_elbow")}
+    joints |= {"l_knee": ((.12, .95, .35), "l_hip"), "l_foot": ((.12, .52, .4), "l_knee"), "l_toe": ((.12, .5, .52), "l_foot")}
+    names, pos, parents = _humanoid_from(joints)
+    extent = np.ptp(pos, axis=0).max()
+    assert 0.25 * extent < pos[names.index("l_toe"), 1] - pos[:, 1].min() < 0.35 * extent
+    _, parts = landmark_parts(pos, parents)
+    limbs = {(parts.label[first], parts.side[first]): names[first] for first, _, _ in parts.limbs}
+    assert limbs == {("leg", "l"): "l_hip", ("leg", "r"): "r_hip", ("arm", "l"): "l_arm", ("arm", "r"): "r_arm"}
+
+
 def _hand(s: str, x: float) -> dict:
     """A hand at the end of a T-posed arm along ``x`` (+1 left): thumb in front (+z), four
     fingers of three joints and a tip, their knuckles on a curved line; the tree hangs each

@@ -288,10 +288,15 @@ MERGED_BELOW = 0.75
 #: pose), joints this close to the plane, as a share of the rig's size, count as on it.
 LOOSE_PLANE = 0.03
 #: A foot found from the extremities may be lifted (a stride): its tip within this share of the
-#: rig's size above the lowest joint.
-FOOT_LIFT = 0.25
+#: rig's size above the lowest joint, or, where no such leaf lies on one side, the second (a knee
+#: raised to the hips; a hand hanging beside it is the lower leaf on its side, which is the first).
+FOOT_LIFT = (0.25, 0.35)
 #: Leaves tried as the head, highest first (hands raised above it come first).
 HEAD_TRIES = 3
+#: Two hands found from the extremities whose arms run through one joint off the spine are one
+#: arm hung from its twin only when the stem they share is shorter than this share of the
+#: shorter one's reach (a clavicle); a longer one is one arm's own (a hand and its thumb).
+TWIN_STEM = 0.5
 
 
 def _arm_joints(pos: np.ndarray, chain: list[int], kids: list[list[int]], attach: int, hip_height: float = np.inf
@@ -527,7 +532,8 @@ def landmark_parts(positions: np.ndarray, parents: np.ndarray) -> tuple[np.ndarr
     leaves the legs (a two-joint pelvis may hang the spine from one hip; the tree is re-rooted
     there); the hands the leaves reaching furthest from the spine (hips to head) on either side,
     above the hips (either side of the joints' median, or where none lies on one side, of the
-    spine joint each leaves), pointing down or sideways, or up where no other is found. A leg
+    spine joint each leaves, or of the arm's first joint off it: an arm across the body),
+    pointing down or sideways, or up where no other is found, and not two tips of one arm. A leg
     or an arm that hangs from its twin is moved to the hips or to the spine joint the arms leave
     the spine from (the chest)."""
     pos = np.asarray(positions, dtype=np.float64)
@@ -538,8 +544,12 @@ def landmark_parts(positions: np.ndarray, parents: np.ndarray) -> tuple[np.ndarr
     kids = _children(parents)
     leaves = [j for j in range(J) if not kids[j] and parents[j] >= 0]
     ground = pos[:, 1].min()
-    low = [j for j in leaves if pos[j, 1] - ground <= FOOT_LIFT * extent]
-    feet = [min((j for j in low if (pos[j, 0] - mid) * s > 0), key=lambda j: pos[j, 1], default=-1) for s in (1, -1)]
+    for lift in FOOT_LIFT:
+        low = [j for j in leaves if pos[j, 1] - ground <= lift * extent]
+        feet = [min((j for j in low if (pos[j, 0] - mid) * s > 0), key=lambda j: pos[j, 1], default=-1)
+                for s in (1, -1)]
+        if min(feet) >= 0:
+            break
     others = [j for j in leaves if j not in feet]
     if min(feet) < 0 or not others:
         return None
@@ -590,28 +600,46 @@ def _landmarks_from(pos: np.ndarray, parents: np.ndarray, feet: list[int], other
             j = parents[j]
         return j
 
-    def hand(s: int, from_spine: bool, raised: bool = False) -> int:
-        """The leaf on side ``s`` (+1 left) reaching furthest from the spine as an arm does, or -1.
-        Its side: where it lies from the joints' median, or (``from_spine``) from the spine
-        joint its arm leaves, for a torso that leans or turns and has both hands on one side;
-        ``raised``: an arm may point up."""
-        best, reach = -1, ARM_REACH * extent
+    def hands_on(s: int, side_from: str, raised: bool = False) -> list[tuple[float, int]]:
+        """(reach, leaf) of the leaves on side ``s`` (+1 left) reaching from the spine as an arm
+        does, furthest first. Their side: where they lie from the joints' median ("median"), from
+        the spine joint their arm leaves ("spine": a torso that leans or turns and has both hands
+        on one side) or where the arm's first joint lies from it ("shoulder": an arm across the
+        body); ``raised``: an arm may point up."""
+        found = []
         for j in others:
             if j == head or j in in_legs:
                 continue
             a = attach(j)
             d = pos[j] - pos[a]
-            if ((d[0] if from_spine else pos[j, 0] - mid) * s <= 0 or pos[a, 1] < pos[hips, 1] + ARM_RISE * extent
+            first = _path(parents, a, j)[1]
+            across = {"median": pos[j, 0] - mid, "spine": d[0], "shoulder": pos[first, 0] - pos[a, 0]}[side_from]
+            # the arm's first joint may stand for a spine joint low on the torso (an arm hung low)
+            if (across * s <= 0 or max(pos[a, 1], pos[first, 1]) < pos[hips, 1] + ARM_RISE * extent
                     or (d[1] > ARM_UP * np.linalg.norm(d) and not raised)):
                 continue
-            if np.linalg.norm(d) > reach:
-                best, reach = j, float(np.linalg.norm(d))
-        return best
+            if np.linalg.norm(d) > ARM_REACH * extent:
+                found.append((float(np.linalg.norm(d)), j))
+        return sorted(found, reverse=True)
+
+    def arm_pair(left: list[tuple[float, int]], right: list[tuple[float, int]]) -> list[int]:
+        """The two hands reaching furthest together whose arms share no more than a twin's stem:
+        two tips of one arm that crosses the body (hand and thumb) are not two arms."""
+        pairs = sorted(((rl + rr, l, r) for rl, l in left for rr, r in right if l != r), reverse=True)
+        for _, l, r in pairs:
+            shared = _lca(parents, l, r)
+            base = attach(shared)
+            stem = _path(parents, base, shared)
+            if shared == base or (np.linalg.norm(np.diff(pos[stem], axis=0), axis=1).sum()
+                                  <= TWIN_STEM * min(np.linalg.norm(pos[t] - pos[base]) for t in (l, r))):
+                return [l, r]
+        return [-1, -1]
 
     hands = [-1, -1]
-    for from_spine, raised in ((False, False), (True, False), (False, True), (True, True)):
-        if min(hands) < 0:
-            hands = [hand(1, from_spine, raised), hand(-1, from_spine, raised)]
+    for raised in (False, True):
+        for side_from in ("median", "spine", "shoulder"):
+            if min(hands) < 0:
+                hands = arm_pair(hands_on(1, side_from, raised), hands_on(-1, side_from, raised))
     if min(hands) < 0:
         return None
     chest = attach(_lca(parents, *hands))
