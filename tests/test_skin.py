@@ -368,3 +368,32 @@ def test_a_hand_with_fingers_is_bound_again_on_its_own_grid():
     np.testing.assert_allclose(fine[:, hand].sum(axis=1), coarse[:, hand].sum(axis=1), atol=0.05)
     np.testing.assert_allclose(fine.sum(axis=1), 1.0)
     assert ((fine > 0).sum(axis=1) <= 4).all()
+
+
+def test_a_joint_left_without_weight_takes_its_own_share_back_where_it_pulls_hardest():
+    """A short bone between two long ones has a small share everywhere, under the influences'
+    floor, and ends with none (a donkey's pastern, 0 A.D.): its share before the limit comes back
+    where it is at least half its largest, ramped from a quarter, the others scaled down; a row
+    that would hold more than k joints drops its smallest, but never a joint's strongest vertex
+    (which would kill that one); a live joint is left alone."""
+    from volskel.skin.geodesic import revive
+
+    w = np.array([[0.5, 0.0, 0.5, 0.0, 0.0],
+                  [0.7, 0.0, 0.3, 0.0, 0.0],
+                  [0.4, 0.0, 0.3, 0.2, 0.1],
+                  [1.0, 0.0, 0.0, 0.0, 0.0]])
+    natural = np.array([[0.475, 0.05, 0.475, 0.0, 0.0],    # a quarter of the largest: the ramp's foot
+                        [0.50, 0.20, 0.30, 0.0, 0.0],      # half of it: full
+                        [0.30, 0.20, 0.25, 0.15, 0.10],
+                        [0.90, 0.075, 0.025, 0.0, 0.0]])   # 3/8: half-way up the ramp
+    out = revive(w, natural, np.array([0, 1, 2, 3, 4]), k=4)
+    np.testing.assert_allclose(out[0], w[0])
+    np.testing.assert_allclose(out[1], [0.7 * 0.8, 0.2, 0.3 * 0.8, 0, 0])
+    take = 0.2  # row 2: full share; the fifth joint dropped, renormalized: the smallest of those not
+    # at their strongest here (joints 3 and 4 have their only weight here, so joint 2 goes)
+    kept = np.array([0.4, 0.0, 0.0, 0.2, 0.1]) * (1 - take) + np.array([0, take, 0, 0, 0])
+    np.testing.assert_allclose(out[2], kept / kept.sum())
+    np.testing.assert_allclose(out[3], [1 - 0.0375, 0.0375, 0, 0, 0])
+    np.testing.assert_allclose(out.sum(axis=1), 1.0)
+    assert ((out > 0).sum(axis=1) <= 4).all()
+    np.testing.assert_array_equal(revive(out, natural, np.array([1])), out)  # alive now: untouched

@@ -193,7 +193,8 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
     near = (tree_hops(skel) <= s.max_hops).astype(np.float64)  # (J,J): joints that may share a vertex
     # each joint keeps the share of the vertex's weight that lies on joints near it in the tree
     # (a continuous form of "only joints near the strongest one")
-    w = limit_influences(w * (normalized_rows(w) @ near), s.max_influences, s.min_weight)
+    natural = normalized_rows(w * (normalized_rows(w) @ near))
+    w = limit_influences(natural, s.max_influences, s.min_weight)
     A, P, edges = _vertex_adjacency(v, f)
     # smooth on unique positions (so seams and soups move together), then back to vertices
     counts = np.asarray(P.sum(axis=0)).ravel()
@@ -205,7 +206,39 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
     if s.rigid_share > 0:
         u = rigid_pieces(u, P, f, v, edges, skel.positions, s.rigid_share, s.rigid_blend)
     w = limit_influences(P @ u, s.max_influences, s.min_weight)
-    return sp.csr_matrix(w)
+    return sp.csr_matrix(revive(w, natural, owners, s.max_influences))
+
+
+#: A joint left with no weight takes its own share back where it pulls hardest, ramped from this
+#: share of its largest to full at the second (no edge jumps from its weight to none).
+REVIVE_RAMP = (0.25, 0.5)
+
+
+def revive(w: np.ndarray, natural: np.ndarray, joints: np.ndarray, k: int = 4) -> np.ndarray:
+    """(V,J) weights (rows summing to 1) where each of ``joints`` that carries none anywhere gets
+    its share of ``natural`` (V,J), the weights before influences were limited, back on the
+    vertices where that share is largest (:data:`REVIVE_RAMP`), the others scaled down (and the
+    smallest dropped where a row would hold more than ``k`` joints). A short
+    bone between two long ones (a donkey's pastern) has a small share everywhere, under the
+    influences' floor, and a joint's region may be a piece moved rigidly with its neighbour;
+    an artist's joint moves geometry unless it is an end marker, and so does volskel's."""
+    w = np.array(w, dtype=np.float64)
+    lo, hi = REVIVE_RAMP
+    dead = [j for j in joints if not w[:, j].any() and natural[:, j].any()]
+    for j in dead:  # the few dead joints; each a vectorized pass over the vertices
+        share = natural[:, j]
+        take = share * np.clip((share / share.max() - lo) / (hi - lo), 0.0, 1.0)
+        w = w * (1.0 - take)[:, None]
+        w[:, j] += take
+        over = np.flatnonzero((w > 0).sum(axis=1) > k)
+        if len(over):
+            rows = w[over]
+            # never dropped: the revived joint, and each joint on the vertex where it is strongest
+            kept = (np.arange(w.shape[1]) == j) | ((rows > 0) & (rows >= w.max(axis=0)))
+            rank = np.where(kept, np.inf, rows)
+            kth = -np.partition(-rank, k - 1, axis=1)[:, k - 1]
+            w[over] = normalized_rows(np.where(rank >= kth[:, None], rows, 0.0))
+    return w
 
 
 #: The outside-first probe aims past this share of each of a joint's bones: near the joint the
