@@ -611,20 +611,37 @@ def _neck_and_head(head: bool, earring: bool = False):
 
 
 def test_a_head_joint_high_in_the_head_moves_down_to_the_neck():
-    from volskel.skeleton.refine import seat_head
+    from volskel.skeleton.refine import HEAD_TOP, seat_head, seat_head_joint
 
     parents = np.array([-1, 0, 1])
     pos = np.array([[0.0, 0.05, 0.0], [0.05, 2.2, 0.0], [0.05, 2.25, 0.5]])  # chest, head at the crown, its tip
-    got = seat_head(pos, parents, 1, _neck_and_head(head=True))
+    got, seat = seat_head(pos, parents, 1, _neck_and_head(head=True))
     # to the narrowest cross-section below the ball (the neck's top, y 0.8-1.0), centred in it
-    assert 0.8 <= got[1, 1] <= 1.0
+    assert seat is None and 0.8 <= got[1, 1] <= 1.0
     np.testing.assert_allclose(got[1, [0, 2]], 0.0, atol=0.02)
     np.testing.assert_array_equal(got[[0, 2]], pos[[0, 2]])
     # a body without a head (a prop's seat) narrows all the way up: its joint stays
-    np.testing.assert_array_equal(seat_head(pos, parents, 1, _neck_and_head(head=False)), pos)
+    same, seat = seat_head(pos, parents, 1, _neck_and_head(head=False))
+    np.testing.assert_array_equal(same, pos)
+    assert seat is None
     # a bone the move would take out of the body keeps the joint where it is: from the crown down
-    # through the head to an earring is inside; from the neck across to it, through the air
+    # through the head to an earring is inside; from the neck across to it, through the air. A
+    # new Head goes to the neck instead, the old joint carrying the earring as the head's top
     ring = pos.copy()
     ring[2] = [0.6, 0.95, 0.0]
-    np.testing.assert_array_equal(seat_head(ring, parents, 1, _neck_and_head(head=True, earring=True)), ring)
+    shape = _neck_and_head(head=True, earring=True)
+    same, seat = seat_head(ring, parents, 1, shape)
+    np.testing.assert_array_equal(same, ring)
+    assert 0.8 <= seat[1] <= 1.0
+    names, new_pos, new_parents = seat_head_joint(["Chest", "Head", "earring"], ring, parents, shape)
+    assert names == ["Chest", HEAD_TOP, "earring", "Head"]
+    np.testing.assert_array_equal(new_parents, [-1, 3, 1, 0])
+    np.testing.assert_array_equal(new_pos[:3], ring)
+    np.testing.assert_allclose(new_pos[3], seat)
+    # where the head's only bone is to its tip marker, the marker takes the crown's place instead
+    names, new_pos, new_parents = seat_head_joint(["Chest", "Head", "Head_end"], ring, parents, shape)
+    assert names == ["Chest", "Head", "Head_end"]
+    np.testing.assert_array_equal(new_parents, parents)
+    np.testing.assert_allclose(new_pos[1], seat)
+    np.testing.assert_array_equal(new_pos[[0, 2]], ring[[0, 1]])
 

@@ -397,3 +397,29 @@ def test_a_joint_left_without_weight_takes_its_own_share_back_where_it_pulls_har
     np.testing.assert_allclose(out.sum(axis=1), 1.0)
     assert ((out > 0).sum(axis=1) <= 4).all()
     np.testing.assert_array_equal(revive(out, natural, np.array([1])), out)  # alive now: untouched
+
+
+def test_a_joint_reaching_a_vertex_only_the_long_way_round_the_surface_loses_its_weight_there():
+    """A U of surface (an arm hanging against the flank, joined at the armpit): joint 0 carries
+    the left leg, joint 1 the right one, and the right leg's top, 0.2 from the left leg's top in
+    a straight line but 2 round the bend, took 30% of joint 0 through the volume. There the
+    surface path is 10x the straight one: the weight goes; at the bend, where the two paths are
+    alike, it stays; a vertex on a piece of its own keeps its weights."""
+    from volskel.skin.geodesic import surface_cut
+
+    down = np.linspace(1.0, 0.0, 11)
+    pts = np.r_[np.c_[np.zeros(11), down], np.c_[[0.1], [0.0]], np.c_[np.full(11, 0.2), down[::-1]]]
+    pts = np.r_[np.c_[pts, np.zeros(len(pts))], [[0.2, 1.05, 0.0], [0.2, 1.1, 0.0]]]  # + a loose pair
+    n = len(pts)
+    edges = np.array([(i, i + 1) for i in range(22)] + [(23, 24)])
+    u = np.zeros((n, 2))
+    u[:11, 0] = 1.0
+    u[11:23, 1] = 1.0
+    u[22] = [0.3, 0.7]  # the right leg's top: joint 0 through the volume
+    u[12] = [0.3, 0.7]  # the right leg's foot, by the bend
+    u[23:] = [0.3, 0.7]  # a separate piece
+    out = surface_cut(u, pts, edges, (2.0, 4.0), 0.5)
+    np.testing.assert_allclose(out[22], [0.0, 1.0])
+    np.testing.assert_allclose(out[12], [0.3, 0.7])  # 0.1 straight, 0.2 round: a ratio of 2
+    np.testing.assert_allclose(out[23:], u[23:])
+    np.testing.assert_allclose(out[:11], u[:11])

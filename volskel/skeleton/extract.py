@@ -13,7 +13,7 @@ from ..rig import Skeleton
 from .bones import bone_tree, prim_tree, symmetric_tree
 from .naming import name_joints
 from .nms import soft_nms
-from .refine import centre_joints, in_gaps, in_open_part, pull_tips_inside, seat_head
+from .refine import centre_joints, in_gaps, in_open_part, pull_tips_inside, seat_head_joint
 from .reroute import bend_outside_bones
 from .shape import ShapeQuery
 from .symmetry import mirror_joints, symmetric_soft_nms, symmetrize_volumes
@@ -155,7 +155,10 @@ def extract_skeleton(joint_prob: np.ndarray, bone_prob: np.ndarray, mask: np.nda
                                  mirror if symmetric else None, side_tolerance=0.5 * grid.voxel_size,
                                  scheme=s.names)
     if shape is not None and "Head" in names:  # the humanoid's; a quadruped's head gained nothing measurable
-        pos = seat_head(pos, parents, names.index("Head"), shape)
+        names, pos, parents = seat_head_joint(names, pos, parents, shape)
+        if symmetric:  # the seat is centred by rays; on a mirror-symmetric rig the head stays on the plane
+            head = names.index("Head")
+            pos[head] -= plane.side(pos[head][None])[0] * plane.normal
     return depth_first_order(Skeleton(names, pos, parents)).validate()
 
 

@@ -167,7 +167,8 @@ HEAD_WIDER = 1.3
 HEAD_OUTSIDE = 0.1
 
 
-def seat_head(positions: np.ndarray, parents: np.ndarray, head: int, shape: ShapeQuery) -> np.ndarray:
+def seat_head(positions: np.ndarray, parents: np.ndarray, head: int, shape: ShapeQuery
+              ) -> tuple[np.ndarray, np.ndarray | None]:
     """(J,3) joints with the head joint moved down its parent's bone to the neck's narrowest
     cross-section, where the skull turns on the neck (Mixamo's and the artists' ``Head``), when
     the coarse map put it high in the head (on a full head it peaks near the crown: the bone
@@ -177,15 +178,19 @@ def seat_head(positions: np.ndarray, parents: np.ndarray, head: int, shape: Shap
     rays across the bone; the median first-hit distance is the part's half-width there. The
     head moves to the narrowest sample within :data:`NECK_SEARCH` of the bone when the part
     is at least :data:`HEAD_WIDER` times as wide somewhere above it: a head on a neck. A body
-    whose head is a separate prop (0 A.D.'s) narrows all the way up and keeps its joint."""
+    whose head is a separate prop (0 A.D.'s) narrows all the way up and keeps its joint.
+
+    Returns ((J,3) joints, None), or, where the move would take a bone from the head joint out
+    of the body (to a hat's brim, a ponytail, an earring), (the joints unchanged, (3,) the seat):
+    a joint to insert there between the head joint and its parent, the head joint's bones kept."""
     pos = np.array(positions, dtype=np.float64, copy=True)
     parent = int(parents[head])
     if parent < 0:
-        return pos
+        return pos, None
     a, b = pos[parent], pos[head]
     axis = b - a
     if np.linalg.norm(axis) <= 0:
-        return pos
+        return pos, None
     t1, t2 = local_frames(unit_vectors(axis[None]))
     ang = np.arange(2 * AXIS_PAIRS) * np.pi / AXIS_PAIRS
     dirs = np.cos(ang)[:, None] * t1 + np.sin(ang)[:, None] * t2
@@ -196,10 +201,10 @@ def seat_head(positions: np.ndarray, parents: np.ndarray, head: int, shape: Shap
     width[~shape.inside(pts) | ~np.isfinite(width)] = np.nan
     search = np.flatnonzero((t >= NECK_SEARCH[0]) & (t <= NECK_SEARCH[1]) & np.isfinite(width))
     if not len(search):
-        return pos
+        return pos, None
     neck = search[np.argmin(width[search])]
     if not np.any(width[neck + 1:] >= HEAD_WIDER * width[neck]):
-        return pos
+        return pos, None
     # centred in the neck's cross-section (the bone is not the neck's axis: the neck leans)
     hp, hm = h[neck, :AXIS_PAIRS], h[neck, AXIS_PAIRS:]
     ok = np.isfinite(hp) & np.isfinite(hm)
@@ -215,4 +220,32 @@ def seat_head(positions: np.ndarray, parents: np.ndarray, head: int, shape: Shap
     s = np.linspace(0.0, 1.0, 9)[None, :, None]
     share = [(~shape.inside((p[bones[:, :1]] + s * (p[bones[:, 1:]] - p[bones[:, :1]])).reshape(-1, 3))
               ).reshape(len(bones), -1).mean(axis=1) for p in (pos, moved)]
-    return pos if np.any(share[1] > np.maximum(share[0], HEAD_OUTSIDE)) else moved
+    return (pos, seat) if np.any(share[1] > np.maximum(share[0], HEAD_OUTSIDE)) else (moved, None)
+
+
+#: A humanoid's head joint left at the top of the head, where the tree's bones to a hat or hair
+#: leave it, when the head joint proper is inserted at the neck (:func:`seat_head_joint`).
+HEAD_TOP = "head_crown"
+
+
+def seat_head_joint(names: list[str], positions: np.ndarray, parents: np.ndarray, shape: ShapeQuery
+                    ) -> tuple[list[str], np.ndarray, np.ndarray]:
+    """(names, (J',3) positions, (J',) parents) with the humanoid's ``Head`` seated at the neck
+    (:func:`seat_head`): moved there, or, where its bones would leave the body, a new ``Head``
+    inserted there and the old joint kept as :data:`HEAD_TOP`, which goes on carrying the hat or
+    the hair (J' = J + 1); where its only bone is to ``Head_end`` (which would cross the air
+    from the neck), the marker moves to the old joint's place, the top of the head (J' = J)."""
+    head = names.index("Head")
+    pos, seat = seat_head(positions, parents, head, shape)
+    if seat is None:
+        return list(names), pos, np.asarray(parents)
+    kids = np.flatnonzero(np.asarray(parents) == head)
+    if len(kids) == 1 and names[kids[0]] == "Head_end":  # only the tip marker leaves the crown: it moves there
+        pos = pos.copy()
+        pos[kids[0]], pos[head] = pos[head], seat
+        return list(names), pos, np.asarray(parents)
+    names = [HEAD_TOP if i == head else n for i, n in enumerate(names)] + ["Head"]
+    parents = np.append(parents, parents[head])
+    parents[head] = len(parents) - 1
+    return names, np.vstack([pos, seat]), parents
+

@@ -55,7 +55,10 @@ class SkinSettings:
     hands, hand_grid: a hand with fingers is bound again on a grid of its own, of this many voxels
     across (:func:`refine_hands`); rigid_share, rigid_blend: a separate piece that holds no joint
     moves with the one joint that carries this share of its weight or more (0: never), and where
-    none does, with its mean weights (rigid_blend; :func:`rigid_pieces`)."""
+    none does, with its mean weights (rigid_blend; :func:`rigid_pieces`); surface_ratio,
+    surface_core: a joint's weight fades where the surface path from its core (the vertices it
+    carries surface_core of) is this many times longer than the straight line, from the first to
+    the second ((0, 0): never; :func:`surface_cut`)."""
 
     falloff: float = 6.0
     reach: float = 2.0
@@ -73,6 +76,8 @@ class SkinSettings:
     probe_floor: float = 0.3
     rigid_share: float = 0.5
     rigid_blend: bool = True
+    surface_ratio: tuple[float, float] = (2.0, 4.0)
+    surface_core: float = 0.5
 
 
 def skin_available() -> bool:
@@ -203,6 +208,10 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
         u = (1 - s.smooth_amount) * u + s.smooth_amount * (A @ u)
     if s.contact_share > 0:
         u = follow_contacts(u, edges, near_through_owners(skel, u.argmax(axis=1), s.max_hops), s.contact_share)
+    if s.surface_ratio[1] > 0:
+        upos = np.zeros((len(u), 3))
+        upos[P.indices] = v
+        u = surface_cut(u, upos, edges, s.surface_ratio, s.surface_core)
     if s.rigid_share > 0:
         u = rigid_pieces(u, P, f, v, edges, skel.positions, s.rigid_share, s.rigid_blend)
     w = limit_influences(P @ u, s.max_influences, s.min_weight)
@@ -390,6 +399,41 @@ def follow_contacts(u: np.ndarray, edges: np.ndarray, near: np.ndarray, max_shar
         if len(touched):
             u[members] = u[touched].mean(axis=0)
     return u
+
+
+def surface_cut(u: np.ndarray, positions: np.ndarray, edges: np.ndarray, ratio: tuple[float, float],
+                core_weight: float) -> np.ndarray:
+    """(U,J) weights on unique positions (rows summing to 1) where each joint's weight on a vertex
+    it does not carry most fades as the shortest path over the surface from the joint's core (the
+    vertices it carries ``core_weight`` of) grows from ``ratio[0]`` to ``ratio[1]`` times the
+    straight distance. The binding's travel times run through the volume, where an arm lying on
+    the chest or a hand on the thigh joins the parts; over the surface the flank under the arm is
+    reached only round the armpit. A vertex on a piece of the mesh that holds none of the joint's
+    core keeps its weight (pieces are bound through the volume). (U,3) ``positions``, (E,2)
+    ``edges`` (:func:`_vertex_adjacency`'s)."""
+    from scipy.sparse.csgraph import connected_components, dijkstra
+    from scipy.spatial import cKDTree
+
+    if not len(edges):
+        return u
+    n = len(u)
+    length = np.linalg.norm(positions[edges[:, 0]] - positions[edges[:, 1]], axis=1)
+    graph = sp.coo_matrix((np.r_[length, length], (np.r_[edges[:, 0], edges[:, 1]], np.r_[edges[:, 1], edges[:, 0]])),
+                          shape=(n, n)).tocsr()
+    piece = connected_components(graph, directed=False)[1]
+    top = u.argmax(axis=1)
+    lo, hi = ratio
+    out = u.copy()
+    for j in np.flatnonzero(u.any(axis=0)):  # one multi-source march over the surface per joint
+        core = np.flatnonzero(u[:, j] >= core_weight)
+        shared = np.flatnonzero((u[:, j] > 0) & (top != j))
+        if not len(core) or not len(shared):
+            continue
+        straight = cKDTree(positions[core]).query(positions[shared])[0]
+        along = dijkstra(graph, indices=core, min_only=True, limit=hi * straight.max() + 1e-12)[shared]
+        fade = np.clip((hi - along / np.maximum(straight, 1e-12)) / max(hi - lo, 1e-12), 0.0, 1.0)
+        out[shared, j] *= np.where(np.isin(piece[shared], piece[core]), fade, 1.0)
+    return normalized_rows(out)
 
 
 def rigid_pieces(u: np.ndarray, P: sp.csr_matrix, faces: np.ndarray, vertices: np.ndarray, edges: np.ndarray,
