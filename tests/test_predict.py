@@ -120,11 +120,14 @@ def test_names_option_and_bones_of_the_shipped_models_rig(tmp_path, run_cli, cap
     assert code == 0, err
     generic = read_rignet(tmp_path / "g.txt")
     assert not set(generic.names) & set(HUMANOID_BONES) and "root" in generic.names
-    # the same joints, but for the clavicles and toes the humanoid profile inserts where a tree lacks them
+    # the same joints, but for the clavicles and toes the humanoid profile inserts where a tree
+    # lacks them, and the head seated at the neck (its tip marker takes the head joint's place)
     gap = np.linalg.norm(skel.positions[:, None] - generic.positions[None], axis=-1).min(axis=1)
     added = {skel.names[j] for j in np.flatnonzero(gap > 1e-4)}
-    assert added <= {"LeftShoulder", "RightShoulder", "LeftToes", "RightToes"}
-    assert len(skel) == len(generic) + len(added)
+    assert added <= {"LeftShoulder", "RightShoulder", "LeftToes", "RightToes", "Head"}
+    assert len(skel) == len(generic) + len(added - {"Head"})
+    head_end = skel.positions[skel.names.index("Head_end")]
+    np.testing.assert_allclose(head_end, generic.positions[generic.names.index("head")], atol=1e-4)
     with pytest.raises(SystemExit) as stop:  # argparse's exit, as a process gets it
         run_cli("predict", example, "-o", tmp_path / "x.txt", "--names", "latin")
     err = capsys.readouterr().err
