@@ -248,4 +248,3 @@ def seat_head_joint(names: list[str], positions: np.ndarray, parents: np.ndarray
     parents = np.append(parents, parents[head])
     parents[head] = len(parents) - 1
     return names, np.vstack([pos, seat]), parents
-

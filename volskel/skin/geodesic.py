@@ -227,10 +227,10 @@ def revive(w: np.ndarray, natural: np.ndarray, joints: np.ndarray, k: int = 4) -
     """(V,J) weights (rows summing to 1) where each of ``joints`` that carries none anywhere gets
     its share of ``natural`` (V,J), the weights before influences were limited, back on the
     vertices where that share is largest (:data:`REVIVE_RAMP`), the others scaled down (and the
-    smallest dropped where a row would hold more than ``k`` joints). A short
-    bone between two long ones (a donkey's pastern) has a small share everywhere, under the
-    influences' floor, and a joint's region may be a piece moved rigidly with its neighbour;
-    an artist's joint moves geometry unless it is an end marker, and so does volskel's."""
+    smallest dropped where a row would hold more than ``k`` joints). A short bone between two
+    long ones (a donkey's pastern) has a small share everywhere, under the influences' floor,
+    and a joint's region may be a piece moved rigidly with its neighbour; an artist's joint
+    moves geometry unless it is an end marker, and so does volskel's."""
     w = np.array(w, dtype=np.float64)
     lo, hi = REVIVE_RAMP
     dead = [j for j in joints if not w[:, j].any() and natural[:, j].any()]
