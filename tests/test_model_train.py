@@ -105,7 +105,6 @@ def test_overfit_one_sample_lowers_the_loss(tiny_shards):
         assert 0 <= cd < 100 and 0 <= iou <= 100 and joints >= 1 and 0 <= float(r["shards_bad_bones"]) <= 100
 
 
-
 def test_an_exported_run_extracts_as_its_validation_did(tiny_shards, run_cli):
     # a run's best.pt is chosen with the shipped model's extraction: the exported model carries it
     import json

@@ -241,8 +241,8 @@ def seat_head_joint(names: list[str], positions: np.ndarray, parents: np.ndarray
         return list(names), pos, np.asarray(parents)
     kids = np.flatnonzero(np.asarray(parents) == head)
     if len(kids) == 1 and names[kids[0]] == "Head_end":  # only the tip marker leaves the crown: it moves there
-        pos = pos.copy()
-        pos[kids[0]], pos[head] = pos[head], seat
+        pos[kids[0]] = pos[head]  # seat_head's own copy of the joints
+        pos[head] = seat
         return list(names), pos, np.asarray(parents)
     names = [HEAD_TOP if i == head else n for i, n in enumerate(names)] + ["Head"]
     parents = np.append(parents, parents[head])
