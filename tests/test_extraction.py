@@ -71,6 +71,45 @@ def test_symmetric_input_gives_a_mirrored_rig(humanoid):
     assert sum(n.startswith("Left") for n in got.names) == sum(n.startswith("Right") for n in got.names) == 7
 
 
+def test_a_tree_that_breaks_the_plane_is_extracted_without_it():
+    """A character whose legs and torso match their mirror image but whose arms do not (the left
+    raised, the right held out sideways: the detector's score passes on a posed character like
+    it) is extracted without the plane: mirrored, the raised hand's twin would hang in the air
+    beside the head. The same maps of the mirror-symmetric character keep their twins."""
+    import trimesh
+
+    def box(lo, hi):
+        lo, hi = np.array(lo, float), np.array(hi, float)
+        return trimesh.creation.box(extents=hi - lo).apply_translation((lo + hi) / 2)
+
+    legs_torso_head = [box([-0.25, 0.0, -0.1], [-0.05, 0.9, 0.1]), box([0.05, 0.0, -0.1], [0.25, 0.9, 0.1]),
+                       box([-0.3, 0.9, -0.12], [0.3, 1.5, 0.12]), box([-0.1, 1.5, -0.1], [0.1, 1.8, 0.1])]
+    right_out = box([-1.0, 1.35, -0.06], [-0.3, 1.47, 0.06])
+    joints = {"chest": ([0, 1.3, 0], None), "head": ([0, 1.75, 0], "chest"),
+              "l_hip": ([0.15, 0.9, 0], "chest"), "l_foot": ([0.15, 0.05, 0], "l_hip"),
+              "r_hip": ([-0.15, 0.9, 0], "chest"), "r_foot": ([-0.15, 0.05, 0], "r_hip"),
+              "r_arm": ([-0.35, 1.41, 0], "chest"), "r_hand": ([-0.95, 1.41, 0], "r_arm")}
+    raised = {"l_arm": ([0.35, 1.41, 0], "chest"), "l_hand": ([0.36, 2.05, 0], "l_arm")}
+    mirrored = {"l_arm": ([0.35, 1.41, 0], "chest"), "l_hand": ([0.95, 1.41, 0], "l_arm")}
+    for left_arm, rig, symmetric in ((box([0.3, 1.35, -0.06], [0.42, 2.1, 0.06]), raised, False),
+                                     (box([0.3, 1.35, -0.06], [1.0, 1.47, 0.06]), mirrored, True)):
+        mesh = trimesh.util.concatenate(legs_torso_head + [right_out, left_arm])
+        feats = compute_features(as_mesh(mesh), grid=48)
+        names = list(joints) + list(rig)
+        spec = {**joints, **rig}
+        ref = Skeleton(names, feats.normalization.to_canonical(np.array([spec[n][0] for n in names], float)),
+                       [-1 if spec[n][1] is None else names.index(spec[n][1]) for n in names])
+        plane = detect_symmetry(feats.samples.points)
+        assert plane.symmetric == symmetric  # the raised arm fails the detector here; posed game characters pass it
+        plane = replace(plane, symmetric=True)
+        got = extract_skeleton(joint_map(feats.grid, ref), bone_map(feats.grid, ref), feats.mask, feats.grid, plane,
+                               GT48)
+        assert len(got) == len(ref)
+        d = np.linalg.norm(got.positions[:, None] - ref.positions[None], axis=-1).min(axis=1)
+        assert d.max() < 1.5 * feats.grid.voxel_size  # each joint found where it is, none in the air
+        assert is_mirror_symmetric(got, plane) == symmetric
+
+
 HUMANOID_TRUTH = {"hips": "Hips", "spine": "Spine", "chest": "Chest", "head": "Head", "l_shoulder": "LeftUpperArm",
                   "l_elbow": "LeftLowerArm", "l_hand": "LeftHand", "r_shoulder": "RightUpperArm",
                   "r_elbow": "RightLowerArm", "r_hand": "RightHand", "l_hip": "LeftUpperLeg", "l_knee": "LeftLowerLeg",

@@ -3,7 +3,7 @@ mesh, name the joints."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -90,6 +90,9 @@ def extract_skeleton(joint_prob: np.ndarray, bone_prob: np.ndarray, mask: np.nda
     if symmetric:
         pos, mirror = mirror_joints(pos, plane, tolerance=snap * grid.voxel_size)
         vox = grid.to_voxel(pos)
+        if mirrored_into_air(vox, mirror, mask):  # the plane holds for most of the surface, not for this tree
+            return extract_skeleton(joint_prob, bone_prob, mask, grid, plane, replace(s, symmetrize=False), shape,
+                                    surface)
     side = plane.side(pos) if symmetric else np.zeros(len(pos))
     centroid = grid.to_canonical(np.argwhere(mask).mean(axis=0)[None])[0] if mask.any() else pos.mean(0)
 
@@ -160,6 +163,27 @@ def extract_skeleton(joint_prob: np.ndarray, bone_prob: np.ndarray, mask: np.nda
             head = names.index("Head")
             pos[head] -= plane.side(pos[head][None])[0] * plane.normal
     return depth_first_order(Skeleton(names, pos, parents)).validate()
+
+
+#: A symmetric extraction's joint lying this many voxels further outside the shape than its
+#: mirror twin says the shape is not symmetric where the tree is (a posed character whose legs
+#: and torso match their mirror image, one arm raised and the other forward: the raised hand's
+#: twin hangs in the air, 2 to 9 voxels out at 48³). On the rest-pose characters of every set
+#: the difference stays under 0.2 voxel.
+AIR_VOXELS = 1.0
+
+
+def mirrored_into_air(vox: np.ndarray, mirror: np.ndarray, mask: np.ndarray) -> bool:
+    """Whether any of the (J,3) joints (voxel coordinates; ``mirror`` (J,) their twins) lies
+    :data:`AIR_VOXELS` further outside ``mask`` (N,N,N bool) than its twin."""
+    from scipy import ndimage
+
+    idx = np.clip(np.rint(vox).astype(np.int64), 0, np.array(mask.shape) - 1)
+    if mask[tuple(idx.T)].all():  # every joint inside: no distance to compute
+        return False
+    air = ndimage.distance_transform_edt(~mask)  # voxels to the nearest voxel of the shape
+    d = ndimage.map_coordinates(air, vox.T, order=1, mode="nearest")
+    return bool((d - d[mirror] > AIR_VOXELS).any())
 
 
 def merge_close(vox: np.ndarray, distance: float) -> np.ndarray:
