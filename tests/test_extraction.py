@@ -78,6 +78,8 @@ def test_a_tree_that_breaks_the_plane_is_extracted_without_it():
     beside the head. The same maps of the mirror-symmetric character keep their twins."""
     import trimesh
 
+    from volskel.skeleton.symmetry import is_mirror_image
+
     def box(lo, hi):
         lo, hi = np.array(lo, float), np.array(hi, float)
         return trimesh.creation.box(extents=hi - lo).apply_translation((lo + hi) / 2)
@@ -108,6 +110,7 @@ def test_a_tree_that_breaks_the_plane_is_extracted_without_it():
         d = np.linalg.norm(got.positions[:, None] - ref.positions[None], axis=-1).min(axis=1)
         assert d.max() < 1.5 * feats.grid.voxel_size  # each joint found where it is, none in the air
         assert is_mirror_symmetric(got, plane) == symmetric
+        assert is_mirror_image(got.positions, plane, 1e-9) == symmetric  # what the detail stage asks before mirroring
 
 
 HUMANOID_TRUTH = {"hips": "Hips", "spine": "Spine", "chest": "Chest", "head": "Head", "l_shoulder": "LeftUpperArm",

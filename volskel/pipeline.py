@@ -87,6 +87,7 @@ def add_detail(canon: Skeleton, feats: Features, plane: SymmetryPlane | None, de
     from .skeleton.detail import DETAIL_SIDE, PREDICT_CUBES, detail_centers, graft, mirror_index
     from .skeleton.extract import depth_first_order
     from .skeleton.naming import name_joints
+    from .skeleton.symmetry import is_mirror_image
 
     timer = timer or Timer()
     side = float(getattr(detail, "meta", {}).get("detail", {}).get("side", DETAIL_SIDE))
@@ -94,8 +95,10 @@ def add_detail(canon: Skeleton, feats: Features, plane: SymmetryPlane | None, de
                              bounds=np.stack([feats.vertices.min(axis=0), feats.vertices.max(axis=0)]))
     if not len(centers):
         return canon
-    symmetric = settings.symmetrize and plane is not None and plane.symmetric
     coarse_voxel = feats.grid.voxel_size
+    symmetric = settings.symmetrize and plane is not None and plane.symmetric
+    if symmetric:  # the coarse extraction gives the plane up where its tree breaks it (a posed character)
+        symmetric = is_mirror_image(canon.positions, plane, 1e-3 * coarse_voxel)
     twin = mirror_index(centers, plane, coarse_voxel) if symmetric else np.arange(len(centers))
     # a cube with a mirror twin on the other side is not computed: its twin's tree, reflected,
     # serves it (half the stage's time on hands and feet; computing both and averaging their

@@ -30,6 +30,15 @@ def symmetrize_volumes(grid: Grid, plane: SymmetryPlane, *volumes: np.ndarray) -
     return tuple(0.5 * (v + reflect_volume(v, grid, plane, mirrored)) for v in volumes)
 
 
+def is_mirror_image(points: np.ndarray, plane: SymmetryPlane, tolerance: float) -> bool:
+    """Whether (P,3) canonical ``points`` are their own mirror image across ``plane``: each one's
+    reflection lies within ``tolerance`` of one of them (itself, on the plane)."""
+    from scipy.spatial import cKDTree
+
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    return bool(not len(p) or (cKDTree(p).query(plane.reflect(p))[0] <= tolerance).all())
+
+
 def mirror_joints(half: np.ndarray, plane: SymmetryPlane, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
     """Complete joints found on one side of the plane into an exactly mirrored set.
 
