@@ -168,8 +168,8 @@ def extract_skeleton(joint_prob: np.ndarray, bone_prob: np.ndarray, mask: np.nda
 #: A symmetric extraction's joint lying this many voxels further outside the shape than its
 #: mirror twin says the shape is not symmetric where the tree is (a posed character whose legs
 #: and torso match their mirror image, one arm raised and the other forward: the raised hand's
-#: twin hangs in the air, 2 to 11 voxels out at 48³). On the rest-pose characters of every set
-#: the difference stays under 0.3 voxel.
+#: twin hangs in the air, 2 to 11 voxels out at 48³). On the characters standing at rest, in
+#: every set, the difference stays under 0.3 voxel.
 AIR_VOXELS = 1.0
 
 
