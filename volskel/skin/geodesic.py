@@ -109,6 +109,14 @@ def _vertex_adjacency(vertices: np.ndarray, faces: np.ndarray) -> tuple[sp.csr_m
     return A, P, e
 
 
+def mesh_pieces(edges: np.ndarray, n: int) -> np.ndarray:
+    """(n,) the connected piece of each of ``n`` unique positions joined by (E,2) ``edges``."""
+    from scipy.sparse.csgraph import connected_components
+
+    return connected_components(sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n)),
+                                directed=False)[1]
+
+
 def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, settings: SkinSettings | None = None,
                      outward_faces: np.ndarray | None = None, processes: int | None = None,
                      winding=None) -> sp.csr_matrix:
@@ -204,16 +212,18 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
     # smooth on unique positions (so seams and soups move together), then back to vertices
     counts = np.asarray(P.sum(axis=0)).ravel()
     u = (P.T @ w) / np.maximum(counts, 1)[:, None]
+    pieces = mesh_pieces(edges, len(u))  # the contacts, the surface cut and the rigid pieces share them
     for _ in range(s.smooth_iterations):
         u = (1 - s.smooth_amount) * u + s.smooth_amount * (A @ u)
     if s.contact_share > 0:
-        u = follow_contacts(u, edges, near_through_owners(skel, u.argmax(axis=1), s.max_hops), s.contact_share)
+        u = follow_contacts(u, edges, near_through_owners(skel, u.argmax(axis=1), s.max_hops), s.contact_share,
+                            pieces)
     if s.surface_ratio[1] > 0:
         upos = np.zeros((len(u), 3))
         upos[P.indices] = v
-        u = surface_cut(u, upos, edges, s.surface_ratio, s.surface_core)
+        u = surface_cut(u, upos, edges, s.surface_ratio, s.surface_core, pieces)
     if s.rigid_share > 0:
-        u = rigid_pieces(u, P, f, v, edges, skel.positions, s.rigid_share, s.rigid_blend)
+        u = rigid_pieces(u, P, f, v, edges, skel.positions, s.rigid_share, s.rigid_blend, pieces)
     w = limit_influences(P @ u, s.max_influences, s.min_weight)
     return sp.csr_matrix(revive(w, natural, owners, s.max_influences))
 
@@ -366,27 +376,22 @@ def near_through_owners(skel: Skeleton, top: np.ndarray, max_hops: int) -> np.nd
     return shortest_path(g.tocsr(), directed=False) <= max_hops + 1e-6
 
 
-def follow_contacts(u: np.ndarray, edges: np.ndarray, near: np.ndarray, max_share: float) -> np.ndarray:
+def follow_contacts(u: np.ndarray, edges: np.ndarray, near: np.ndarray, max_share: float,
+                    whole: np.ndarray | None = None) -> np.ndarray:
     """(U,J) weights where a piece of the mesh touches a far part of the tree: cut the (E,2) edges
     whose ends' strongest joints are not ``near`` ((J,J) bool); a piece this leaves of at most
     ``max_share`` of its connected mesh (one hand of a clasp, a paw pressed on the other) takes
     the mean weights of the vertices it touches across the cut, as artists give a joined region to
-    one side. Otherwise such an edge joins two independently moving parts and tears in any pose."""
-    from scipy.sparse.csgraph import connected_components
-
+    one side. Otherwise such an edge joins two independently moving parts and tears in any pose.
+    ``whole``: (U,) :func:`mesh_pieces` of the edges, when the caller has them."""
     if not len(edges):
         return u
     top = u.argmax(axis=1)
     far = ~near[top[edges[:, 0]], top[edges[:, 1]]]
     if not far.any():
         return u
-    n = len(u)
-
-    def pieces(e: np.ndarray) -> np.ndarray:
-        return connected_components(sp.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n)),
-                                    directed=False)[1]
-
-    whole, piece = pieces(edges), pieces(edges[~far])
+    whole = mesh_pieces(edges, len(u)) if whole is None else whole
+    piece = mesh_pieces(edges[~far], len(u))
     whole_size, piece_size = np.bincount(whole), np.bincount(piece)
     cut = edges[far]
     u = u.copy()
@@ -402,7 +407,7 @@ def follow_contacts(u: np.ndarray, edges: np.ndarray, near: np.ndarray, max_shar
 
 
 def surface_cut(u: np.ndarray, positions: np.ndarray, edges: np.ndarray, ratio: tuple[float, float],
-                core_weight: float) -> np.ndarray:
+                core_weight: float, pieces: np.ndarray | None = None) -> np.ndarray:
     """(U,J) weights on unique positions (rows summing to 1) where each joint's weight on a vertex
     it does not carry most fades as the shortest path over the surface from the joint's core (the
     vertices it carries ``core_weight`` of) grows from ``ratio[0]`` to ``ratio[1]`` times the
@@ -410,8 +415,8 @@ def surface_cut(u: np.ndarray, positions: np.ndarray, edges: np.ndarray, ratio: 
     the chest or a hand on the thigh joins the parts; over the surface the flank under the arm is
     reached only round the armpit. A vertex on a piece of the mesh that holds none of the joint's
     core keeps its weight (pieces are bound through the volume). (U,3) ``positions``, (E,2)
-    ``edges`` (:func:`_vertex_adjacency`'s)."""
-    from scipy.sparse.csgraph import connected_components, dijkstra
+    ``edges`` (:func:`_vertex_adjacency`'s), (U,) their :func:`mesh_pieces` when the caller has them."""
+    from scipy.sparse.csgraph import dijkstra
     from scipy.spatial import cKDTree
 
     if not len(edges):
@@ -420,7 +425,7 @@ def surface_cut(u: np.ndarray, positions: np.ndarray, edges: np.ndarray, ratio: 
     length = np.linalg.norm(positions[edges[:, 0]] - positions[edges[:, 1]], axis=1)
     graph = sp.coo_matrix((np.r_[length, length], (np.r_[edges[:, 0], edges[:, 1]], np.r_[edges[:, 1], edges[:, 0]])),
                           shape=(n, n)).tocsr()
-    piece = connected_components(graph, directed=False)[1]
+    piece = mesh_pieces(edges, n) if pieces is None else pieces
     top = u.argmax(axis=1)
     lo, hi = ratio
     out = u.copy()
@@ -437,22 +442,23 @@ def surface_cut(u: np.ndarray, positions: np.ndarray, edges: np.ndarray, ratio: 
 
 
 def rigid_pieces(u: np.ndarray, P: sp.csr_matrix, faces: np.ndarray, vertices: np.ndarray, edges: np.ndarray,
-                 joints: np.ndarray, min_share: float, blend: bool = True) -> np.ndarray:
+                 joints: np.ndarray, min_share: float, blend: bool = True, pieces: np.ndarray | None = None
+                 ) -> np.ndarray:
     """(U,J) weights on unique positions where a separate piece of the mesh holds no joint (teeth,
     a lamp's shade, a brooch, a staff held in both hands: what artists weight to one joint): the
     piece moves rigidly, with the joint that carries at least ``min_share`` of its weight, or
     (``blend``) where none does, with the piece's mean weights. Bound vertex by vertex, such a
     piece takes blends that differ across it and stretches in any pose. ``P``: (V,U) vertices to
     unique positions; (F,3) ``faces`` and (V,3) ``vertices``; (E,2) ``edges`` between unique
-    positions (:func:`_vertex_adjacency`'s); (J,3) joints."""
-    from scipy.sparse.csgraph import connected_components
+    positions (:func:`_vertex_adjacency`'s) and (U,) their :func:`mesh_pieces` when the caller has
+    them; (J,3) joints."""
     import igl
 
     n = len(u)
     inverse = P.indices  # one unique position per vertex row
     fu = inverse[faces]
-    count, piece = connected_components(sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])),
-                                                      shape=(n, n)), directed=False)
+    piece = mesh_pieces(edges, n) if pieces is None else pieces
+    count = int(piece.max()) + 1 if n else 0
     if count < 2:
         return u
     sizes = np.bincount(piece, minlength=count)
