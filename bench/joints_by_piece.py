@@ -24,12 +24,10 @@ from volskel.paths import resolve  # noqa: E402
 def pieces(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """(V,) piece label of each vertex: the components of the skinning's own adjacency
     (coincident vertices merged), the pieces ``rigid_pieces`` binds whole."""
-    from scipy.sparse.csgraph import connected_components
+    from volskel.skin.geodesic import _vertex_adjacency, mesh_pieces
 
-    from volskel.skin.geodesic import _vertex_adjacency
-
-    adjacency, to_unique, _ = _vertex_adjacency(vertices, faces)
-    return connected_components(adjacency, directed=False)[1][to_unique.indices]
+    _, to_unique, edges, unique = _vertex_adjacency(vertices, faces)
+    return mesh_pieces(edges, len(unique))[to_unique.indices]
 
 
 def main() -> None:

@@ -84,11 +84,13 @@ def skin_available() -> bool:
     return True
 
 
-def _vertex_adjacency(vertices: np.ndarray, faces: np.ndarray) -> tuple[sp.csr_matrix, sp.csr_matrix, np.ndarray]:
+def _vertex_adjacency(vertices: np.ndarray, faces: np.ndarray
+                      ) -> tuple[sp.csr_matrix, sp.csr_matrix, np.ndarray, np.ndarray]:
     """(U,U) row-normalized adjacency over the unique vertex positions (coincident vertices of UV
     seams and soups joined), each neighbour weighted by the inverse of its edge's length (so the
     two ends of a sliver average mostly with each other and keep equal weights); (V,U) the map
-    from vertices to unique positions; (E,2) the unique edges in unique indices."""
+    from vertices to unique positions; (E,2) the unique edges in unique indices; (U,3) the unique
+    positions."""
     key = np.round(vertices / max(np.ptp(vertices, axis=0).max(), 1e-300), 6)
     _, inverse = unique_rows(key, return_inverse=True)
     inverse = inverse.reshape(-1)
@@ -106,7 +108,7 @@ def _vertex_adjacency(vertices: np.ndarray, faces: np.ndarray) -> tuple[sp.csr_m
     deg = np.asarray(A.sum(axis=1)).ravel()
     A = sp.diags(1.0 / np.where(deg > 0, deg, 1.0)) @ A
     P = sp.coo_matrix((np.ones(V), (np.arange(V), inverse)), shape=(V, U)).tocsr()  # vertex -> unique
-    return A, P, e
+    return A, P, e, pos
 
 
 def mesh_pieces(edges: np.ndarray, n: int) -> np.ndarray:
@@ -208,7 +210,7 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
     # (a continuous form of "only joints near the strongest one")
     natural = normalized_rows(w * (normalized_rows(w) @ near))
     w = limit_influences(natural, s.max_influences, s.min_weight)
-    A, P, edges = _vertex_adjacency(v, f)
+    A, P, edges, upos = _vertex_adjacency(v, f)
     # smooth on unique positions (so seams and soups move together), then back to vertices
     counts = np.asarray(P.sum(axis=0)).ravel()
     u = (P.T @ w) / np.maximum(counts, 1)[:, None]
@@ -219,8 +221,6 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
         u = follow_contacts(u, edges, near_through_owners(skel, u.argmax(axis=1), s.max_hops), s.contact_share,
                             pieces)
     if s.surface_ratio[1] > 0:
-        upos = np.zeros((len(u), 3))
-        upos[P.indices] = v
         u = surface_cut(u, upos, edges, s.surface_ratio, s.surface_core, pieces)
     if s.rigid_share > 0:
         u = rigid_pieces(u, P, f, v, edges, skel.positions, s.rigid_share, s.rigid_blend, pieces)
