@@ -27,7 +27,7 @@ from volskel.io.dataset import RigDataset  # noqa: E402
 from volskel.model.runtime import Predictor  # noqa: E402
 from volskel.pipeline import analyse, run_network_and_extract  # noqa: E402
 from volskel.util import atomic_path  # noqa: E402
-from volskel.viz import VIEW_AXES, _draw_mesh, _draw_skeleton, _pyplot  # noqa: E402
+from volskel.viz import VIEW_AXES, _draw_mesh, _draw_skeleton, _pyplot, frame_view  # noqa: E402
 
 
 def draw(ax, vertices: np.ndarray, faces: np.ndarray, pred, ref, view: str, title: str) -> None:
@@ -37,16 +37,7 @@ def draw(ax, vertices: np.ndarray, faces: np.ndarray, pred, ref, view: str, titl
     _draw_mesh(ax, vertices[:, [a, b]], faces, max_faces=20_000)
     _draw_skeleton(ax, ref.positions[:, [a, b]], ref.parents, "tab:green", 6)
     _draw_skeleton(ax, pred.positions[:, [a, b]], pred.parents, "tab:blue", 5)
-    pts = np.concatenate([vertices[:, [a, b]], pred.positions[:, [a, b]]])
-    lo, hi = pts.min(0), pts.max(0)
-    c, half = (lo + hi) / 2, (hi - lo).max() / 2 * 1.04
-    ax.set_xlim(c[0] - half, c[0] + half)
-    ax.set_ylim(c[1] - half, c[1] + half)
-    if view == "side":
-        ax.invert_xaxis()  # +z (front) to the left: the character looks left
-    ax.set_aspect("equal")
-    ax.set_xticks([])
-    ax.set_yticks([])
+    frame_view(ax, view, vertices[:, [a, b]], pred.positions[:, [a, b]], ref.positions[:, [a, b]], pad=0.02)
     ax.set_title(title, fontsize=6)
 
 

@@ -53,3 +53,21 @@ def test_without_reparents_to_nearest_kept_ancestor_and_moves_weights():
     np.testing.assert_array_equal(skel.without(mask).parents, [-1, 0, 1, 1])
     with pytest.raises(ValueError):
         skel.without([0])
+
+
+def test_rig_preview_frames_a_joint_in_the_air(tmp_path):
+    """A bone outside the mesh's box is drawn, not cropped: the frame holds every joint."""
+    import matplotlib.image
+    import trimesh
+
+    from volskel.viz import save_rig_preview
+
+    box = trimesh.creation.box(extents=(1.0, 1.0, 1.0))
+    air = Skeleton(["a", "b"], np.array([[3.0, 3.0, 0.0], [3.0, 4.0, 0.0]]), np.array([-1, 0]))
+    path = tmp_path / "p.png"
+    save_rig_preview(path, box.vertices, box.faces, air, views=("front",))
+    rgb = matplotlib.image.imread(path)[..., :3]
+    blue = np.abs(rgb - np.array([31, 119, 180]) / 255).max(-1) < 0.08  # matplotlib's tab:blue
+    columns = np.flatnonzero(blue.any(0))
+    assert blue.sum() > 30
+    assert columns.min() > rgb.shape[1] * 0.6  # right of the box: x = 3 against the box's 0.5

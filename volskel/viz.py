@@ -70,8 +70,24 @@ def _draw_skeleton(ax, pts2d, parents, color, size=14, label=None):
 VIEW_AXES = {"front": (0, 1), "side": (2, 1), "top": (0, 2)}
 
 
+def frame_view(ax, view: str, *points2d: np.ndarray, pad: float = 0.05) -> None:
+    """Fit ``ax`` to every point of ``points2d`` ((n, 2) arrays in ``view``'s axes) with equal
+    aspect and no ticks; a joint in the air is framed with the mesh, not cropped. The side view
+    has +z (front) on the left: the character looks left."""
+    pts = np.concatenate([np.asarray(p, dtype=np.float64).reshape(-1, 2) for p in points2d])
+    lo, hi = pts.min(0), pts.max(0)
+    centre, half = (lo + hi) / 2, max(float((hi - lo).max()), 1e-9) * (0.5 + pad)
+    ax.set_xlim(centre[0] - half, centre[0] + half)
+    ax.set_ylim(centre[1] - half, centre[1] + half)
+    if view == "side":
+        ax.invert_xaxis()
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
 def save_rig_preview(path, vertices: np.ndarray, faces: np.ndarray, skeleton, reference=None,
-                     title: str | None = None, canonical: bool = True, views=("front", "side")) -> None:
+                     title: str | None = None, views=("front", "side")) -> None:
     """PNG of the mesh (grey) with the skeleton (blue) and optionally a reference skeleton
     (green), in ``views`` of "front" (x-y, as seen from the front: the character's left on the right),
     "side" (z-y, facing left) and "top" (x-z, front up). Points
@@ -87,16 +103,9 @@ def save_rig_preview(path, vertices: np.ndarray, faces: np.ndarray, skeleton, re
             _draw_skeleton(ax, reference.positions[:, [a, b]], reference.parents, "tab:green", 18, "reference")
         if skeleton is not None:
             _draw_skeleton(ax, skeleton.positions[:, [a, b]], skeleton.parents, "tab:blue", 14, "prediction" if reference is not None else None)
-        lo, hi = v[:, [a, b]].min(0), v[:, [a, b]].max(0)
-        pad = 0.05 * (hi - lo).max()
-        ax.set_xlim(lo[0] - pad, hi[0] + pad)
-        ax.set_ylim(lo[1] - pad, hi[1] + pad)
-        ax.set_aspect("equal")
+        shown = [v[:, [a, b]]] + [s.positions[:, [a, b]] for s in (reference, skeleton) if s is not None]
+        frame_view(ax, name, *shown)
         ax.set_title(name, fontsize=9)
-        ax.set_xticks([])
-        ax.set_yticks([])
-        if name == "side":
-            ax.invert_xaxis()  # +z (front) to the left: the character looks left
     if reference is not None:
         axes[0].legend(loc="lower left", fontsize=7, frameon=False)
     if title:
