@@ -423,3 +423,57 @@ def test_a_joint_reaching_a_vertex_only_the_long_way_round_the_surface_loses_its
     np.testing.assert_allclose(out[12], [0.3, 0.7])  # 0.1 straight, 0.2 round: a ratio of 2
     np.testing.assert_allclose(out[23:], u[23:])
     np.testing.assert_allclose(out[:11], u[:11])
+
+
+def test_joint_lca_on_a_known_tree():
+    from volskel.skin.geodesic import joint_lca
+
+    #      0
+    #    1   4
+    #   2 3   5
+    #   6
+    anc, lca = joint_lca(np.array([-1, 0, 1, 1, 0, 4, 2]))
+    assert anc[6].tolist() == [True, True, True, False, False, False, True]
+    assert lca[6, 3] == 1 and lca[3, 6] == 1 and lca[5, 6] == 0 and lca[2, 6] == 2 and lca[4, 4] == 4
+
+
+def _strip(step_at: float, y: float):
+    """A line of vertices along +x at height y, 0.05 apart, over a root at 0 and its child at x = 1;
+    the child's weight steps from 0 to 1 at x = ``step_at``."""
+    x = np.arange(0.0, 4.0001, 0.05)
+    pos = np.stack([x, np.full_like(x, y), np.zeros_like(x)], axis=1)
+    edges = np.stack([np.arange(len(x) - 1), np.arange(1, len(x))], axis=1)
+    w1 = (x > step_at).astype(float)
+    u = np.stack([1 - w1, w1], axis=1)
+    skel = Skeleton(["root", "child"], [[0, 0, 0], [1, 0, 0]], [-1, 0])
+    return pos, edges, u, skel
+
+
+def _worst_stretch(pos, edges, u, degrees=30.0):
+    """Largest edge length ratio when the child turns about the z axis by ``degrees``."""
+    t = np.radians(degrees)
+    R = np.array([[np.cos(t), -np.sin(t), 0], [np.sin(t), np.cos(t), 0], [0, 0, 1]])
+    turned = (pos - [1, 0, 0]) @ R.T + [1, 0, 0]
+    posed = u[:, :1] * pos + u[:, 1:] * turned
+    rest = np.linalg.norm(pos[edges[:, 0]] - pos[edges[:, 1]], axis=1)
+    return float((np.linalg.norm(posed[edges[:, 0]] - posed[edges[:, 1]], axis=1) / rest).max())
+
+
+def test_ease_levers_spreads_a_step_far_from_its_joint_and_keeps_one_at_it():
+    from volskel.skin.geodesic import ease_levers
+
+    near = np.ones((2, 2), bool)
+    # 1.5 from the joint it turns about, the step parts its edge ~15x under a 30° turn
+    pos, edges, u, skel = _strip(2.5, 0.02)
+    eased = ease_levers(u, pos, edges, skel, near, 10)
+    np.testing.assert_allclose(eased.sum(axis=1), 1.0)
+    before, after = _worst_stretch(pos, edges, u), _worst_stretch(pos, edges, eased)
+    assert before > 12 and after < before / 3, (before, after)
+    assert np.abs(eased - u)[np.abs(pos[:, 0] - 2.5) > 1.0].max() < 1e-9  # only around the step
+    # at the joint (the child's weight starts at its own position) the same step parts nothing: kept
+    pos, edges, u, skel = _strip(1.0, 0.02)
+    assert _worst_stretch(pos, edges, u) < 1.5
+    np.testing.assert_array_equal(ease_levers(u, pos, edges, skel, near, 10), u)
+    # joints not near each other in the tree (a contact between far parts) exchange nothing
+    pos, edges, u, skel = _strip(2.5, 0.02)
+    np.testing.assert_array_equal(ease_levers(u, pos, edges, skel, np.eye(2, dtype=bool), 10), u)

@@ -7,7 +7,8 @@ Those voxels seed a fast marching travel-time field (scikit-fmm): speed 1 inside
 ``outside_speed`` outside, so parts disconnected from the body still bind to their nearest bone,
 at a penalty. Weights fall off as (distance / the nearest joint's)^-falloff, to zero at ``reach``
 times the nearest distance, and go to joints near the vertex's strongest ones in the tree, at most
-4 per vertex; they are smoothed over the surface and renormalized. Every step is continuous in the
+4 per vertex; they are smoothed over the surface and renormalized, and a weight step that a turn
+of the joints would tear is spread out (:func:`ease_levers`). Every step is continuous in the
 distances, so two vertices a sliver apart get almost the same weights and their edge does not
 tear when posed; a joint whose bone lies outside the surface first, seen from the vertex (an arm
 against the flank: the voxels join them, the mesh does not), keeps only part of its weight
@@ -58,7 +59,9 @@ class SkinSettings:
     none does, with its mean weights (rigid_blend; :func:`rigid_pieces`); surface_ratio,
     surface_core: a joint's weight fades where the surface path from its core (the vertices it
     carries surface_core of) is this many times longer than the straight line, from the first to
-    the second ((0, 0): never; :func:`surface_cut`)."""
+    the second ((0, 0): never; :func:`surface_cut`); ease_iterations: passes of
+    :func:`ease_levers` over the edges whose weight step would stretch them under a turn of every
+    joint (0: never)."""
 
     falloff: float = 6.0
     reach: float = 2.0
@@ -78,6 +81,7 @@ class SkinSettings:
     rigid_blend: bool = True
     surface_ratio: tuple[float, float] = (2.0, 4.0)
     surface_core: float = 0.5
+    ease_iterations: int = 10
 
 
 def skin_available() -> bool:
@@ -222,6 +226,8 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
                             pieces)
     if s.surface_ratio[1] > 0:
         u = surface_cut(u, upos, edges, s.surface_ratio, s.surface_core, pieces)
+    if s.ease_iterations > 0:
+        u = ease_levers(u, upos, edges, skel, near.astype(bool), s.ease_iterations)
     if s.rigid_share > 0:
         u = rigid_pieces(u, P, f, v, edges, skel.positions, s.rigid_share, s.rigid_blend, pieces)
     w = limit_influences(P @ u, s.max_influences, s.min_weight)
@@ -439,6 +445,96 @@ def surface_cut(u: np.ndarray, positions: np.ndarray, edges: np.ndarray, ratio: 
         fade = np.clip((hi - along / np.maximum(straight, 1e-12)) / max(hi - lo, 1e-12), 0.0, 1.0)
         out[shared, j] *= np.where(np.isin(piece[shared], piece[core]), fade, 1.0)
     return normalized_rows(out)
+
+
+#: The turn (radians) each joint's bone may make against its parent's that the weights must
+#: follow without tearing: the skinning metrics' random poses turn every joint up to 30°.
+EASE_TURN = 0.5
+#: An edge is eased when its ends' weights, under that turn, would move them apart by more than
+#: this many times its length (a lever of 1 doubles an edge whose ends part along it).
+EASE_LEVER = 1.0
+#: Share of the way to its neighbours' weights a vertex moves each pass.
+EASE_RATE = 0.5
+
+
+def joint_lca(parents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(J,J) bool ancestors (``anc[j, m]``: m is j or above it) and (J,J) the lowest common
+    ancestor of every two joints of a rooted tree given by its (J,) ``parents``."""
+    parents = np.asarray(parents, dtype=np.int64)
+    J = len(parents)
+    climb = [np.arange(J)]  # climb[k][j]: the joint k levels above j (-1 past the root)
+    while len(climb) <= J and (climb[-1] >= 0).any():
+        up = climb[-1]
+        climb.append(np.where(up >= 0, parents[np.maximum(up, 0)], -1))
+    climb = np.stack(climb[:-1], axis=1)
+    depth = (climb >= 0).sum(axis=1) - 1
+    anc = np.zeros((J, J), dtype=bool)
+    j, k = np.nonzero(climb >= 0)
+    anc[j, climb[j, k]] = True
+    shared = anc.astype(np.float64) @ anc.T.astype(np.float64)  # common ancestors: the LCA's depth + 1
+    lift = np.minimum(depth[:, None] - (np.rint(shared).astype(np.int64) - 1), depth[:, None])  # a forest: its root
+    return anc, climb[np.arange(J)[:, None], lift]
+
+
+def ease_levers(u: np.ndarray, positions: np.ndarray, edges: np.ndarray, skel: Skeleton, near: np.ndarray,
+                iterations: int, turn: float = EASE_TURN, lever: float = EASE_LEVER) -> np.ndarray:
+    """(U,J) weights on unique positions (rows summing to 1), eased across the (E,2) ``edges``
+    that a turn of the joints would stretch. Under linear blend skinning the ends of an edge part
+    by about Σ_j |Δw_j| · turn · r_j, where r_j sums the distances from the edge to the joints
+    whose rotations differ between joint j and the edge's strongest joint (those on the tree path
+    between them, their common ancestor excluded): a weight step is harmless at the joint it
+    turns about and tears the skin far from it, where artists spread it out. An edge whose parting
+    exceeds ``lever`` times its length exchanges weight with its neighbours (each end pulled
+    toward the other in proportion to the excess and the inverse edge length, damped by all its
+    edges, so the two ends of a sliver meet first), ``iterations`` passes. Only joints within
+    ``near`` (J,J bool) of both ends' strongest joints flow: the step across a contact between far
+    parts (an arm on the flank) stays, as in artists' weights, rather than bleed."""
+    from scipy.spatial.distance import cdist
+
+    if not len(edges) or iterations <= 0:
+        return u
+    a, b = edges[:, 0], edges[:, 1]
+    E, n = len(edges), len(u)
+    length = np.maximum(np.linalg.norm(positions[a] - positions[b], axis=1), 1e-12)
+    anc, lca = joint_lca(skel.parents)
+    # above[e, j]: the summed distances from edge e to j and every joint above it
+    above = cdist((positions[a] + positions[b]) / 2, skel.positions) @ anc.T.astype(np.float64)
+    damp = np.bincount(np.r_[a, b], weights=np.r_[1 / length, 1 / length], minlength=n)
+    incident = sp.csr_matrix((np.ones(2 * E), (np.r_[a, b], np.r_[np.arange(E), np.arange(E)])), shape=(n, E))
+    u = u.copy()
+    active = np.arange(E)  # an edge none of whose ends changed keeps its parting: only these are tested
+    for _ in range(iterations):
+        ea, eb = a[active], b[active]
+        top = u.argmax(axis=1)
+        ta, tb = top[ea], top[eb]  # the edge's strongest joint: the stronger of its ends' strongest
+        strongest = np.where(u[ea, ta] + u[eb, ta] >= u[ea, tb] + u[eb, tb], ta, tb)
+        # the parting on the few joints of each edge (sparse: most rows hold one or two joints)
+        k = len(active)
+        ends, inverse = np.unique(np.r_[ea, eb], return_inverse=True)
+        across = sp.csr_matrix((np.r_[np.ones(k), -np.ones(k)], (np.r_[np.arange(k), np.arange(k)], inverse)),
+                               shape=(k, len(ends)))
+        step = (across @ sp.csr_matrix(u[ends])).tocoo()
+        e, c = active[step.row], strongest[step.row]
+        arm = above[e, step.col] + above[e, c] - 2 * above[e, lca[step.col, c]]
+        parting = turn * np.bincount(step.row, np.abs(step.data) * arm, minlength=len(active)) / length[active]
+        hot = parting > lever
+        if not hot.any():
+            break
+        ah, bh, H = ea[hot], eb[hot], int(hot.sum())
+        free = near[top[ah]] & near[top[bh]]
+        flow = (u[bh] - u[ah]) * free
+        # a joint not free to flow keeps its step; what the free ones carry across sums to zero
+        # (taken back in proportion to their weight), so the free ones' share stays as it is
+        held = free * (u[ah] + u[bh])
+        flow -= held * (flow.sum(axis=1) / np.maximum(held.sum(axis=1), 1e-300))[:, None]
+        flow *= ((1 - lever / parting[hot]) / length[active[hot]])[:, None]
+        changed, side = np.unique(np.r_[ah, bh], return_inverse=True)
+        gather = sp.csr_matrix((np.r_[np.ones(H), -np.ones(H)], (side, np.r_[np.arange(H), np.arange(H)])),
+                               shape=(len(changed), H))
+        pull = (gather @ flow) / np.maximum(damp[changed], 1e-300)[:, None]
+        u[changed] = normalized_rows(np.maximum(u[changed] + EASE_RATE * pull, 0.0))
+        active = np.unique(incident[changed].indices)
+    return u
 
 
 def rigid_pieces(u: np.ndarray, P: sp.csr_matrix, faces: np.ndarray, vertices: np.ndarray, edges: np.ndarray,
