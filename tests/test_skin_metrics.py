@@ -14,6 +14,7 @@ from volskel.eval.bone_heat import blender_available, bone_heat_weights, segment
 from volskel.eval.metrics import edge_stretch, random_pose_transforms, skin_scores, tree_hops
 from volskel.rig import Skeleton
 from volskel.skin import geodesic_weights
+from volskel.skin.geodesic import SkinSettings
 from volskel.skin.pose import forward_kinematics, linear_blend, pose, posed_joints, random_local_rotations
 
 
@@ -135,9 +136,12 @@ def test_volskel_weights_are_sharp_and_close_to_the_generators(humanoid):
     assert r["skin_prec"] > 0.6 and r["skin_rec"] > 0.7 and r["skin_l1"] < 0.7
     assert r["bleed"] < 0.02 and r["hand_leg"] == 0 and r["torso_arm"] < 0.05
     assert r["deform_mean"] < 0.01
-    # every step of the binding is continuous, so slivers keep equal weights at both ends: 0.28%
-    # of the edges stretch > 2x, the generator's own soft weights 0.24% (sharp hard cuts: 0.94%)
-    assert r["stretch"] < 1.4 * r["stretch_ref"]
+    # every step of the binding is continuous, so slivers keep equal weights at both ends, and
+    # the steps a turn would tear are eased: 0.25% of the edges stretch > 2x (0.31% without the
+    # easing, sharp hard cuts 0.94%), the generator's own soft weights 0.27%
+    assert r["stretch"] < r["stretch_ref"]
+    loose = skin_scores(geodesic_weights(V, F, bare, SkinSettings(ease_iterations=0)), S.weights, bare, V, F)
+    assert loose["stretch"] > 1.1 * r["stretch"]
 
 
 def test_hands_on_the_thighs_take_no_leg_weight():
