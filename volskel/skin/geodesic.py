@@ -472,7 +472,8 @@ def joint_lca(parents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     j, k = np.nonzero(climb >= 0)
     anc[j, climb[j, k]] = True
     shared = anc.astype(np.float64) @ anc.T.astype(np.float64)  # common ancestors: the LCA's depth + 1
-    lift = np.minimum(depth[:, None] - (np.rint(shared).astype(np.int64) - 1), depth[:, None])  # a forest: its root
+    # levels to climb from j to the LCA (two trees of a forest share none: then j's own root)
+    lift = np.minimum(depth[:, None] - (np.rint(shared).astype(np.int64) - 1), depth[:, None])
     return anc, climb[np.arange(J)[:, None], lift]
 
 
