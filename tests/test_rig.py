@@ -4,7 +4,7 @@ import scipy.sparse as sp
 
 from rigs_util import biped, chain_skeleton
 from volskel.errors import InputError
-from volskel.rig import Skeleton, reroot_forest
+from volskel.rig import Skeleton, joint_lca, reroot_forest
 
 
 def test_valid_skeleton_properties():
@@ -71,3 +71,13 @@ def test_rig_preview_frames_a_joint_in_the_air(tmp_path):
     columns = np.flatnonzero(blue.any(0))
     assert blue.sum() > 30
     assert columns.min() > rgb.shape[1] * 0.6  # right of the box: x = 3 against the box's 0.5
+
+
+def test_joint_lca_on_a_known_tree():
+    #      0
+    #    1   4
+    #   2 3   5
+    #   6
+    anc, lca = joint_lca(np.array([-1, 0, 1, 1, 0, 4, 2]))
+    assert anc[6].tolist() == [True, True, True, False, False, False, True]
+    assert lca[6, 3] == 1 and lca[3, 6] == 1 and lca[5, 6] == 0 and lca[2, 6] == 2 and lca[4, 4] == 4

@@ -425,18 +425,6 @@ def test_a_joint_reaching_a_vertex_only_the_long_way_round_the_surface_loses_its
     np.testing.assert_allclose(out[:11], u[:11])
 
 
-def test_joint_lca_on_a_known_tree():
-    from volskel.skin.geodesic import joint_lca
-
-    #      0
-    #    1   4
-    #   2 3   5
-    #   6
-    anc, lca = joint_lca(np.array([-1, 0, 1, 1, 0, 4, 2]))
-    assert anc[6].tolist() == [True, True, True, False, False, False, True]
-    assert lca[6, 3] == 1 and lca[3, 6] == 1 and lca[5, 6] == 0 and lca[2, 6] == 2 and lca[4, 4] == 4
-
-
 def _strip(step_at: float, y: float):
     """A line of vertices along +x at height y, 0.05 apart, over a root at 0 and its child at x = 1;
     the child's weight steps from 0 to 1 at x = ``step_at``."""

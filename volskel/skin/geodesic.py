@@ -35,7 +35,7 @@ from ..features.grid import grid_for_bounds, trilinear
 from ..features.sdf import WindingNumber, orient_faces, solid_voxels
 from ..io.mesh import TriangleMesh
 from ..parallel import cpu_budget, forked_rows
-from ..rig import Skeleton
+from ..rig import Skeleton, joint_lca
 
 #: Largest grid the binding runs on (a finer feature grid is resampled down to it).
 MAX_GRID = 64
@@ -455,26 +455,6 @@ EASE_TURN = 0.5
 EASE_LEVER = 1.0
 #: Share of the way to its neighbours' weights a vertex moves each pass.
 EASE_RATE = 0.5
-
-
-def joint_lca(parents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(J,J) bool ancestors (``anc[j, m]``: m is j or above it) and (J,J) the lowest common
-    ancestor of every two joints of a rooted tree given by its (J,) ``parents``."""
-    parents = np.asarray(parents, dtype=np.int64)
-    J = len(parents)
-    climb = [np.arange(J)]  # climb[k][j]: the joint k levels above j (-1 past the root)
-    while len(climb) <= J and (climb[-1] >= 0).any():
-        up = climb[-1]
-        climb.append(np.where(up >= 0, parents[np.maximum(up, 0)], -1))
-    climb = np.stack(climb[:-1], axis=1)
-    depth = (climb >= 0).sum(axis=1) - 1
-    anc = np.zeros((J, J), dtype=bool)
-    j, k = np.nonzero(climb >= 0)
-    anc[j, climb[j, k]] = True
-    shared = anc.astype(np.float64) @ anc.T.astype(np.float64)  # common ancestors: the LCA's depth + 1
-    # levels to climb from j to the LCA (two trees of a forest share none: then j's own root)
-    lift = np.minimum(depth[:, None] - (np.rint(shared).astype(np.int64) - 1), depth[:, None])
-    return anc, climb[np.arange(J)[:, None], lift]
 
 
 def ease_levers(u: np.ndarray, positions: np.ndarray, edges: np.ndarray, skel: Skeleton, near: np.ndarray,
