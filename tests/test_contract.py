@@ -681,3 +681,19 @@ def test_an_interrupt_python_cannot_raise_prints_no_traceback(monkeypatch, capsy
     finally:
         signal.signal(signal.SIGINT, previous)
     assert capsys.readouterr().err.strip().splitlines() == ["printed ValueError"]
+
+
+def test_leftover_temporaries_finds_a_killed_writers_files_at_any_depth_and_nothing_else(tmp_path):
+    """A worker killed while writing leaves a temporary of the output, or a temporary of that
+    temporary (the format's own atomic writer inside the predict command's); both go, another
+    output's temporaries and the output itself stay."""
+    from volskel.util import atomic_path, leftover_temporaries
+
+    out = tmp_path / "hero.glb"
+    with atomic_path(out) as tmp, atomic_path(tmp) as inner:
+        left = {tmp.name, inner.name}
+        assert inner.name.startswith("..hero.glb.")
+        keep = [tmp_path / "hero.glb.bak", tmp_path / ".x.hero.glb.a.tmp.glb", tmp_path / ".hero.glb2.a.tmp.glb"]
+        for p in keep:
+            p.write_bytes(b"")
+        assert {p.name for p in leftover_temporaries(out)} == left

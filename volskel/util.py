@@ -46,11 +46,17 @@ TEMPORARY_SUFFIX = ".tmp"
 
 def leftover_temporaries(path: str | os.PathLike) -> list[Path]:
     """The temporary files :func:`atomic_paths` made for ``path`` and a killed process left
-    (``.NAME.*.tmpEXT`` beside it)."""
+    (``.NAME.*.tmpEXT`` beside it), and those of its temporaries (``..NAME.*.tmpEXT.*.tmpEXT``:
+    the predict command writes each output to a temporary that the format's own atomic writer
+    writes to a temporary in turn)."""
     import glob
+    import re
 
     path = Path(path)
-    return sorted(path.parent.glob(f".{glob.escape(path.name)}.*{TEMPORARY_SUFFIX}{glob.escape(path.suffix)}"))
+    end = TEMPORARY_SUFFIX + path.suffix
+    ours = re.compile(r"\.+" + re.escape(path.name) + r"\..+" + re.escape(end))
+    found = path.parent.glob(f"*{glob.escape(path.name)}.*{glob.escape(end)}")
+    return sorted(p for p in found if ours.fullmatch(p.name))
 
 
 @contextlib.contextmanager
