@@ -6,7 +6,8 @@ other leg shows here at a glance and hides in a mean.
     python bench/preview_sheet.py data/zeroad:val data/stk:val:4 data/humans:val_posed:4 --out sheet.png
     python bench/preview_sheet.py data/zeroad:val_posed --weights shipped --weights new.onnx --out before_after.png
 
-A set is PATH:SPLIT[:FIRST] (FIRST: only the split's first characters). Each cell's title holds
+A set is PATH:SPLIT[:FIRST] (FIRST: only the split's first characters) or PATH:SPLIT:NAME,NAME
+(those characters of the split). Each cell's title holds
 the model, its joint count (the artist's in brackets), CD-J2J and IoU in %. The features are
 computed once per character and grid; each model's network and extraction run on them at the
 default granularity.
@@ -43,7 +44,7 @@ def draw(ax, vertices: np.ndarray, faces: np.ndarray, pred, ref, view: str, titl
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("sets", nargs="+", help="PATH:SPLIT[:FIRST]")
+    ap.add_argument("sets", nargs="+", help="PATH:SPLIT[:FIRST or NAME,NAME]")
     ap.add_argument("--weights", action="append", help="a model (.onnx/.pt, or 'shipped'); repeat to compare")
     ap.add_argument("--dpi", type=int, default=100)
     ap.add_argument("--out", required=True)
@@ -52,10 +53,14 @@ def main() -> None:
     models = [Predictor(None if w == "shipped" else w) for w in names]
     rows = []
     for spec in args.sets:
-        path, split, *first = spec.split(":")
+        path, split, *pick = spec.split(":")
         data = RigDataset(path)
         ids = data.ids(split)
-        rows += [(data, mid) for mid in (ids[: int(first[0])] if first else ids)]
+        if pick and not pick[0].isdigit():
+            ids = [mid for mid in pick[0].split(",") if mid in ids]
+        elif pick:
+            ids = ids[: int(pick[0])]
+        rows += [(data, mid) for mid in ids]
     if not rows:
         raise SystemExit("no characters in " + ", ".join(args.sets))
     plt = _pyplot()

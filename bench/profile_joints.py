@@ -9,8 +9,9 @@ those frames of volskel's walk retargeted onto its artist's rig (a stride, the a
 swinging, the elbows bent, the pelvis turned); the posed artist's joints are the reference.
 
 A character is a humanoid when its artist's rig names both arms and both legs (upper and lower
-parts, read through ``volskel.skeleton.aliases``: 0 A.D.'s ``thigh_L``/``forearm_L``, the
-second artist set's ``upper_arm.L``/``shin.R``). Each is rigged by the shipped model (rest pose,
+parts, read through ``volskel.skeleton.aliases``: 0 A.D.'s ``thigh_L``/``forearm_L``, the second
+artist set's ``upper_arm.L``/``shin.R``, OpenClonk's ``skeleton_arm_upper.L``) and its dataset
+does not label it other than human (OpenClonk's four-legged Wipf names its front legs arms). Each is rigged by the shipped model (rest pose,
 default settings). Printed: the share of humanoids whose rig gets the profile, and per profile
 joint the distance to the artist's joint of that role in % of the character's height (median,
 90th percentile, count), over every named pair. The goal's figures are over the anatomical
@@ -52,10 +53,17 @@ def humanoid(ref) -> bool:
 
 
 def humanoids(datasets: list[str], splits: list[str]):
-    """(dataset folder, split, name, artist's rig, mesh) of every humanoid of each split."""
+    """(dataset folder, split, name, artist's rig, mesh) of every humanoid of each split: a rig
+    that names both arms and both legs, of a character not labelled otherwise than ``human`` in
+    the dataset's meta.json (OpenClonk's four-legged Wipf names its front legs arms)."""
+    from volskel.io.dataset import RigDataset
+
     for folder, split in zip(datasets, splits):
         folder = resolve(folder)  # data/... under $VOLSKEL_HOME, as on the command line
+        meta = RigDataset(folder).meta
         for name in json.loads((folder / "split.json").read_text())[split]:
+            if meta.get(name, {}).get("category", "human") != "human":
+                continue
             ref = read_rignet(folder / "rig_info" / f"{name}.txt")
             if humanoid(ref):
                 yield folder, split, name, ref, load_mesh(folder / "obj" / f"{name}.obj")

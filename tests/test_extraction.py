@@ -687,3 +687,24 @@ def test_a_head_joint_high_in_the_head_moves_down_to_the_neck():
     np.testing.assert_allclose(new_pos[1], seat)
     np.testing.assert_array_equal(new_pos[[0, 2]], ring[[0, 1]])
 
+
+
+def test_a_head_chain_of_two_joints_in_a_big_head_seats_the_lower_one_at_the_neck():
+    """OpenClonk's Clonk: the tree runs chest → mid-head → crown, so the head joint's own bone lies
+    in the ball (no neck on it); the joint below, on the bone across the neck, becomes Head."""
+    from volskel.skeleton.refine import HEAD_TOP, seat_head_joint
+
+    shape = _neck_and_head(head=True)
+    parents = np.array([-1, 0, 1, 2])
+    pos = np.array([[0.0, 0.05, 0.0], [0.0, 1.7, 0.0], [0.0, 2.2, 0.0], [0.0, 2.35, 0.0]])  # chest, mid-head, crown, tip
+    names, new_pos, new_parents = seat_head_joint(["Chest", "neck_2", "Head", "Head_end"], pos, parents, shape)
+    assert names == ["Chest", "Head", HEAD_TOP, "Head_end"]
+    np.testing.assert_array_equal(new_parents, parents)
+    assert 0.8 <= new_pos[1, 1] <= 1.0  # the neck's top, below the ball
+    np.testing.assert_array_equal(new_pos[[0, 2, 3]], pos[[0, 2, 3]])
+    # a joint below that carries more than the head (shoulders off it) is not a neck: nothing moves
+    branched = np.vstack([pos, [[0.4, 1.7, 0.0]]])
+    names, new_pos, _ = seat_head_joint(["Chest", "neck_2", "Head", "Head_end", "LeftShoulder"], branched,
+                                        np.array([-1, 0, 1, 2, 1]), shape)
+    assert names[1:3] == ["neck_2", "Head"]
+    np.testing.assert_array_equal(new_pos, branched)

@@ -78,7 +78,11 @@ def test_walk_survives_a_bvh_round_trip(motion):
     ("Bip01 R UpperArm", "RightUpperArm"), ("bip01_pelvis", "Hips"), ("bip01", None), ("thigh.R", "RightUpperLeg"),
     ("upper_arm.L", "LeftUpperArm"), ("forearm_L", "LeftLowerArm"), ("LeftHandIndex1", "LeftIndexProximal"), ("LeftKnee", "LeftLowerLeg"),
     ("LeftHip", "LeftUpperLeg"), ("hip", "Hips"), ("LeftElbow", "LeftLowerArm"), ("RightWrist", "RightHand"),
-    ("Chest", "Chest"), ("l_arm_2", None), ("finger_L", None)])
+    ("Chest", "Chest"), ("l_arm_2", None), ("finger_L", None),
+    # OpenClonk's Clonk (foot_ball is its ankle, foot_tip its toes; one body bone, not read as Hips)
+    ("skeleton_arm_upper.L", "LeftUpperArm"), ("skeleton_arm_hand.R", "RightHand"), ("skeleton_leg_lower.L", "LeftLowerLeg"),
+    ("skeleton_foot_ball.R", "RightFoot"), ("skeleton_foot_tip.L", "LeftToes"), ("skeleton_foot_tip.L_end", "LeftToes_end"),
+    ("skeleton_head", "Head"), ("skeleton_body", None)])
 def test_names_are_read_as_the_profile(name, role):
     assert profile_role(name) == role
 
@@ -91,6 +95,7 @@ def test_names_are_read_as_the_profile(name, role):
     ("Bip01 R Finger1Nub", "RightIndex_end"), ("f_pinky.03.R", "RightLittleDistal"), ("Thumb.L", "LeftThumbMetacarpal"),
     ("Thumb.L.001", "LeftThumbProximal"), ("Thumb.R.002_end", "RightThumb_end"), ("Left Thumb Proximal", "LeftThumbProximal"),
     ("DEF-THUMB02.R", "RightThumbProximal"), ("LeftMiddleIntermediate", "LeftMiddleIntermediate"),
+    ("skeleton_hand_digit1.L", "LeftThumbMetacarpal"), ("skeleton_hand_small3.R", "RightLittleDistal"),  # OpenClonk
     # schemes that do not say which finger: CMU's, 0 A.D.'s mitten, STK's
     ("LThumb", None), ("LeftHandFinger1", None), ("fingertip_R", None), ("Fingers.L", None), ("Digit_L", None),
     ("tail_middle", None), ("upper_arm.L.001", None), ("Hand.L_end", "LeftHand_end")])

@@ -1,4 +1,4 @@
-"""``volskel data {zeroad,stk,synth,build}``: training and evaluation datasets."""
+"""``volskel data {zeroad,stk,openclonk,synth,humans,pose,build}``: training and evaluation datasets."""
 
 from __future__ import annotations
 
@@ -30,6 +30,18 @@ def cmd_stk(args) -> int:
     t0 = time.perf_counter()
     summary = build_stk(resolve(args.out), Path(args.cache), Path(args.deb) if args.deb else None,
                         previews=not args.no_previews)
+    print(json.dumps(summary, indent=1))
+    print(f"wrote {summary['models']} rigs of {summary['characters']} characters to {args.out} "
+          f"in {time.perf_counter() - t0:.1f} s (check pictures in {args.out}/check)")
+    return 0
+
+
+def cmd_openclonk(args) -> int:
+    from ..data.openclonk.build import build_openclonk
+
+    t0 = time.perf_counter()
+    summary = build_openclonk(resolve(args.out), Path(args.cache), Path(args.deb) if args.deb else None,
+                              previews=not args.no_previews)
     print(json.dumps(summary, indent=1))
     print(f"wrote {summary['models']} rigs of {summary['characters']} characters to {args.out} "
           f"in {time.perf_counter() - t0:.1f} s (check pictures in {args.out}/check)")
@@ -92,7 +104,7 @@ def cmd_build(args) -> int:
 
 
 def register(sub, common) -> None:
-    p = sub.add_parser("data", help="build datasets: 0 A.D. and SuperTuxKart rigs, human bodies, procedural creatures, posed copies, training shards",
+    p = sub.add_parser("data", help="build datasets: 0 A.D., SuperTuxKart and OpenClonk rigs, human bodies, procedural creatures, posed copies, training shards",
                        description="Build datasets in the RigNet layout and training shards from them.")
     dsub = p.add_subparsers(dest="data_command", metavar="SOURCE", required=True)
 
@@ -117,6 +129,18 @@ def register(sub, common) -> None:
     t.add_argument("--deb", help="an already downloaded supertuxkart-data_*.deb")
     t.add_argument("--no-previews", action="store_true", help="skip the check pictures")
     t.set_defaults(func=cmd_stk)
+
+    c = dsub.add_parser("openclonk", parents=[common], help="real artist rigs from OpenClonk (Debian openclonk-data)",
+                        description="Build a RigNet-layout dataset (obj/, rig_info/, meta.json, split.json, check/ "
+                                    "pictures) from OpenClonk's rigged creatures: the Clonk in four outfits (a "
+                                    "humanoid with five fingers), two four-legged animals, three fish, a squid "
+                                    "and a beetle. A held-out source: every model is in the test split. Fetches "
+                                    "Debian's openclonk-data (112 MB) with apt-get when it is not in the cache.")
+    c.add_argument("--out", required=True, help="output dataset folder")
+    c.add_argument("--cache", default=str(_default_cache() / "openclonk"), help="where the .deb and Objects.ocd live")
+    c.add_argument("--deb", help="an already downloaded openclonk-data_*.deb")
+    c.add_argument("--no-previews", action="store_true", help="skip the check pictures")
+    c.set_defaults(func=cmd_openclonk)
 
     s = dsub.add_parser("synth", parents=[common], help="procedurally generated rigged creatures",
                         description="Write COUNT rigged characters (mesh, skeleton, skin weights) in the RigNet "

@@ -31,10 +31,15 @@ def package_deb(cache: Path, package: str, size: str, deb: Path | None = None) -
 
 def untar_deb(deb: Path, tar_args: list[str], stdout=None) -> int:
     """Run ``tar -x TAR_ARGS`` on the files of ``deb`` (piped from ``dpkg-deb --fsys-tarfile``,
-    tar's output to ``stdout``); returns tar's exit status."""
+    tar's output to ``stdout``); returns tar's exit status (not 0: a member is missing). Raises
+    InputError when ``deb`` is not a Debian package."""
     if shutil.which("dpkg-deb") is None:
         raise InputError("dpkg-deb is needed to open the .deb")
-    tar = subprocess.Popen(["tar", "-x", *tar_args], stdin=subprocess.PIPE, stdout=stdout)
-    subprocess.run(["dpkg-deb", "--fsys-tarfile", str(deb)], stdout=tar.stdin, check=True)
+    tar = subprocess.Popen(["tar", "-x", *tar_args], stdin=subprocess.PIPE, stdout=stdout, stderr=subprocess.DEVNULL)
+    dpkg = subprocess.run(["dpkg-deb", "--fsys-tarfile", str(deb)], stdout=tar.stdin, stderr=subprocess.PIPE, text=True)
     tar.stdin.close()
-    return tar.wait()
+    status = tar.wait()
+    if dpkg.returncode:
+        why = (dpkg.stderr.strip().splitlines() or ["dpkg-deb failed"])[-1].removeprefix("dpkg-deb: error: ")
+        raise InputError(f"cannot open {deb.name}: {why}")
+    return status

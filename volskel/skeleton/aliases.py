@@ -41,7 +41,7 @@ _SIDED = {
     "shldr": "UpperArm", "upperarm01": "UpperArm",
     "forearm": "LowerArm", "lowerarm": "LowerArm", "loarm": "LowerArm", "armlower": "LowerArm", "elbow": "LowerArm",
     "radius": "LowerArm", "lowerarm01": "LowerArm",
-    "hand": "Hand", "wrist": "Hand",
+    "hand": "Hand", "wrist": "Hand", "armhand": "Hand",
     "handend": "Hand_end", "handnub": "Hand_end", "handtip": "Hand_end",
     "upleg": "UpperLeg", "thigh": "UpperLeg", "upperleg": "UpperLeg", "legupper": "UpperLeg", "femur": "UpperLeg",
     "hip": "UpperLeg", "upperleg01": "UpperLeg",
@@ -49,11 +49,15 @@ _SIDED = {
     "shin": "LowerLeg", "knee": "LowerLeg", "tibia": "LowerLeg", "lowerleg01": "LowerLeg",
     "foot": "Foot", "ankle": "Foot",
     "toebase": "Toes", "toe": "Toes", "toes": "Toes", "toe0": "Toes", "ball": "Toes",
+    # OpenClonk's Clonk: foot_ball is its ankle (under the knee, at the ground), foot_tip its toes
+    "football": "Foot", "foottip": "Toes", "foottipend": "Toes_end",
     "toeend": "Toes_end", "toebaseend": "Toes_end", "toesend": "Toes_end", "toe0nub": "Toes_end",
     "toenub": "Toes_end", "toetip": "Toes_end",
 }
-#: namespace and rig prefixes that carry no meaning: ``mixamorig:``, ``Armature|``, ``bip01_``, ``DEF-``
-_PREFIX = re.compile(r"^(?:.*[:|])?(?:mixamorig\d*[_:]?|bip0*1[_ ]?|biped[_ ]?|def[-_.]|org[-_.]|armature[_.])?",
+#: namespace and rig prefixes that carry no meaning: ``mixamorig:``, ``Armature|``, ``bip01_``, ``DEF-``,
+#: OpenClonk's ``skeleton_``
+_PREFIX = re.compile(r"^(?:.*[:|])?(?:mixamorig\d*[_:]?|bip0*1[_ ]?|biped[_ ]?|def[-_.]|org[-_.]|armature[_.]|"
+                     r"skeleton_)?",
                      re.IGNORECASE)
 _SIDE_WORDS = (("left", "Left"), ("right", "Right"))
 
@@ -101,6 +105,9 @@ _MAKEHUMAN = re.compile(r"(?:^|_)finger([1-5])_([1-3])(?:_|$)")
 _BIPED = re.compile(r"(?:^|_)finger([0-4])(\d?)(_?nub)?(?:_|$)")
 _NUMBERED = re.compile(r"(?:^|_)(?:hand_?)?(thumb|index|middle|ring|pinky|little)(?:_[lr])?(?:_?(\d{1,3}))?"
                        r"(?:_[lr])?(_end|_nub|_tip)?(?:_|$)")
+#: OpenClonk's Clonk: ``skeleton_hand_digit1.L`` its thumb, ``skeleton_hand_small1.L`` its little finger
+_CLONK = re.compile(r"(?:^|_)hand_(digit|small)([1-3])(?:_|$)")
+_CLONK_FINGERS = {"digit": "Thumb", "small": "Little"}
 _WORDED = re.compile(r"(?:^|_)(thumb|index|middle|ring|pinky|little)_(metacarpal|proximal|intermediate|distal)(?:_|$)")
 
 
@@ -115,6 +122,8 @@ def _finger_role(words: list[str], side: str) -> str | None:
         finger, n, end = FINGERS[int(m[1]) - 1], int(m[2]), False
     elif m := _BIPED.search(joined):
         finger, n, end = FINGERS[int(m[1])], int(m[2] or 0) + 1, bool(m[3])
+    elif m := _CLONK.search(joined):
+        finger, n, end = _CLONK_FINGERS[m[1]], int(m[2]), False
     elif m := _WORDED.search(joined):
         finger = _FINGER_WORDS[m[1]]
         phalanx = m[2].capitalize()

@@ -234,9 +234,21 @@ def seat_head_joint(names: list[str], positions: np.ndarray, parents: np.ndarray
     (:func:`seat_head`): moved there, or, where its bones would leave the body, a new ``Head``
     inserted there and the old joint kept as :data:`HEAD_TOP`, which goes on carrying the hat or
     the hair (J' = J + 1); where its only bone is to ``Head_end`` (which would cross the air
-    from the neck), the marker moves to the old joint's place, the top of the head (J' = J)."""
+    from the neck), the marker moves to the old joint's place, the top of the head (J' = J).
+    Where the head joint's own bone has no neck and its parent is a joint of the chain (one
+    child), the parent's bone is searched: seated there, the parent becomes ``Head`` and the old
+    head joint :data:`HEAD_TOP` (J' = J)."""
     head = names.index("Head")
     pos, seat = seat_head(positions, parents, head, shape)
+    below = int(parents[head])
+    if seat is None and np.array_equal(pos, positions) and below >= 0 and (np.asarray(parents) == below).sum() == 1:
+        # no neck on the head joint's bone, which lies in the head: the tree may run two joints up
+        # through a big head (OpenClonk's Clonk: chin, mid-head, crown), so the neck is on the
+        # bone below; the joint below, seated there, is the head joint, the old one its crown
+        lower, seat_below = seat_head(positions, parents, below, shape)
+        if seat_below is None and not np.array_equal(lower, positions):
+            names = ["Head" if i == below else HEAD_TOP if i == head else n for i, n in enumerate(names)]
+            return names, lower, np.asarray(parents)
     if seat is None:
         return list(names), pos, np.asarray(parents)
     kids = np.flatnonzero(np.asarray(parents) == head)

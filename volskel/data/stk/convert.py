@@ -10,7 +10,8 @@ import numpy as np
 import scipy.sparse as sp
 import trimesh
 
-from ...rig import Skeleton, reroot_forest, unique_names
+from ...rig import Skeleton, unique_names
+from ..rig_cleanup import add_leaf_ends, drop_joints, far_outside
 from .spm import SPMesh
 
 #: Bones that move the kart, its parts or a prop, not the character (checked on STK 1.4).
@@ -18,8 +19,6 @@ KART_BONE = re.compile(r"^(car|kart|steer|steerwheel|wheel.*|.*light.*|exhaust.*
                        r"carpet.*|antenna.*|engine.*|chassis.*|body_kart.*)$", re.IGNORECASE)
 #: A joint deforms the character when it carries at least this share of the character's skin weight.
 MIN_WEIGHT_SHARE = 1e-3
-#: A leaf bone's end is added only when it lies this far (× the character's size) from its head.
-LEAF_END_MIN = 0.02
 #: A joint further than this (× the character's size) outside its mesh is dropped.
 FAR_OUTSIDE = 0.03
 
@@ -89,19 +88,19 @@ def convert_spm(mesh: SPMesh) -> STKRig | str:
     mirror = np.array([-1.0, 1.0, 1.0])
     verts = mesh.vertices[used] * mirror
     faces = faces[:, ::-1]
-    joints, new_parents, weights = _drop(keep, positions * mirror, parents, weights)
+    joints, new_parents, weights = drop_joints(keep, positions * mirror, parents, weights)
     kept_names = [n for n, k in zip(names, keep) if k]
     # a joint well outside the mesh moves a part that was cut away with the kart (a hand's IK
     # target on the steering wheel): its children and skin go to its nearest kept ancestor
     size = float(np.ptp(verts, axis=0).max())
-    outside = _far_outside(joints, verts, faces, FAR_OUTSIDE * size)
+    outside = far_outside(joints, verts, faces, FAR_OUTSIDE * size)
     if outside.all():
         return "every character joint lies outside the character's mesh"
-    joints, new_parents, weights = _drop(~outside, joints, new_parents, weights)
+    joints, new_parents, weights = drop_joints(~outside, joints, new_parents, weights)
     dropped_outside = [n for n, o in zip(kept_names, outside) if o]
     kept_names = [n for n, o in zip(kept_names, outside) if not o]
     weights /= np.maximum(weights.sum(axis=1, keepdims=True), 1e-300)
-    joints, new_parents, weights, end_names = _leaf_ends(verts, faces, joints, new_parents, weights, kept_names)
+    joints, new_parents, weights, end_names = add_leaf_ends(verts, faces, joints, new_parents, weights, kept_names)
     flipped = trimesh.Trimesh(verts, faces, process=False).volume < 0
     if flipped:
         faces = faces[:, ::-1]
@@ -109,63 +108,3 @@ def convert_spm(mesh: SPMesh) -> STKRig | str:
     skel = Skeleton(unique_names([n.replace(" ", "_") for n in kept_names + end_names]), joints,
                     new_parents, sp.csr_matrix(weights)).validate()
     return STKRig(verts, np.ascontiguousarray(faces), skel, dropped, int((~keep_face).sum()), bool(flipped))
-
-
-def _far_outside(points: np.ndarray, verts: np.ndarray, faces: np.ndarray, distance: float) -> np.ndarray:
-    """(P,) bool: outside the mesh and further than ``distance`` from its surface."""
-    import igl
-
-    from ...features.sdf import inside_mesh
-
-    d2 = igl.point_mesh_squared_distance(points, verts, faces)[0]
-    return ~inside_mesh(points, verts, faces) & (np.sqrt(d2) > distance)
-
-
-def _drop(keep: np.ndarray, joints: np.ndarray, parents: np.ndarray, weights: np.ndarray):
-    """The joints where ``keep``: children re-linked to the nearest kept ancestor, a dropped
-    joint's skin weight moved to it (to the nearest kept joint when it has none), the forest
-    joined into one tree at nearest joints."""
-    ancestor = np.arange(len(joints))  # each joint's nearest kept ancestor-or-self, -1 if none
-    for j in np.flatnonzero(~keep):
-        a = parents[j]
-        while a >= 0 and not keep[a]:
-            a = parents[a]
-        ancestor[j] = a
-    kept = np.flatnonzero(keep)
-    target = np.where(ancestor >= 0, ancestor,
-                      kept[np.argmin(np.linalg.norm(joints[kept][None] - joints[:, None], axis=-1), axis=1)])
-    new = np.cumsum(keep) - 1
-    par = np.array([ancestor[p] if p >= 0 else -1 for p in parents])
-    par = np.where(par >= 0, new[np.maximum(par, 0)], -1)[keep]
-    W = np.zeros((len(weights), len(kept)))
-    np.add.at(W.T, new[target], weights.T)
-    par = reroot_forest(par, joints[keep])
-    return joints[keep], par, W
-
-
-def _leaf_ends(verts, faces, joints, parents, weights, names):
-    """Add the end of every leaf bone (a head, a hand, a foot, a tail tip) that lies inside the
-    mesh. The format stores only each bone's head; a rigid part weighted to a leaf spans from the
-    head to about twice its centroid (a rod's centroid is its midpoint), so the end is put there.
-    Returns joints, parents, weights (zero columns for the ends) and the ends' names."""
-    from ...features.sdf import inside_mesh
-
-    leaves = np.flatnonzero(np.bincount(parents[parents >= 0], minlength=len(joints)) == 0)
-    ends, owners = [], []
-    for j in leaves:
-        w = weights[:, j]
-        if w.sum() <= 0:
-            continue
-        centroid = (verts * w[:, None]).sum(axis=0) / w.sum()
-        ends.append(joints[j] + 2.0 * (centroid - joints[j]))
-        owners.append(j)
-    size = float(np.ptp(verts, axis=0).max())
-    if not ends:
-        return joints, parents, weights, []
-    ends, owners = np.array(ends), np.array(owners)
-    ok = inside_mesh(ends, verts, faces) & (np.linalg.norm(ends - joints[owners], axis=1) > LEAF_END_MIN * size)
-    ends, owners = ends[ok], owners[ok]
-    joints = np.vstack([joints, ends])
-    parents = np.concatenate([parents, owners])
-    weights = np.hstack([weights, np.zeros((len(weights), len(ends)))])
-    return joints, parents, weights, [f"{names[j]}_end" for j in owners]

@@ -51,10 +51,13 @@ def locate_public_zip(cache: Path, deb: Path | None = None) -> Path:
     deb = package_deb(cache, "0ad-data", "1.4 GB", deb)
     print(f"taking public.zip out of {deb.name} ...")
     tmp = target.with_suffix(".zip.tmp")
-    with open(tmp, "wb") as out:
-        if untar_deb(deb, [PUBLIC_ZIP_IN_DEB, "-O"], stdout=out):
-            raise InputError(f"{deb.name} does not contain {PUBLIC_ZIP_IN_DEB}")
-    tmp.rename(target)
+    try:
+        with open(tmp, "wb") as out:
+            if untar_deb(deb, [PUBLIC_ZIP_IN_DEB, "-O"], stdout=out):
+                raise InputError(f"{deb.name} does not contain {PUBLIC_ZIP_IN_DEB}")
+        tmp.rename(target)
+    finally:
+        tmp.unlink(missing_ok=True)
     return target
 
 

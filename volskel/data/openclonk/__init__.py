@@ -1,0 +1,1 @@
+"""OpenClonk's rigged creatures (Debian ``openclonk-data``) as a RigNet-layout dataset."""
