@@ -212,6 +212,34 @@ def test_legs_in_a_dress_get_hips_and_thighs_inserted():
     assert got[1] not in ("LeftUpperLeg", "RightUpperLeg")  # the skirt stays, a generic joint
 
 
+def test_legs_in_a_robe_with_hip_and_knee_both_at_the_knees_get_their_thighs():
+    """0 A.D.'s robes: the legs leave the midline at the knees, each with two joints there (a hip
+    a little above its knee), so each leg has a hip, a knee and an ankle and the rule for a knee
+    without a hip does not apply; the knee being nearly as high as the hip says the thighs are
+    missing. The hips go up to the torso joint at hip height, a thigh joint above each knee. A
+    short-legged character (knees at half the hips' height) keeps its own legs."""
+    from volskel.rig import Skeleton
+
+    names = ["pelvis", "skirt", "l_top", "l_shin", "l_ankle", "l_tip", "r_top", "r_shin", "r_ankle", "r_tip",
+             "chest", "head", "l_arm", "l_elbow", "l_hand", "r_arm", "r_elbow", "r_hand"]
+    pos = np.array([[0, 0.55, 0], [0, 0.33, 0], [0.08, 0.31, 0], [0.08, 0.27, 0], [0.09, 0.02, 0], [0.09, 0.0, 0.1],
+                    [-0.08, 0.31, 0], [-0.08, 0.27, 0], [-0.09, 0.02, 0], [-0.09, 0.0, 0.1], [0, 0.82, 0], [0, 1.0, 0],
+                    [0.12, 0.8, 0], [0.35, 0.8, 0], [0.55, 0.8, 0], [-0.12, 0.8, 0], [-0.35, 0.8, 0], [-0.55, 0.8, 0]])
+    parents = np.array([-1, 0, 1, 2, 3, 4, 1, 6, 7, 8, 0, 10, 10, 12, 13, 10, 15, 16])
+    got, new_parents, new_pos = name_joints(pos, parents, pos[:, 0], None, side_tolerance=0.01)
+    Skeleton(got, new_pos, new_parents).validate()
+    assert got[0] == "Hips" and got[1] not in ("Hips", "LeftUpperLeg", "RightUpperLeg")
+    for side, x in (("Left", 1), ("Right", -1)):
+        thigh, knee = got.index(side + "UpperLeg"), got.index(side + "LowerLeg")
+        np.testing.assert_allclose(new_pos[thigh], [x * 0.08, 0.55, 0])
+        assert new_parents[thigh] == 0 and 0.25 < new_pos[knee, 1] < 0.33
+    # the same tree with the knees at half the hips' height: real thighs, the hips stay at the fork
+    short = pos.copy()
+    short[[3, 7], 1] = 0.16
+    got, _, new_pos = name_joints(short, parents, short[:, 0], None, side_tolerance=0.01)
+    assert got[1] == "Hips" and got[2] == "LeftUpperLeg" and new_pos[got.index("LeftLowerLeg"), 1] == 0.16
+
+
 def test_a_tree_that_reaches_the_chest_through_the_head_is_put_upright():
     """Hips, top of the head, neck, chest (both arms): the stretch is reversed so the chest carries
     the neck and the head ends it."""

@@ -284,6 +284,9 @@ KNEE_AT = 0.5
 HIP_HEIGHT = 0.53
 #: Legs hanging from a midline joint lower than this share of that height hang from the knees.
 MERGED_BELOW = 0.75
+#: A leg whose knee is higher than this share of its hip's height above the ground has no thigh
+#: in the tree (a human's knee is at about half of it).
+HIGH_KNEE = 0.75
 #: When the symmetry plane leaves the humanoid unnamed (a character not mirror-symmetric, in a
 #: pose), joints this close to the plane, as a share of the rig's size, count as on it.
 LOOSE_PLANE = 0.03
@@ -391,10 +394,14 @@ def humanoid_bones(parts: BodyParts, positions: np.ndarray, parents: np.ndarray
     ground = pos[:, 1].min()
     leg_paths = {k: _far_path(parents, kids, pos, parts.limbs[k][0], lambda p: -p[1]) for k in legs}
     target = ground + HIP_HEIGHT * (pos[axis, 1].max() - ground)
-    # one joint above the ankle (a knee, no hip) on a leg hung low: the thighs are not in the tree
+    # one joint above the ankle (a knee, no hip) on a leg hung low, or a knee as high as the hip
+    # (0 A.D.'s robes: hip and knee both at the robe's knees): the thighs are not in the tree
     kneeless = all((pos[leg_paths[k], 1] - ground > ANKLE_HEIGHT * (target - ground)).sum() <= 1 for k in legs)
-    merged = ((kneeless and pos[hips, 1] - ground < MERGED_BELOW * (target - ground))
-              or any(_leg_joints(pos, leg_paths[k]) is None for k in legs))
+    found = [_leg_joints(pos, leg_paths[k]) for k in legs]
+    thighless = all(at is not None and pos[leg_paths[k][at[1]], 1] - ground > HIGH_KNEE * (pos[leg_paths[k][at[0]], 1] - ground)
+                    for k, at in zip(legs, found))
+    merged = (((kneeless or thighless) and pos[hips, 1] - ground < MERGED_BELOW * (target - ground))
+              or any(at is None for at in found))
     if merged:  # the legs leave the midline at the knees: the thighs run inside one shape
         torso = axis[1: axis.index(chest)]
         if not torso:
