@@ -240,6 +240,39 @@ def test_legs_in_a_robe_with_hip_and_knee_both_at_the_knees_get_their_thighs():
     assert got[1] == "Hips" and got[2] == "LeftUpperLeg" and new_pos[got.index("LeftLowerLeg"), 1] == 0.16
 
 
+def test_legs_hung_from_the_waist_are_hung_again_from_the_hip_joints_the_network_found():
+    """0 A.D.'s dresses: the tree hangs the legs from the waist (the skirt's top, well above the
+    hips' height) while the network found each hip joint, left as a lone joint off the torso.
+    Each knee is hung from its hip joint, which becomes the UpperLeg; the torso joint carrying
+    them the Hips. A hand's branch hanging by the hip (an arm down) is no hip joint."""
+    from volskel.rig import Skeleton
+
+    names = ["waist", "l_top", "l_knee", "l_ankle", "l_tip", "r_top", "r_knee", "r_ankle", "r_tip", "pelvis",
+             "l_hip", "r_hip", "chest", "head", "l_arm", "l_elbow", "l_hand", "l_thumb", "r_arm", "r_elbow", "r_hand",
+             "r_thumb", "l_fingers", "r_fingers"]
+    pos = np.array([[0, 0.74, 0], [0.05, 0.77, 0], [0.07, 0.32, 0], [0.08, 0.03, 0], [0.08, 0.0, 0.1],
+                    [-0.05, 0.77, 0], [-0.07, 0.32, 0], [-0.08, 0.03, 0], [-0.08, 0.0, 0.1], [0, 0.69, 0],
+                    [0.07, 0.62, 0], [-0.07, 0.62, 0], [0, 0.86, 0], [0, 1.0, 0],
+                    [0.12, 0.85, 0], [0.14, 0.72, 0], [0.15, 0.6, 0], [0.1, 0.58, 0.02],
+                    [-0.12, 0.85, 0], [-0.14, 0.72, 0], [-0.15, 0.6, 0], [-0.1, 0.58, 0.02],
+                    [0.16, 0.5, 0], [-0.16, 0.5, 0]])
+    parents = np.array([-1, 0, 1, 2, 3, 0, 5, 6, 7, 0, 9, 9, 0, 12, 12, 14, 15, 16, 12, 18, 19, 20, 16, 20])
+    got, new_parents, new_pos = name_joints(pos, parents, pos[:, 0], None, side_tolerance=0.01)
+    Skeleton(got, new_pos, new_parents).validate()
+    assert got[names.index("pelvis")] == "Hips" and got[names.index("waist")] != "Hips"
+    for side in ("l", "r"):
+        hip, knee = names.index(side + "_hip"), names.index(side + "_knee")
+        assert got[hip] == ("Left" if side == "l" else "Right") + "UpperLeg" and new_parents[knee] == hip
+        assert got[knee].endswith("LowerLeg")
+    assert got[names.index("l_thumb")] not in ("LeftUpperLeg",) and new_parents[names.index("l_thumb")] == names.index("l_hand")
+    # without the lone hip joints the legs stay where the tree hangs them, not from the thumbs
+    keep = [i for i, n in enumerate(names) if n not in ("l_hip", "r_hip")]
+    remap = {old: new for new, old in enumerate(keep)}
+    got, _, _ = name_joints(pos[keep], np.array([remap.get(int(parents[i]), -1) for i in keep]), pos[keep, 0], None,
+                            side_tolerance=0.01)
+    assert got[keep.index(names.index("l_top"))] == "LeftUpperLeg"
+
+
 def test_a_tree_that_reaches_the_chest_through_the_head_is_put_upright():
     """Hips, top of the head, neck, chest (both arms): the stretch is reversed so the chest carries
     the neck and the head ends it."""

@@ -287,6 +287,13 @@ MERGED_BELOW = 0.75
 #: A leg whose knee is higher than this share of its hip's height above the ground has no thigh
 #: in the tree (a human's knee is at about half of it).
 HIGH_KNEE = 0.75
+#: A joint off the torso that is no limb (a leaf, or a joint and its tip) lying above a leg's knee
+#: within ``SPUR_NEAR`` of the rig's height from the hips' height (:data:`HIP_HEIGHT`) is the
+#: leg's hip joint when the leg's own hip is ``SPUR_GAIN`` further from there: the network finds
+#: the hip joints of a dress or a robe, and the tree hangs the legs from the skirt's top or its
+#: knees instead (0 A.D.'s robes).
+SPUR_NEAR = 0.12
+SPUR_GAIN = 0.05
 #: When the symmetry plane leaves the humanoid unnamed (a character not mirror-symmetric, in a
 #: pose), joints this close to the plane, as a share of the rig's size, count as on it.
 LOOSE_PLANE = 0.03
@@ -680,8 +687,59 @@ def _landmarks_from(pos: np.ndarray, parents: np.ndarray, feet: list[int], other
     return parents, BodyParts(label, side, limb, limbs, head, [])
 
 
+def hang_legs_from_hip_spurs(human: dict[int, str], inserted: list[Inserted], pos: np.ndarray,
+                             parents: np.ndarray) -> np.ndarray | None:
+    """(J,) parents with each leg hung from its hip spur (:data:`SPUR_NEAR`: off the torso or the
+    leg's own top, not off an arm, a hand or the head), or None when the
+    legs' hips are where they belong or either leg has no spur (both legs or neither, so a
+    mirror-symmetric tree stays so). A spur also replaces a hip joint the profile would insert
+    beside it. The leg's first own joint below the spur is hung from it; what was above goes on
+    carrying what it carried (a skirt joint, the waist)."""
+    at = {bone: j for j, bone in human.items()}
+    if any(f"{s}LowerLeg" not in at for s in ("Left", "Right")):
+        return None
+    ground, top = pos[:, 1].min(), pos[:, 1].max()
+    height = top - ground
+    target = ground + HIP_HEIGHT * height
+    kids = _children(parents)
+    spread = abs(pos[at["LeftLowerLeg"], 0] - pos[at["RightLowerLeg"], 0])
+    new, chosen = parents.copy(), []
+    shared = set(_path(parents, at["Hips"], at["LeftLowerLeg"])) & set(_path(parents, at["Hips"], at["RightLowerLeg"]))
+    for s in ("Left", "Right"):
+        knee = at[f"{s}LowerLeg"]
+        added = next((i.position for i in inserted if i.name == f"{s}UpperLeg"), None)
+        if added is None and f"{s}UpperLeg" not in at:
+            return None
+        hip = added if added is not None else pos[at[f"{s}UpperLeg"]]
+        leg = [j for j in _path(parents, at["Hips"], knee) if j not in shared]  # this leg's own joints, down to the knee
+        spurs = [c for c in range(len(pos)) if c not in human and parents[c] >= 0 and parents[c] not in leg[-1:]
+                 and len(_subtree(kids, c)) <= 2 and all(j not in human for j in _subtree(kids, c))
+                 and knee not in _subtree(kids, c) and c not in _subtree(kids, knee)
+                 and abs(pos[c, 0] - pos[knee, 0]) <= 0.5 * spread
+                 and (pos[c, 0] - pos[at["Hips"], 0]) * np.sign(pos[knee, 0] - pos[at["Hips"], 0]) > 0.25 * spread
+                 and pos[c, 1] > pos[knee, 1] and abs(pos[c, 1] - target) <= SPUR_NEAR * height]
+        # the spur where the leg's hip is far from the hips' height, or where one would be inserted
+        # beside it (the spur is the network's own joint there)
+        torso = {"Hips", "Spine", "Chest", "UpperChest", f"{s}UpperLeg"}
+        spurs = [c for c in spurs if all(human.get(a, "Hips") in torso for a in _path(parents, at["Hips"], c)[1:-1])]
+        spurs = [c for c in spurs if abs(hip[1] - target) - abs(pos[c, 1] - target) > SPUR_GAIN * height
+                 or (added is not None and np.linalg.norm(pos[c] - added) < SPUR_GAIN * height)]
+        if not spurs:
+            return None
+        spur = min(spurs, key=lambda c: abs(pos[c, 0] - pos[knee, 0]))
+        below = next(j for j in leg if pos[j, 1] < pos[spur, 1])
+        if spur in _subtree(kids, below) or any(spur in _subtree(kids, c) or c in _subtree(kids, spur) for c in chosen):
+            return None  # a spur under the leg, or both legs' spurs on one chain: no pair of hips
+        chosen.append(spur)
+        new[below] = spur
+        if parents[spur] in leg:  # off the leg's old top: the spur takes that joint's place under the hips,
+            new[spur] = parents[leg[0]]  # which is left a stub (two hip joints in a row turn twice as far)
+    return new
+
+
 def name_joints(positions: np.ndarray, parents: np.ndarray, side: np.ndarray, mirror: np.ndarray | None = None,
-                side_tolerance: float = 0.0, scheme: str = "humanoid") -> tuple[list[str], np.ndarray, np.ndarray]:
+                side_tolerance: float = 0.0, scheme: str = "humanoid", _rehung: bool = False
+                ) -> tuple[list[str], np.ndarray, np.ndarray]:
     """Names for a rig (arguments as :func:`label_joints`), its parents and positions: (J',)
     names, (J',) parents re-rooted at the hips when humanoid names are given, (J',3) positions,
     where J' - J joints the humanoid profile needs were appended (a clavicle, the toes; see
@@ -689,7 +747,9 @@ def name_joints(positions: np.ndarray, parents: np.ndarray, side: np.ndarray, mi
     the generic ones otherwise) or "generic" (``root``, ``spine_2``, ``neck_1``, ``head``,
     ``head_end``, ``l_arm_3``, ``l_arm_end``, ``r_leg_front_2``, ``tail_4``, ``tail_end``,
     ``l_arm_branch_1_2``, neutral ``chain_2_1``). A leaf at the end of a limb's or a tail's main
-    chain is its tip marker, named ``*_end``: skinning gives such joints no weight."""
+    chain is its tip marker, named ``*_end``: skinning gives such joints no weight. A humanoid
+    whose legs hang from the wrong joint while the network found their hips is named again with
+    the legs hung there (:func:`hang_legs_from_hip_spurs`)."""
     if scheme not in ("humanoid", "generic"):
         raise ValueError(f"unknown naming scheme {scheme!r}")
     pos = np.asarray(positions, dtype=np.float64)
@@ -719,6 +779,12 @@ def name_joints(positions: np.ndarray, parents: np.ndarray, side: np.ndarray, mi
             if found is not None:
                 human, inserted, parents = found
                 parts, mirror = marked[1], None
+    if human is not None and not _rehung:
+        hung = hang_legs_from_hip_spurs(human, inserted, pos, parents)
+        if hung is not None:  # named again on the tree with the legs at their hips, if still a humanoid
+            again = name_joints(pos, hung, side, mirror, side_tolerance, scheme, _rehung=True)
+            if "Hips" in again[0]:
+                return again
     kids = _children(parents)
     main = main_children(pos, parents)
     root = int(np.flatnonzero(parents < 0)[0])
