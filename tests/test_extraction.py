@@ -708,3 +708,21 @@ def test_a_head_chain_of_two_joints_in_a_big_head_seats_the_lower_one_at_the_nec
                                         np.array([-1, 0, 1, 2, 1]), shape)
     assert names[1:3] == ["neck_2", "Head"]
     np.testing.assert_array_equal(new_pos, branched)
+
+
+def test_maps_the_network_is_unsure_of_still_give_a_rig_of_several_joints(humanoid):
+    """A round fish's joint map peaks below the tuned threshold but for one or two joints: the
+    threshold comes down until the soft NMS finds three or more (the same maps scaled to 0.3 of
+    their height keep all their joints then); maps with enough joints are untouched."""
+    feats, ref = humanoid
+    jm, bm = joint_map(feats.grid, ref), bone_map(feats.grid, ref)
+    settings = replace(GT_SETTINGS, threshold=0.5, symmetrize=False)
+    full = extract_skeleton(jm, bm, feats.mask, feats.grid, None, settings)
+    faint = jm * 0.3
+    faint[tuple(np.argwhere(jm == jm.max())[0])] = 1.0  # one peak above the threshold
+    got = extract_skeleton(faint, bm, feats.mask, feats.grid, None, settings)
+    assert len(full) >= 12 and len(got) >= 0.8 * len(full)
+    # floored: a map with nothing above MIN_THRESHOLD anywhere but its one peak stays one joint
+    single = np.zeros_like(jm)
+    single[tuple(np.argwhere(jm == jm.max())[0])] = 1.0
+    assert len(extract_skeleton(single, bm, feats.mask, feats.grid, None, settings)) == 1

@@ -78,10 +78,17 @@ def extract_skeleton(joint_prob: np.ndarray, bone_prob: np.ndarray, mask: np.nda
         jp, bp = symmetrize_volumes(grid, plane, jp, bp)
     sigma = s.sigma * grid.size / 88.0
     snap = max(0.5 * sigma, 1.0)  # voxels: a joint this near the plane is one joint on it
-    if symmetric:
-        vox = symmetric_soft_nms(jp, grid, plane, sigma, s.threshold, (s.max_joints + 1) // 2, snap)
-    else:
-        vox = soft_nms(jp, sigma, s.threshold, s.max_joints)
+    threshold = s.threshold
+    while True:
+        if symmetric:
+            vox = symmetric_soft_nms(jp, grid, plane, sigma, threshold, (s.max_joints + 1) // 2, snap)
+        else:
+            vox = soft_nms(jp, sigma, threshold, s.max_joints)
+        # a body the network is unsure of (a round fish) peaks below the tuned threshold but for
+        # one or two joints: a rig of two joints moves nothing, so the threshold comes down
+        if len(vox) >= MIN_JOINTS or threshold * THRESHOLD_STEP < MIN_THRESHOLD:
+            break
+        threshold *= THRESHOLD_STEP
     if len(vox) == 0:  # nothing above threshold: one joint at the most probable voxel
         vox = np.array(np.unravel_index(int(np.argmax(jp)), jp.shape), dtype=np.float64)[None]
     vox = merge_close(vox, s.merge_distance)
@@ -163,6 +170,13 @@ def extract_skeleton(joint_prob: np.ndarray, bone_prob: np.ndarray, mask: np.nda
             head = names.index("Head")
             pos[head] -= plane.side(pos[head][None])[0] * plane.normal
     return depth_first_order(Skeleton(names, pos, parents)).validate()
+
+
+#: Fewer joints than this from the soft NMS at the tuned threshold: the threshold is lowered by
+#: ``THRESHOLD_STEP`` at a time, down to ``MIN_THRESHOLD``, until there are as many.
+MIN_JOINTS = 3
+THRESHOLD_STEP = 0.7
+MIN_THRESHOLD = 0.05
 
 
 #: A symmetric extraction's joint lying this many voxels further outside the shape than its
