@@ -722,7 +722,9 @@ def test_maps_the_network_is_unsure_of_still_give_a_rig_of_several_joints(humano
     faint[tuple(np.argwhere(jm == jm.max())[0])] = 1.0  # one peak above the threshold
     got = extract_skeleton(faint, bm, feats.mask, feats.grid, None, settings)
     assert len(full) >= 12 and len(got) >= 0.8 * len(full)
-    # floored: a map with nothing above MIN_THRESHOLD anywhere but its one peak stays one joint
+    # floored: a map with nothing above MIN_THRESHOLD anywhere but its one peak stays one joint;
+    # without the rule (a detail cube's), the faint maps give their one peak
+    assert len(extract_skeleton(faint, bm, feats.mask, feats.grid, None, replace(settings, min_joints=0))) == 1
     single = np.zeros_like(jm)
     single[tuple(np.argwhere(jm == jm.max())[0])] = 1.0
     assert len(extract_skeleton(single, bm, feats.mask, feats.grid, None, settings)) == 1

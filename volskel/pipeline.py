@@ -112,7 +112,8 @@ def add_detail(canon: Skeleton, feats: Features, plane: SymmetryPlane | None, de
     if getattr(detail, "extraction", None):
         cube_settings = settings_for(detail, symmetrize=symmetric)
     else:  # untuned: the whole grid's settings, the soft-NMS as wide in voxels as there
-        cube_settings = replace(settings, sigma=settings.sigma * feats.grid.size / detail.grid, symmetrize=symmetric)
+        cube_settings = replace(settings, sigma=settings.sigma * feats.grid.size / detail.grid, symmetrize=symmetric,
+                                min_joints=0)  # a cube's hand may be one joint (a mitten)
     pos, par = canon.positions, canon.parents
     with timer("detail extraction"):
         for cube, jp, bp, i in zip(cubes, jps, bps, own):

@@ -36,7 +36,10 @@ class ExtractionSettings:
     past the end of its part) is moved back along its bone to just inside the surface instead,
     when that leaves it at least max(merge_distance, 1) voxels from its parent.
     bend: a bone more than a quarter outside the mesh gets joints where the body's path between
-    its ends turns (:mod:`.reroute`)."""
+    its ends turns (:mod:`.reroute`). min_joints: where the soft NMS stops at fewer joints (a
+    body the network is unsure of), the threshold comes down by :data:`THRESHOLD_STEP` at a
+    time, to :data:`MIN_THRESHOLD` at least, until it finds as many (0: never; a detail cube,
+    whose hand may be one joint, uses 0)."""
 
     sigma: float = 4.5
     threshold: float = 0.013
@@ -55,6 +58,7 @@ class ExtractionSettings:
     pull_tips: bool = True
     fold_width: float = 1.0
     names: str = "humanoid"
+    min_joints: int = 3
 
 
 def extract_skeleton(joint_prob: np.ndarray, bone_prob: np.ndarray, mask: np.ndarray, grid: Grid,
@@ -86,7 +90,7 @@ def extract_skeleton(joint_prob: np.ndarray, bone_prob: np.ndarray, mask: np.nda
             vox = soft_nms(jp, sigma, threshold, s.max_joints)
         # a body the network is unsure of (a round fish) peaks below the tuned threshold but for
         # one or two joints: a rig of two joints moves nothing, so the threshold comes down
-        if len(vox) >= MIN_JOINTS or threshold * THRESHOLD_STEP < MIN_THRESHOLD:
+        if len(vox) >= s.min_joints or threshold * THRESHOLD_STEP < MIN_THRESHOLD:
             break
         threshold *= THRESHOLD_STEP
     if len(vox) == 0:  # nothing above threshold: one joint at the most probable voxel
@@ -172,9 +176,8 @@ def extract_skeleton(joint_prob: np.ndarray, bone_prob: np.ndarray, mask: np.nda
     return depth_first_order(Skeleton(names, pos, parents)).validate()
 
 
-#: Fewer joints than this from the soft NMS at the tuned threshold: the threshold is lowered by
-#: ``THRESHOLD_STEP`` at a time, down to ``MIN_THRESHOLD``, until there are as many.
-MIN_JOINTS = 3
+#: The factor by which the soft NMS's threshold comes down when it stops at fewer joints than
+#: ``ExtractionSettings.min_joints``, and the threshold it does not go below.
 THRESHOLD_STEP = 0.7
 MIN_THRESHOLD = 0.05
 

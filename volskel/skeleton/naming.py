@@ -718,10 +718,10 @@ def hang_legs_from_hip_spurs(human: dict[int, str], inserted: list[Inserted], po
                  and abs(pos[c, 0] - pos[knee, 0]) <= 0.5 * spread
                  and (pos[c, 0] - pos[at["Hips"], 0]) * np.sign(pos[knee, 0] - pos[at["Hips"], 0]) > 0.25 * spread
                  and pos[c, 1] > pos[knee, 1] and abs(pos[c, 1] - target) <= SPUR_NEAR * height]
+        torso = {"Hips", "Spine", "Chest", "UpperChest", f"{s}UpperLeg"}  # what a spur may hang from
+        spurs = [c for c in spurs if all(human.get(a, "Hips") in torso for a in _path(parents, at["Hips"], c)[1:-1])]
         # the spur where the leg's hip is far from the hips' height, or where one would be inserted
         # beside it (the spur is the network's own joint there)
-        torso = {"Hips", "Spine", "Chest", "UpperChest", f"{s}UpperLeg"}
-        spurs = [c for c in spurs if all(human.get(a, "Hips") in torso for a in _path(parents, at["Hips"], c)[1:-1])]
         spurs = [c for c in spurs if abs(hip[1] - target) - abs(pos[c, 1] - target) > SPUR_GAIN * height
                  or (added is not None and np.linalg.norm(pos[c] - added) < SPUR_GAIN * height)]
         if not spurs:

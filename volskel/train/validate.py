@@ -9,6 +9,8 @@ evaluation takes half the shape diameter measured on the mesh across the bone), 
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from pathlib import Path
 
 import numpy as np
@@ -65,6 +67,8 @@ def skeleton_scores(model, folder: str | Path, limit: int, device, channels=None
     first ``limit`` samples of a shard folder (originals only: augmented variants are skipped)."""
     settings = settings or val_settings()
     reader = ShardReader(Path(folder))
+    if reader.settings.get("detail"):  # a detail build's cubes: a hand may be one joint
+        settings = replace(settings, min_joints=0)
     rows = []
     for i in range(len(reader)):
         if len(rows) >= limit:
