@@ -5,11 +5,47 @@ only each bone's head leave out (SuperTuxKart's .spm, OGRE's .skeleton)."""
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 
-from ..rig import reroot_forest
+from ..rig import Skeleton, reroot_forest, unique_names
 
 #: A leaf bone's end is added only when it lies this far (× the character's size) from its head.
 LEAF_END_MIN = 0.02
+#: A joint deforms the character when it carries at least this share of the character's skin weight.
+MIN_WEIGHT_SHARE = 1e-3
+#: A joint further than this (× the character's size) outside its mesh is dropped.
+FAR_OUTSIDE = 0.03
+
+
+def finish_rig(verts: np.ndarray, faces: np.ndarray, joints: np.ndarray, parents: np.ndarray,
+               weights: np.ndarray, names: list[str], keep: np.ndarray):
+    """The rig of a game's bind pose from its (V,3) vertices, (F,3) faces and (J,3) joints with
+    (J,) parents, (V,J) weights and names, keeping the joints where ``keep``: those joints
+    dropped (:func:`drop_joints`), then the joints :data:`FAR_OUTSIDE` the mesh, the weights
+    renormalized, the leaf bones' ends added (:func:`add_leaf_ends`), the faces wound outward.
+    Returns ((F,3) faces, Skeleton with its weights, the dropped joints' names, whether the
+    faces were flipped), or None when every kept joint lies far outside the mesh."""
+    import trimesh
+
+    joints, parents, weights = drop_joints(keep, joints, parents, weights)
+    kept = [n for n, k in zip(names, keep) if k]
+    dropped = [n for n, k in zip(names, keep) if not k]
+    # a joint well outside the mesh moves a part that is not there (an IK target on a kart's
+    # steering wheel): its children and skin go to its nearest kept ancestor
+    outside = far_outside(joints, verts, faces, FAR_OUTSIDE * float(np.ptp(verts, axis=0).max()))
+    if outside.all():
+        return None
+    joints, parents, weights = drop_joints(~outside, joints, parents, weights)
+    dropped += [n for n, o in zip(kept, outside) if o]
+    kept = [n for n, o in zip(kept, outside) if not o]
+    weights /= np.maximum(weights.sum(axis=1, keepdims=True), 1e-300)
+    joints, parents, weights, end_names = add_leaf_ends(verts, faces, joints, parents, weights, kept)
+    flipped = bool(trimesh.Trimesh(verts, faces, process=False).volume < 0)
+    if flipped:
+        faces = faces[:, ::-1]
+    skel = Skeleton(unique_names([n.replace(" ", "_") for n in kept + end_names]), joints, parents,
+                    sp.csr_matrix(weights)).validate()
+    return np.ascontiguousarray(faces), skel, dropped, flipped
 
 
 def far_outside(points: np.ndarray, verts: np.ndarray, faces: np.ndarray, distance: float) -> np.ndarray:

@@ -11,16 +11,16 @@ from pathlib import Path
 
 import numpy as np
 import scipy.sparse as sp
-import trimesh
 
+from ...arrays import unique_rows
 from ...errors import InputError
 from ...io.assimp_rig import read_assimp_rig
 from ...io.mesh import format_obj
 from ...io.rignet import format_rignet
-from ...rig import Skeleton, unique_names
+from ...rig import Skeleton
 from ...util import progress, write_text_atomic
 from ..debian import package_deb, untar_deb
-from ..rig_cleanup import add_leaf_ends, drop_joints, far_outside
+from ..rig_cleanup import MIN_WEIGHT_SHARE, finish_rig
 from .c4group import read_group
 
 PACKAGE = "openclonk-data"
@@ -49,13 +49,9 @@ NOT_USED = {
     "Animals.ocd/Mooq.ocd/Graphics.mesh": "OGRE mesh format 1.41, which assimp does not read",
     "Animals.ocd/Butterfly.ocd/Graphics.mesh": "four triangles: no body to rig",
 }
-#: A joint deforms the character when it carries at least this share of the character's skin weight.
-MIN_WEIGHT_SHARE = 1e-3
 #: A joint this close (× the character's size) to its parent is the same joint (OGRE stores each
 #: bone's head only, and a bone parented at its parent's head has a head but no length).
 SAME_JOINT = 1e-3
-#: A joint further than this (× the character's size) outside its mesh is dropped.
-FAR_OUTSIDE = 0.03
 
 
 @dataclass
@@ -106,17 +102,18 @@ def weld(vertices: np.ndarray, faces: np.ndarray, weights: sp.csr_matrix):
     reads as loose triangles): (U,3) vertices, (F,3) faces, (U,J) weights of each position's
     first vertex, and the faces that do not collapse."""
     key = np.round(vertices / max(float(np.ptp(vertices, axis=0).max()), 1e-12), 7)
-    _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
-    faces = inverse.ravel()[faces]
+    _, first, inverse = unique_rows(key, return_index=True, return_inverse=True)
+    faces = inverse[faces]
     ok = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
     return vertices[first], faces[ok], weights[first]
 
 
 def convert_ogre(vertices: np.ndarray, faces: np.ndarray, skeleton: Skeleton) -> OpenClonkRig | str:
     """A clean character rig from an OGRE rig as assimp reads it, or the reason it cannot be one:
-    vertices welded, those without weight given to the root; bones that move no skin, bones at their parent's head and bones far outside
-    the mesh dropped (their skin and children go to the nearest kept ancestor); each leaf bone's
-    end added where it lies inside the mesh."""
+    vertices welded, those without weight given to the root; bones that move no skin, bones at
+    their parent's head and bones far outside the mesh dropped (their skin and children go to the
+    nearest kept ancestor); each leaf bone's end added where it lies inside the mesh
+    (:func:`~volskel.data.rig_cleanup.finish_rig`)."""
     verts, faces, W = weld(np.asarray(vertices, np.float64), np.asarray(faces), skeleton.weights.tocsr())
     if len(faces) < 20:
         return f"only {len(faces)} faces"
@@ -131,23 +128,11 @@ def convert_ogre(vertices: np.ndarray, faces: np.ndarray, skeleton: Skeleton) ->
     keep = (share >= MIN_WEIGHT_SHARE) & ~same
     if keep.sum() < 2:
         return f"{int(keep.sum())} bone(s) deform the mesh"
-    joints, parents, weights = drop_joints(keep, joints, parents, weights)
-    dropped = [n for n, k in zip(names, keep) if not k]
-    names = [n for n, k in zip(names, keep) if k]
-    outside = far_outside(joints, verts, faces, FAR_OUTSIDE * size)
-    if outside.all():
+    finished = finish_rig(verts, faces, joints, parents, weights, names, keep)
+    if finished is None:
         return "every joint lies outside the mesh"
-    joints, parents, weights = drop_joints(~outside, joints, parents, weights)
-    dropped += [n for n, o in zip(names, outside) if o]
-    names = [n for n, o in zip(names, outside) if not o]
-    weights /= np.maximum(weights.sum(axis=1, keepdims=True), 1e-300)
-    joints, parents, weights, end_names = add_leaf_ends(verts, faces, joints, parents, weights, names)
-    flipped = bool(trimesh.Trimesh(verts, faces, process=False).volume < 0)
-    if flipped:
-        faces = faces[:, ::-1]
-    skel = Skeleton(unique_names([n.replace(" ", "_") for n in names + end_names]), joints, parents,
-                    sp.csr_matrix(weights)).validate()
-    return OpenClonkRig(verts, np.ascontiguousarray(faces), skel, dropped, flipped)
+    faces, skel, dropped, flipped = finished
+    return OpenClonkRig(verts, faces, skel, dropped, flipped)
 
 
 def build_openclonk(out: Path, cache: Path, deb: Path | None = None, previews: bool = True) -> dict:

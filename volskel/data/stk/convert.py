@@ -8,19 +8,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
-import trimesh
 
-from ...rig import Skeleton, unique_names
-from ..rig_cleanup import add_leaf_ends, drop_joints, far_outside
+from ...rig import Skeleton
+from ..rig_cleanup import MIN_WEIGHT_SHARE, finish_rig
 from .spm import SPMesh
 
 #: Bones that move the kart, its parts or a prop, not the character (checked on STK 1.4).
 KART_BONE = re.compile(r"^(car|kart|steer|steerwheel|wheel.*|.*light.*|exhaust.*|spoiler.*|tablet|pen|remote|flute|"
                        r"carpet.*|antenna.*|engine.*|chassis.*|body_kart.*)$", re.IGNORECASE)
-#: A joint deforms the character when it carries at least this share of the character's skin weight.
-MIN_WEIGHT_SHARE = 1e-3
-#: A joint further than this (× the character's size) outside its mesh is dropped.
-FAR_OUTSIDE = 0.03
 
 
 @dataclass
@@ -88,23 +83,8 @@ def convert_spm(mesh: SPMesh) -> STKRig | str:
     mirror = np.array([-1.0, 1.0, 1.0])
     verts = mesh.vertices[used] * mirror
     faces = faces[:, ::-1]
-    joints, new_parents, weights = drop_joints(keep, positions * mirror, parents, weights)
-    kept_names = [n for n, k in zip(names, keep) if k]
-    # a joint well outside the mesh moves a part that was cut away with the kart (a hand's IK
-    # target on the steering wheel): its children and skin go to its nearest kept ancestor
-    size = float(np.ptp(verts, axis=0).max())
-    outside = far_outside(joints, verts, faces, FAR_OUTSIDE * size)
-    if outside.all():
+    finished = finish_rig(verts, faces, positions * mirror, parents, weights, names, keep)
+    if finished is None:
         return "every character joint lies outside the character's mesh"
-    joints, new_parents, weights = drop_joints(~outside, joints, new_parents, weights)
-    dropped_outside = [n for n, o in zip(kept_names, outside) if o]
-    kept_names = [n for n, o in zip(kept_names, outside) if not o]
-    weights /= np.maximum(weights.sum(axis=1, keepdims=True), 1e-300)
-    joints, new_parents, weights, end_names = add_leaf_ends(verts, faces, joints, new_parents, weights, kept_names)
-    flipped = trimesh.Trimesh(verts, faces, process=False).volume < 0
-    if flipped:
-        faces = faces[:, ::-1]
-    dropped = [n for n, k in zip(names, keep) if not k] + dropped_outside
-    skel = Skeleton(unique_names([n.replace(" ", "_") for n in kept_names + end_names]), joints,
-                    new_parents, sp.csr_matrix(weights)).validate()
-    return STKRig(verts, np.ascontiguousarray(faces), skel, dropped, int((~keep_face).sum()), bool(flipped))
+    faces, skel, dropped, flipped = finished
+    return STKRig(verts, faces, skel, dropped, int((~keep_face).sum()), flipped)
