@@ -24,28 +24,27 @@ def cmd_zeroad(args) -> int:
     return 0
 
 
-def cmd_stk(args) -> int:
-    from ..data.stk.build import build_stk
-
+def _game_rigs(build, args) -> int:
+    """A game's artist rigs: ``build(out, cache, deb, previews=...)`` and its summary."""
     t0 = time.perf_counter()
-    summary = build_stk(resolve(args.out), Path(args.cache), Path(args.deb) if args.deb else None,
-                        previews=not args.no_previews)
+    summary = build(resolve(args.out), Path(args.cache), Path(args.deb) if args.deb else None,
+                    previews=not args.no_previews)
     print(json.dumps(summary, indent=1))
     print(f"wrote {summary['models']} rigs of {summary['characters']} characters to {args.out} "
           f"in {time.perf_counter() - t0:.1f} s (check pictures in {args.out}/check)")
     return 0
+
+
+def cmd_stk(args) -> int:
+    from ..data.stk.build import build_stk
+
+    return _game_rigs(build_stk, args)
 
 
 def cmd_openclonk(args) -> int:
     from ..data.openclonk.build import build_openclonk
 
-    t0 = time.perf_counter()
-    summary = build_openclonk(resolve(args.out), Path(args.cache), Path(args.deb) if args.deb else None,
-                              previews=not args.no_previews)
-    print(json.dumps(summary, indent=1))
-    print(f"wrote {summary['models']} rigs of {summary['characters']} characters to {args.out} "
-          f"in {time.perf_counter() - t0:.1f} s (check pictures in {args.out}/check)")
-    return 0
+    return _game_rigs(build_openclonk, args)
 
 
 def cmd_synth(args) -> int:
