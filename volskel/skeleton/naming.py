@@ -702,6 +702,7 @@ def hang_legs_from_hip_spurs(human: dict[int, str], inserted: list[Inserted], po
     height = top - ground
     target = ground + HIP_HEIGHT * height
     kids = _children(parents)
+    sub = [set(_subtree(kids, c)) for c in range(len(pos))]  # each joint's subtree, itself included
     spread = abs(pos[at["LeftLowerLeg"], 0] - pos[at["RightLowerLeg"], 0])
     new, chosen = parents.copy(), []
     shared = set(_path(parents, at["Hips"], at["LeftLowerLeg"])) & set(_path(parents, at["Hips"], at["RightLowerLeg"]))
@@ -713,8 +714,7 @@ def hang_legs_from_hip_spurs(human: dict[int, str], inserted: list[Inserted], po
         hip = added if added is not None else pos[at[f"{s}UpperLeg"]]
         leg = [j for j in _path(parents, at["Hips"], knee) if j not in shared]  # this leg's own joints, down to the knee
         spurs = [c for c in range(len(pos)) if c not in human and parents[c] >= 0 and parents[c] not in leg[-1:]
-                 and len(_subtree(kids, c)) <= 2 and all(j not in human for j in _subtree(kids, c))
-                 and knee not in _subtree(kids, c) and c not in _subtree(kids, knee)
+                 and len(sub[c]) <= 2 and not sub[c] & human.keys() and knee not in sub[c] and c not in sub[knee]
                  and abs(pos[c, 0] - pos[knee, 0]) <= 0.5 * spread
                  and (pos[c, 0] - pos[at["Hips"], 0]) * np.sign(pos[knee, 0] - pos[at["Hips"], 0]) > 0.25 * spread
                  and pos[c, 1] > pos[knee, 1] and abs(pos[c, 1] - target) <= SPUR_NEAR * height]
@@ -728,7 +728,7 @@ def hang_legs_from_hip_spurs(human: dict[int, str], inserted: list[Inserted], po
             return None
         spur = min(spurs, key=lambda c: abs(pos[c, 0] - pos[knee, 0]))
         below = next(j for j in leg if pos[j, 1] < pos[spur, 1])
-        if spur in _subtree(kids, below) or any(spur in _subtree(kids, c) or c in _subtree(kids, spur) for c in chosen):
+        if spur in sub[below] or any(spur in sub[c] or c in sub[spur] for c in chosen):
             return None  # a spur under the leg, or both legs' spurs on one chain: no pair of hips
         chosen.append(spur)
         new[below] = spur
