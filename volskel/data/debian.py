@@ -43,3 +43,25 @@ def untar_deb(deb: Path, tar_args: list[str], stdout=None) -> int:
         why = (dpkg.stderr.strip().splitlines() or ["dpkg-deb failed"])[-1].removeprefix("dpkg-deb: error: ")
         raise InputError(f"cannot open {deb.name}: {why}")
     return status
+
+
+def cached_member(cache: Path, package: str, size: str, member: str, deb: Path | None = None) -> Path:
+    """The file ``member`` of Debian package ``package`` (``./usr/share/...``), kept in ``cache``
+    under its own name: there already, else taken out of ``deb`` or of a .deb fetched into
+    ``cache`` (:func:`package_deb`; ``size`` is said while it downloads). A failed take leaves
+    nothing behind."""
+    cache.mkdir(parents=True, exist_ok=True)
+    target = cache / Path(member).name
+    if target.is_file():
+        return target
+    deb = package_deb(cache, package, size, deb)
+    print(f"taking {target.name} out of {deb.name} ...")
+    tmp = target.with_name(target.name + ".tmp")
+    try:
+        with open(tmp, "wb") as out:
+            if untar_deb(deb, [member, "-O"], stdout=out) or tmp.stat().st_size == 0:
+                raise InputError(f"{deb.name} does not contain {member}")
+        tmp.rename(target)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return target

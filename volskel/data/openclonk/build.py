@@ -19,7 +19,7 @@ from ...io.mesh import format_obj
 from ...io.rignet import format_rignet
 from ...rig import Skeleton
 from ...util import progress, write_text_atomic
-from ..debian import package_deb, untar_deb
+from ..debian import cached_member
 from ..rig_cleanup import MIN_WEIGHT_SHARE, finish_rig
 from .c4group import read_group
 
@@ -69,21 +69,7 @@ class OpenClonkRig:
 def locate_objects(cache: Path, deb: Path | None = None) -> Path:
     """``Objects.ocd`` of OpenClonk: in ``cache``, else taken out of ``deb`` (or of a .deb fetched
     with ``apt-get download openclonk-data`` into ``cache``)."""
-    cache.mkdir(parents=True, exist_ok=True)
-    target = cache / "Objects.ocd"
-    if target.is_file():
-        return target
-    deb = package_deb(cache, PACKAGE, "112 MB", deb)
-    print(f"taking Objects.ocd out of {deb.name} ...")
-    tmp = target.with_suffix(".ocd.tmp")
-    try:
-        with open(tmp, "wb") as out:
-            if untar_deb(deb, [OBJECTS_IN_DEB, "-O"], stdout=out) or tmp.stat().st_size == 0:
-                raise InputError(f"{deb.name} is not the {PACKAGE} package")
-        tmp.rename(target)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return target
+    return cached_member(cache, PACKAGE, "112 MB", OBJECTS_IN_DEB, deb)
 
 
 def read_ogre_rig(files: dict[str, bytes], mesh_path: str) -> tuple[np.ndarray, np.ndarray, Skeleton]:

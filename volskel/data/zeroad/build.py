@@ -12,7 +12,7 @@ from ...errors import InputError
 from ...io.mesh import format_obj
 from ...io.rignet import format_rignet
 from ...util import progress, write_text_atomic
-from ..debian import package_deb, untar_deb
+from ..debian import cached_member
 from .convert import convert_pmd
 from .pmd import parse_pmd
 from .skeletons import parse_skeleton_xml
@@ -44,21 +44,7 @@ CLUSTER_DISTANCE = 0.015
 def locate_public_zip(cache: Path, deb: Path | None = None) -> Path:
     """``public.zip`` of 0 A.D.: in ``cache``, else taken out of ``deb`` (or of a .deb fetched
     with ``apt-get download 0ad-data`` into ``cache``)."""
-    cache.mkdir(parents=True, exist_ok=True)
-    target = cache / "public.zip"
-    if target.is_file():
-        return target
-    deb = package_deb(cache, "0ad-data", "1.4 GB", deb)
-    print(f"taking public.zip out of {deb.name} ...")
-    tmp = target.with_suffix(".zip.tmp")
-    try:
-        with open(tmp, "wb") as out:
-            if untar_deb(deb, [PUBLIC_ZIP_IN_DEB, "-O"], stdout=out):
-                raise InputError(f"{deb.name} does not contain {PUBLIC_ZIP_IN_DEB}")
-        tmp.rename(target)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return target
+    return cached_member(cache, "0ad-data", "1.4 GB", PUBLIC_ZIP_IN_DEB, deb)
 
 
 def model_id(member: str) -> str:
