@@ -439,6 +439,43 @@ def test_landmarks_find_a_foot_raised_to_knee_height_and_an_arm_hung_low_on_the_
     assert limbs == {("leg", "l"): "l_hip", ("leg", "r"): "r_hip", ("arm", "l"): "l_arm", ("arm", "r"): "r_arm"}
 
 
+def test_a_dress_in_a_stride_with_one_knee_gets_both_legs():
+    """A dress in a stride: the map has one knee under the skirt, a shin of one bone from it to
+    each foot (one forward, one back), and the tree is not mirror-symmetric. Each leg gets a hip
+    at the hips' height and a knee where its shin starts: both at the knee when it lies on the
+    midline; when it is the front leg's own (off the midline), the landmarks hang the back leg
+    from the skirt's joint above it, one bone to its foot: too high for a knee (:data:`FORK_BELOW`:
+    two of 0 A.D.'s dresses walking fork 0.25-0.4 of the way down), its knee goes half way down."""
+    from volskel.rig import Skeleton
+
+    def legs(knee_x: float, skirt_y: float):
+        joints = {"hips": ((0, 1, 0), None), "skirt": ((-.01, skirt_y, .02), "hips"), "knee": ((knee_x, .52, .06), "skirt"),
+                  "r_foot": ((-.09, .06, .3), "knee"), "r_toe": ((-.09, 0, .42), "r_foot"),
+                  "l_foot": ((.09, .1, -.3), "knee"),
+                  "spine": ((0, 1.2, 0), "hips"), "chest": ((0, 1.4, 0), "spine"), "neck": ((0, 1.55, 0), "chest"),
+                  "head": ((0, 1.7, 0), "neck"),
+                  "l_arm": ((.15, 1.45, 0), "chest"), "l_elbow": ((.3, 1.22, -.05), "l_arm"),
+                  "l_hand": ((.36, 1.0, -.1), "l_elbow"), "r_arm": ((-.15, 1.45, 0), "chest"),
+                  "r_elbow": ((-.3, 1.2, .08), "r_arm"), "r_hand": ((-.35, 1.0, .15), "r_elbow")}
+        names, pos, parents = _humanoid_from(joints)
+        got, new_parents, new_pos = name_joints(pos, parents, pos[:, 0], None, side_tolerance=0.01)
+        Skeleton(got, new_pos, new_parents).validate()
+        assert got[names.index("hips")] == "Hips"
+        for side, foot in (("Left", "l_foot"), ("Right", "r_foot")):
+            thigh, knee, ankle = (got.index(side + p) for p in ("UpperLeg", "LowerLeg", "Foot"))
+            assert ankle == names.index(foot) and new_parents[ankle] == knee and new_parents[knee] == thigh
+            assert new_parents[thigh] == names.index("hips") and new_pos[thigh, 1] == 1.0
+            assert new_pos[ankle, 1] < new_pos[knee, 1] < new_pos[thigh, 1]
+        return {s + p: new_pos[got.index(s + p)] for s in ("Left", "Right") for p in ("UpperLeg", "LowerLeg", "Foot")
+                } | {"knee": pos[names.index("knee")]}
+
+    mid = legs(-0.02, 0.75)
+    for side in ("Left", "Right"):
+        np.testing.assert_allclose(mid[side + "LowerLeg"], mid["knee"])
+    off = legs(-0.08, 0.85)  # the skirt's joint a sixth of the way down the leg: no knee
+    np.testing.assert_allclose(off["RightLowerLeg"], off["knee"])  # the front leg keeps the fork
+    np.testing.assert_allclose(off["LeftLowerLeg"], 0.5 * (off["LeftUpperLeg"] + off["LeftFoot"]))
+
 def _hand(s: str, x: float) -> dict:
     """A hand at the end of a T-posed arm along ``x`` (+1 left): thumb in front (+z), four
     fingers of three joints and a tip, their knuckles on a curved line; the tree hangs each

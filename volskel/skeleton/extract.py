@@ -134,7 +134,7 @@ def extract_skeleton(joint_prob: np.ndarray, bone_prob: np.ndarray, mask: np.nda
         if s.pull_tips and not keep.all() and keep.any():
             parents, _ = tree(pos, vox, mirror, side, exact=False)  # which are leaves: the mask's tree tells
             pos, pulled = pull_tips_inside(pos, parents, ~keep, shape, 0.5 * grid.voxel_size,
-                                           max(s.merge_distance, 1.0) * grid.voxel_size)
+                                           max(s.merge_distance, 1.0) * grid.voxel_size, SNAP_TIPS * grid.voxel_size)
             if pulled.any():
                 if symmetric:  # the moved twins only: the others keep their positions bit for bit
                     pos = np.where(pulled[:, None], _resymmetrize(pos, mirror, plane), pos)
@@ -175,6 +175,11 @@ def extract_skeleton(joint_prob: np.ndarray, bone_prob: np.ndarray, mask: np.nda
             pos[head] -= plane.side(pos[head][None])[0] * plane.normal
     return depth_first_order(Skeleton(names, pos, parents)).validate()
 
+
+#: A leaf the map puts outside the mesh within this many voxels of its surface, which its bone's
+#: ray does not bring in, is moved to just inside the nearest surface rather than dropped (a
+#: striding dress's back foot: the peak beside its thin sole, the bone to the knee behind the heel).
+SNAP_TIPS = 1.0
 
 #: The factor by which the soft NMS's threshold comes down when it stops at fewer joints than
 #: ``ExtractionSettings.min_joints``, and the threshold it does not go below.

@@ -284,6 +284,10 @@ KNEE_AT = 0.5
 HIP_HEIGHT = 0.53
 #: Legs hanging from a midline joint lower than this share of that height hang from the knees.
 MERGED_BELOW = 0.75
+#: A leg of one bone (its first joint the ankle) that hangs from a joint this share of the way
+#: down from its hip to its ankle or lower hangs from the knee (the fork of a striding dress's
+#: legs, where its shin starts); from a higher one (its hip), its knee goes half way down.
+FORK_BELOW = 0.25
 #: A leg whose knee is higher than this share of its hip's height above the ground has no thigh
 #: in the tree (a human's knee is at about half of it).
 HIGH_KNEE = 0.75
@@ -355,7 +359,8 @@ def _leg_joints(pos: np.ndarray, chain: list[int]) -> tuple[int, int, int] | Non
 @dataclass
 class Inserted:
     """A joint the humanoid profile needs and the tree lacks: ``name`` at ``position`` (3,),
-    between ``parent`` and ``child`` (indices of existing joints)."""
+    between ``parent`` and ``child`` (indices of existing joints; a parent J + k is the k-th
+    inserted joint, for two in a row: a hip and a knee above a leg that has neither)."""
 
     name: str
     position: np.ndarray
@@ -459,12 +464,21 @@ def humanoid_bones(parts: BodyParts, positions: np.ndarray, parents: np.ndarray
                 inserted.append(Inserted(side + "UpperLeg", hip_at, hips, first))
                 y = pos[chain, 1]
                 low = np.flatnonzero(y - y.min() <= ANKLE_HEIGHT * (hip_at[1] - y.min()))
-                if not len(low) or low[0] < 1:
+                if not len(low):
                     return None
                 foot = int(low[0])
-                arc = np.cumsum(np.linalg.norm(np.diff(np.vstack([hip_at, pos[chain[:foot + 1]]]), axis=0), axis=1))
-                knee = int(np.argmin(np.abs(arc[:foot] / max(arc[-1], 1e-300) - KNEE_AT)))
-                named = {knee: "LowerLeg", foot: "Foot"}
+                if foot == 0:  # the leg's first joint is its ankle: the knee is where its shin starts, at
+                    # the fork of the legs (a stride in a dress: one knee in the map, a shin to each
+                    # foot), or half way down where the leg hangs from the hips (:data:`FORK_BELOW`)
+                    fork = pos[attach, 1] < hip_at[1] - FORK_BELOW * (hip_at[1] - pos[first, 1])
+                    knee_at = pos[attach] if fork else hip_at + KNEE_AT * (pos[first] - hip_at)
+                    inserted.append(Inserted(side + "LowerLeg", knee_at.copy(), len(pos) + len(inserted) - 1, first))
+                    named = {foot: "Foot"}
+                else:
+                    arc = np.cumsum(np.linalg.norm(np.diff(np.vstack([hip_at, pos[chain[:foot + 1]]]), axis=0),
+                                                   axis=1))
+                    knee = int(np.argmin(np.abs(arc[:foot] / max(arc[-1], 1e-300) - KNEE_AT)))
+                    named = {knee: "LowerLeg", foot: "Foot"}
             else:
                 at = _leg_joints(pos, chain)
                 named = dict(zip(at, ("UpperLeg", "LowerLeg", "Foot")))

@@ -129,15 +129,18 @@ def in_open_part(points: np.ndarray, shape: ShapeQuery) -> np.ndarray:
 
 
 def pull_tips_inside(positions: np.ndarray, parents: np.ndarray, outside: np.ndarray, shape: ShapeQuery,
-                     inset: float, min_bone: float) -> tuple[np.ndarray, np.ndarray]:
+                     inset: float, min_bone: float, snap: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Leaf joints past the end of their part (an ear tip, a finger tip, a tail tip the coarse
     map puts in the air beyond the mesh) moved back along their bone to just inside the surface.
 
     ``outside`` (J,) bool: the joints to move. Each leaf among them goes from its position towards
     its parent to where that ray meets the surface, then ``inset`` further; a leaf whose bone
-    would then be shorter than ``min_bone`` stays (there it would duplicate its parent). Returns
-    the (J,3) positions and (J,) bool the joints moved, inside the mesh after the move; the
-    others are unchanged."""
+    would then be shorter than ``min_bone`` stays (there it would duplicate its parent). A leaf
+    that ray does not bring in but that lies within ``snap`` of the surface (the peak of a thin
+    foot's map just beside its sole, its bone to the knee running behind the heel) goes to the
+    nearest point of the surface and ``inset`` (or half of it, in a part thinner than that) on
+    along the same line. Returns the (J,3) positions and (J,) bool the joints moved, inside the
+    mesh after the move; the others are unchanged."""
     pos = np.array(positions, dtype=np.float64, copy=True)
     J = len(pos)
     n_child = np.bincount(parents[parents >= 0], minlength=J)
@@ -154,6 +157,18 @@ def pull_tips_inside(positions: np.ndarray, parents: np.ndarray, outside: np.nda
     ok &= shape.inside(new)
     pos[tips[ok]] = new[ok]
     moved[tips[ok]] = True
+    rest = tips[~ok]
+    if snap > 0 and len(rest):
+        surface = shape.closest(pos[rest])
+        gap = np.linalg.norm(surface - pos[rest], axis=1)
+        way = (surface - pos[rest]) / np.maximum(gap, 1e-300)[:, None]
+        for depth in (inset, 0.5 * inset):
+            new = surface + depth * way
+            try_ = np.flatnonzero((gap <= snap) & ~moved[rest] & (gap > 0)
+                                  & (np.linalg.norm(pos[parents[rest]] - new, axis=1) >= min_bone))
+            good = try_[shape.inside(new[try_])]
+            pos[rest[good]] = new[good]
+            moved[rest[good]] = True
     return pos, moved
 
 

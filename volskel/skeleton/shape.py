@@ -44,6 +44,14 @@ class ShapeQuery:
 
         return first_hits(self._scene(), origins, directions)
 
+    def closest(self, points: np.ndarray) -> np.ndarray:
+        """(P,3) the point of the surface nearest each of (P,3) ``points`` (libigl's AABB tree)."""
+        import igl
+
+        if not len(points):
+            return np.zeros((0, 3))
+        return igl.point_mesh_squared_distance(np.ascontiguousarray(points, np.float64), self.vertices, self.faces)[2]
+
     def first_faces(self, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
         """(R,) int64 index into ``faces`` of the first triangle each ray meets; -1 where it misses."""
         res = self._scene().run(np.ascontiguousarray(origins, np.float32),
