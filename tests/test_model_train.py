@@ -243,6 +243,40 @@ def test_resume_reproduces_the_next_step(tiny_shards):
     np.testing.assert_allclose(first + rest, full, rtol=1e-6)
 
 
+def test_anchor_holds_a_fine_tune_near_its_start_and_resumes_exactly(tiny_shards):
+    from volskel.errors import InputError
+    from volskel.model.checkpoint import save_checkpoint
+    from volskel.train.config import load_config
+    from volskel.train.loop import Trainer
+
+    base = load_config(str(write_config(tiny_shards, modules=1, amp="off")))
+    torch.manual_seed(7)
+    start = SkeletonNet(NetConfig(**(base.net.to_dict() | {"in_channels": 5})))
+    save_checkpoint(tiny_shards / "start-anchor.pt", model=start.state_dict(), net=start.cfg.to_dict())
+
+    def drift(anchor: float, out: str) -> float:
+        cfg = load_config(str(write_config(tiny_shards, modules=1, amp="off", seed=3, anchor=anchor,
+                                           init=str(tiny_shards / "start-anchor.pt"))))
+        cfg.out = str(tiny_shards / out)
+        t = Trainer(cfg, quiet=True)
+        t.train()
+        return sum(float((p.detach() - start.state_dict()[k]).norm() ** 2) for k, p in t.model.named_parameters()) ** 0.5
+
+    free, held = drift(0.0, "anchor-off"), drift(100.0, "anchor-on")  # lr 0.003 x 100: 30% back a step
+    assert free > 0 and held < 0.6 * free
+    # a resume pulls toward the start's weights, not the checkpoint's
+    cfg = load_config(str(write_config(tiny_shards, steps=5, modules=1, seed=2, amp="off", anchor=100.0,
+                                       init=str(tiny_shards / "start-anchor.pt"))))
+    cfg.out = str(tiny_shards / "anchor-full")
+    full = Trainer(cfg, quiet=True).train()
+    cfg.out = str(tiny_shards / "anchor-split")
+    first = Trainer(cfg, quiet=True).train(max_steps=3)
+    rest = Trainer(cfg, resume=True, quiet=True).train()
+    np.testing.assert_allclose(first + rest, full, rtol=1e-6)
+    with pytest.raises(InputError, match="no init"):
+        Trainer(load_config(str(write_config(tiny_shards, anchor=1.0))), quiet=True)
+
+
 def test_onnx_gives_its_weights_back(tmp_path):
     """A run can start from a shipped .onnx that has no .pt (the detail stage): a norm-free net's
     graph initializers are its state dict; a normed one's are folded, and that is refused."""

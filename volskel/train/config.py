@@ -39,6 +39,10 @@ class TrainConfig:
     amp: str = "auto"       # auto: bf16 on a CPU with AMX-BF16 or AVX512-BF16 (fp32 without), fp16/bf16 AMP on CUDA; "bf16"; "off": fp32
     compile: bool = False
     channels_last: bool = True
+    # decoupled L2-SP (Li et al. 2018, in AdamW's decoupled form): after each step every weight
+    # moves lr·anchor of the way back to init's, so a fine-tune's random walk stays near its start
+    # while a consistent gradient still moves it (0: off; needs init)
+    anchor: float = 0.0
     init: str | None = None  # weights to start from (a best.pt, a checkpoint, an exported .onnx; "shipped": the packaged model, "shipped-detail": its detail stage)
 
 

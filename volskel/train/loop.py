@@ -84,6 +84,14 @@ def optimizer_step(model, forward, opt, batch: tuple, device: torch.device, amp:
     return loss, per
 
 
+@torch.no_grad()
+def pull_toward(model, anchor: dict, rate: float) -> None:
+    """Move every parameter of ``model`` named in ``anchor`` (name -> tensor) ``rate`` of the way to it."""
+    for name, p in model.named_parameters():
+        if name in anchor:
+            p.lerp_(anchor[name], rate)
+
+
 class Trainer:
     def __init__(self, cfg: TrainConfig, resume: bool = False, device: str | None = None, quiet: bool = False):
         self.cfg = cfg
@@ -122,6 +130,14 @@ class Trainer:
             torch.set_rng_state(state["torch_rng"])
         elif cfg.init:
             self._init_from(cfg.init)
+        if cfg.anchor > 0 and not cfg.init:
+            raise InputError(f"{cfg.name}: [train] anchor pulls toward init's weights, and there is no init")
+        self.anchor = None  # the weights as init gave them (kept in the checkpoint: a resume needs them)
+        if cfg.anchor > 0:
+            self.anchor = state.get("anchor") if resume and self.ckpt.is_file() else \
+                {k: p.detach().clone() for k, p in self.model.named_parameters()}
+            if self.anchor is None:
+                raise InputError(f"{self.ckpt} was written without an anchor: resume it with anchor = 0")
         self.forward_model = self.model
         if cfg.compile:
             self.forward_model = torch.compile(self.model)
@@ -195,7 +211,7 @@ class Trainer:
             return
         save_checkpoint(self.ckpt, model=self.model.state_dict(), optimizer=self.opt.state_dict(), step=self.step,
                         epoch=self.epoch, pos=self.pos, best_val=self.best_val, torch_rng=torch.get_rng_state(),
-                        net=self.net_cfg.to_dict(), config=self.cfg.name)
+                        net=self.net_cfg.to_dict(), config=self.cfg.name, anchor=self.anchor)
 
     def save_best(self, val: float) -> None:
         if self.rank:
@@ -282,6 +298,8 @@ class Trainer:
                     group["lr"] = lr
                 loss, per = optimizer_step(self.model, self.forward_model, self.opt, self._batch_to(batch),
                                            self.device, cfg.amp)
+                if self.anchor is not None:
+                    pull_toward(self.model, self.anchor, lr * cfg.anchor)
                 self.step += 1
                 self.pos += 1
                 losses.append(float(loss.detach()))
