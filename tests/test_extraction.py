@@ -595,29 +595,37 @@ def test_pull_tips_inside_moves_a_leaf_past_its_end_back_along_its_bone():
     assert moved[1] and near[1, 0] == pytest.approx(1.08, abs=2e-3)
 
 
-def test_a_tip_beside_a_thin_part_its_bone_misses_is_snapped_in_when_near():
-    """A thin foot (a slab 0.04 thick) and a tip 0.01 behind its heel whose bone to the knee runs
-    up and back, never through the foot: the ray toward the parent finds no way in, the nearest
-    surface does, within ``snap``; a tip further off than ``snap`` stays (to be dropped)."""
+def test_a_tip_just_outside_a_thin_part_is_snapped_in_when_its_bone_stays_inside():
+    """A thin sole (0.012 thick, thinner than the inset) under a shin, and a tip 0.005 below the
+    sole in front of the shin: back along its bone the ray crosses the sole and ends in the air
+    above it, so the bone's ray cannot bring it in; the nearest surface can, half the inset on
+    (the whole inset leaves the sole), within ``snap``. A tip further than ``snap``, or one whose
+    bone would then run mostly outside (from a knee in the air), stays (to be dropped)."""
     import trimesh
 
     from volskel.skeleton.refine import pull_tips_inside
     from volskel.skeleton.shape import ShapeQuery
 
-    foot = trimesh.creation.box(extents=[0.1, 0.04, 0.3])  # y from -0.02 to 0.02, z from -0.15 to 0.15
+    sole = trimesh.creation.box(bounds=[[-0.05, 0.0, -0.15], [0.05, 0.012, 0.15]])
+    shin = trimesh.creation.box(bounds=[[-0.04, 0.006, -0.15], [0.04, 0.5, -0.055]])
+    foot = trimesh.util.concatenate([sole, shin])
     shape = ShapeQuery(foot.vertices, foot.faces)
-    pos = np.array([[0.0, 0.6, -0.4], [0.0, 0.0, -0.16]])  # the knee above and behind; the tip behind the heel
+    pos = np.array([[0.0, 0.45, -0.11], [0.0, -0.005, -0.05]])  # the knee in the shin; the tip under the sole
     parents = np.array([-1, 0])
     outside = ~shape.inside(pos)
-    assert outside.all()
-    _, moved = pull_tips_inside(pos, parents, outside, shape, inset=0.01, min_bone=0.05)
+    assert outside.tolist() == [False, True]
+    _, moved = pull_tips_inside(pos, parents, outside, shape, inset=0.02, min_bone=0.05)
     assert not moved.any()  # the bone's ray alone: no way in
-    got, moved = pull_tips_inside(pos, parents, outside, shape, inset=0.01, min_bone=0.05, snap=0.02)
+    got, moved = pull_tips_inside(pos, parents, outside, shape, inset=0.02, min_bone=0.05, snap=0.02)
     assert moved.tolist() == [False, True] and shape.inside(got[1:])[0]
-    np.testing.assert_allclose(got[1], [0.0, 0.0, -0.14], atol=1e-9)  # the nearest point, 0.01 on
+    np.testing.assert_allclose(got[1], [0.0, 0.01, -0.05], atol=1e-9)  # the nearest point, half the inset on
     far = pos.copy()
-    far[1, 2] = -0.18
-    _, moved = pull_tips_inside(far, parents, ~shape.inside(far), shape, inset=0.01, min_bone=0.05, snap=0.02)
+    far[1] = [0.0, -0.03, 0.05]  # 0.03 below the sole, well in front of the shin
+    _, moved = pull_tips_inside(far, parents, ~shape.inside(far), shape, inset=0.02, min_bone=0.05, snap=0.02)
+    assert not moved.any()
+    airy = pos.copy()
+    airy[0] = [0.0, 0.45, 0.1]  # a knee in front of the shin, in the air: the bone would be outside
+    _, moved = pull_tips_inside(airy, parents, ~shape.inside(airy), shape, inset=0.02, min_bone=0.05, snap=0.02)
     assert not moved.any()
 
 def test_a_tip_past_the_end_of_its_part_is_pulled_in_not_dropped():

@@ -139,7 +139,7 @@ def pull_tips_inside(positions: np.ndarray, parents: np.ndarray, outside: np.nda
     that ray does not bring in but that lies within ``snap`` of the surface (the peak of a thin
     foot's map just beside its sole, its bone to the knee running behind the heel) goes to the
     nearest point of the surface and ``inset`` (or half of it, in a part thinner than that) on
-    along the same line. Returns the (J,3) positions and (J,) bool the joints moved, inside the
+    along the same line, if no more than :data:`SNAP_OUTSIDE` of its bone is then outside. Returns the (J,3) positions and (J,) bool the joints moved, inside the
     mesh after the move; the others are unchanged."""
     pos = np.array(positions, dtype=np.float64, copy=True)
     J = len(pos)
@@ -167,9 +167,24 @@ def pull_tips_inside(positions: np.ndarray, parents: np.ndarray, outside: np.nda
             try_ = np.flatnonzero((gap <= snap) & ~moved[rest] & (gap > 0)
                                   & (np.linalg.norm(pos[parents[rest]] - new, axis=1) >= min_bone))
             good = try_[shape.inside(new[try_])]
+            good = good[bones_outside(shape, pos[parents[rest[good]]], new[good]) <= SNAP_OUTSIDE]
             pos[rest[good]] = new[good]
             moved[rest[good]] = True
     return pos, moved
+
+
+#: A tip snapped in keeps at most this share of its bone outside the mesh (the evaluation's bad
+#: bone is more than a quarter outside): a hand's peak beside the fingers, whose bone from the
+#: wrist runs through the air between them, is dropped as before.
+SNAP_OUTSIDE = 0.25
+
+
+def bones_outside(shape: ShapeQuery, a: np.ndarray, b: np.ndarray, samples: int = 24) -> np.ndarray:
+    """(B,) the share of each segment from (B,3) ``a`` to (B,3) ``b`` outside the mesh: of
+    ``samples`` evenly spaced points, its ends included (as the evaluation's bad bones count)."""
+    t = np.linspace(0.0, 1.0, samples)[None, :, None]
+    pts = (a[:, None] + t * (b - a)[:, None]).reshape(-1, 3)
+    return 1.0 - shape.inside(pts).reshape(len(a), samples).mean(axis=1)
 
 
 #: Samples along the bone into the head, and the stretch of it (shares from the parent) where the
