@@ -139,8 +139,9 @@ def pull_tips_inside(positions: np.ndarray, parents: np.ndarray, outside: np.nda
     that ray does not bring in but that lies within ``snap`` of the surface (the peak of a thin
     foot's map just beside its sole, its bone to the knee running behind the heel) goes to the
     nearest point of the surface and ``inset`` (or half of it, in a part thinner than that) on
-    along the same line, if no more than :data:`SNAP_OUTSIDE` of its bone is then outside. Returns the (J,3) positions and (J,) bool the joints moved, inside the
-    mesh after the move; the others are unchanged."""
+    along the same line, if no more than :data:`SNAP_OUTSIDE` of its bone is then outside.
+    Returns the (J,3) positions and (J,) bool the joints moved, inside the mesh after the move;
+    the others are unchanged."""
     pos = np.array(positions, dtype=np.float64, copy=True)
     J = len(pos)
     n_child = np.bincount(parents[parents >= 0], minlength=J)
