@@ -389,6 +389,31 @@ def test_centring_moves_an_off_axis_joint_onto_the_axis_but_not_a_leaf_along_it(
     assert same[1, 0] == pytest.approx(0.03, abs=1e-6)
 
 
+def test_closest_surface_point_is_libigls_within_reach_and_inf_beyond():
+    import igl
+    import trimesh
+
+    from volskel.skeleton.shape import ShapeQuery
+
+    ball = trimesh.creation.icosphere(subdivisions=3, radius=0.5)
+    shape = ShapeQuery(ball.vertices, ball.faces)
+    rng = np.random.default_rng(0)
+    pts = rng.normal(size=(40, 3))
+    pts *= (rng.uniform(0.3, 0.7, 40) / np.linalg.norm(pts, axis=1))[:, None]  # within 0.2 of the sphere
+    near, dist = shape.closest(pts, 0.25)
+    # the same as libigl over every triangle (the filter drops only triangles out of reach) ...
+    sq, _, want = igl.point_mesh_squared_distance(pts, ball.vertices, np.asarray(ball.faces, np.int64))
+    np.testing.assert_allclose(near, want, atol=1e-12)
+    np.testing.assert_allclose(dist, np.sqrt(sq), atol=1e-12)
+    # ... and as the sphere's own distance, to the facets' sag (0.5 * (1 - cos 10 deg) < 0.01)
+    np.testing.assert_allclose(dist, np.abs(np.linalg.norm(pts, axis=1) - 0.5), atol=0.01)
+    far = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])  # 0.5 from the surface, both
+    near, dist = shape.closest(far, 0.3)
+    assert np.isinf(dist).all() and (near == far).all()  # no surface within reach: the point itself
+    assert shape.closest(far, 0.6)[1] == pytest.approx([0.5, 0.5], abs=0.02)
+    assert shape.closest(np.zeros((0, 3)), 0.1)[0].shape == (0, 3)
+
+
 def test_close_joints_merge_and_short_low_probability_leaves_go():
     from volskel.skeleton.extract import merge_close, short_leaves
 

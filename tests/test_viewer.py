@@ -143,8 +143,11 @@ def uploading(base: str, token: str, data: bytes):
         worker.join(timeout=300)
 
 
-@pytest.mark.skipif(shutil.which("node") is None or not Path("/usr/bin/chromium").exists(),
-                    reason="needs node and Debian's chromium (.ci/run installs them)")
+NEEDS_CHROMIUM = pytest.mark.skipif(shutil.which("node") is None or not Path("/usr/bin/chromium").exists(),
+                                    reason="needs node and Debian's chromium (.ci/run installs them)")
+
+
+@NEEDS_CHROMIUM
 def test_page_end_to_end_in_headless_chromium(stub_predictor, example, tmp_path):
     from volskel.viewer.app import create_app
 
@@ -451,6 +454,7 @@ def test_an_analysis_does_not_hold_up_predictions_on_other_models(stub_predictor
         assert answered < done["upload"] - 0.1 and waited < 0.5 * (done["upload"] - 1.0), (waited, answered, done)
 
 
+@NEEDS_CHROMIUM
 def test_the_page_plays_the_walk_on_a_predicted_humanoid(example, tmp_path):
     """The shipped model rigs the humanoid; "play walk" retargets volskel's walk onto it and the
     skinned mesh walks: the elbow bends and straightens as the source's does (122-168°)."""

@@ -160,8 +160,7 @@ def pull_tips_inside(positions: np.ndarray, parents: np.ndarray, outside: np.nda
     moved[tips[ok]] = True
     rest = tips[~ok]
     if snap > 0 and len(rest):
-        surface = shape.closest(pos[rest])
-        gap = np.linalg.norm(surface - pos[rest], axis=1)
+        surface, gap = shape.closest(pos[rest], snap)
         way = (surface - pos[rest]) / np.maximum(gap, 1e-300)[:, None]
         for depth in (inset, 0.5 * inset):
             new = surface + depth * way

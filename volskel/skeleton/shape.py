@@ -44,13 +44,26 @@ class ShapeQuery:
 
         return first_hits(self._scene(), origins, directions)
 
-    def closest(self, points: np.ndarray) -> np.ndarray:
-        """(P,3) the point of the surface nearest each of (P,3) ``points`` (libigl's AABB tree)."""
+    def closest(self, points: np.ndarray, within: float) -> tuple[np.ndarray, np.ndarray]:
+        """(P,3) the point of the surface nearest each of (P,3) ``points`` and (P,) its distance,
+        where that is within ``within``; elsewhere the point itself and inf. libigl's
+        point-to-mesh distance builds its tree over the triangles it is given on every call (15 ms
+        for 22k), so each point (a few tips) gets only those whose bounding box is in reach."""
         import igl
 
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        near, dist = points.copy(), np.full(len(points), np.inf)
         if not len(points):
-            return np.zeros((0, 3))
-        return igl.point_mesh_squared_distance(np.ascontiguousarray(points, np.float64), self.vertices, self.faces)[2]
+            return near, dist
+        tri = self.vertices[self.faces]
+        lo, hi = tri.min(axis=1), tri.max(axis=1)
+        for i, p in enumerate(points):
+            faces = self.faces[np.all((hi >= p - within) & (lo <= p + within), axis=1)]
+            if len(faces):
+                sq, _, c = igl.point_mesh_squared_distance(p[None], self.vertices, faces)
+                if sq[0] <= within * within:
+                    near[i], dist[i] = c[0], np.sqrt(sq[0])
+        return near, dist
 
     def first_faces(self, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
         """(R,) int64 index into ``faces`` of the first triangle each ray meets; -1 where it misses."""
