@@ -360,6 +360,33 @@ def test_landmarks_name_a_humanoid_with_both_hands_raised_above_its_head():
     assert got[names.index("neck")] == "Head" and got[names.index("head")] == "Head_end"
 
 
+def test_landmarks_read_on_past_a_collars_stubs_to_the_raised_arms():
+    """Both arms raised above the head and a collar's two stubs off the chest pointing sideways
+    (human_0_00161_mixamo_posed0's tree): the first reading takes the stubs for the hands (the
+    raised arms point up) and has arms of two joints, which name nothing; the next readings take
+    the raised hands, and the elbows and wrists get their names."""
+    from volskel.skeleton.naming import landmark_parts, landmark_readings
+
+    joints = _legs_and_head() | {
+        "spine": ((0, 1.2, 0), "hips"), "chest": ((0, 1.4, 0), "spine"), "neck": ((0, 1.55, 0), "chest"),
+        "head": ((0, 1.7, 0), "neck"),
+        "l_collar": ((.12, 1.42, 0), "chest"), "l_stub": ((.26, 1.40, .02), "l_collar"),
+        "r_collar": ((-.12, 1.42, 0), "chest"), "r_stub": ((-.26, 1.41, -.02), "r_collar"),
+        "l_arm": ((.15, 1.5, 0), "chest"), "l_elbow": ((.22, 1.78, .02), "l_arm"), "l_wrist": ((.25, 2.0, 0), "l_elbow"),
+        "l_hand": ((.26, 2.1, 0), "l_wrist"),
+        "r_arm": ((-.15, 1.5, 0), "chest"), "r_elbow": ((-.2, 1.75, -.03), "r_arm"), "r_wrist": ((-.27, 1.98, 0), "r_elbow"),
+        "r_hand": ((-.28, 2.08, 0), "r_wrist")}
+    names, pos, parents = _humanoid_from(joints)
+    _, first = landmark_parts(pos, parents)
+    hands = {names[first.limbs[k][0]] for k in range(len(first.limbs)) if first.label[first.limbs[k][0]] == "arm"}
+    assert hands == {"l_collar", "r_collar"}  # the stubs: as before, this reading names no humanoid
+    assert len(list(landmark_readings(pos, parents))) > 1
+    got, _, _ = name_joints(pos, parents, pos[:, 0], None, side_tolerance=0.01)
+    for s, side in (("l", "Left"), ("r", "Right")):
+        assert (got[names.index(f"{s}_elbow")], got[names.index(f"{s}_wrist")]) == (side + "LowerArm", side + "Hand")
+    assert got[names.index("neck")] == "Head" and got[names.index("head")] == "Head_end"
+
+
 def test_landmarks_hang_an_arm_that_leaves_the_spine_above_its_twin_from_the_chest():
     """The left arm leaves the chest, the right one two spine joints higher, at the neck's base
     (the network's tree of a torso turned in a pose): the right arm is hung from the chest beside

@@ -20,7 +20,7 @@ canonical positions (+y up, +z front, +x the character's left):
 - the **torso** is the core path from the root to every limb, the head and the tails.
 
 A humanoid the plane leaves unnamed is tried again with a looser plane, with an upside-down neck
-put right (:func:`upright_head`), and from its extremities alone (:func:`landmark_parts`).
+put right (:func:`upright_head`), and from its extremities alone (:func:`landmark_readings`).
 
 Everything else (a jaw, wings, fins, antennae, a trunk, a second head) gets a neutral name
 (``chain_3_2``, ``l_chain_1_4``). Lengths are fractions of the rig's largest extent.
@@ -34,6 +34,7 @@ profile's names are CamelCase by definition; Godot 4, Unity, Blender and three.j
 from __future__ import annotations
 
 import itertools
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -307,6 +308,9 @@ LOOSE_PLANE = 0.03
 FOOT_LIFT = (0.25, 0.35)
 #: Leaves tried as the head, highest first (hands raised above it come first).
 HEAD_TRIES = 3
+#: Readings of a humanoid from its extremities tried in all (heads times pairs of hands) before
+#: the rig keeps its generic names.
+LANDMARK_READINGS = 12
 #: Two hands found from the extremities whose arms run through one joint off the spine are one
 #: arm hung from its twin only when the stem they share is shorter than this share of the
 #: shorter one's reach (a clavicle); a longer one is one arm's own (a hand and its thumb).
@@ -551,11 +555,16 @@ def _lca(parents: np.ndarray, a: int, b: int) -> int:
 
 
 def landmark_parts(positions: np.ndarray, parents: np.ndarray) -> tuple[np.ndarray, BodyParts] | None:
-    """A humanoid found from its extremities alone, for a rig the symmetry plane cannot label (a
-    character in a pose, whose tree hangs one leg from the other): (J,) parents made humanoid and
-    its :class:`BodyParts`, or None. The feet are the lowest leaf on either side of the joints'
-    median x, the head the highest leaf (or the next highest, :data:`HEAD_TRIES` in all, for
-    hands raised above it); the hips the first joint near the midline (the joints' median x, or
+    """The first of :func:`landmark_readings`, or None."""
+    return next(landmark_readings(positions, parents), None)
+
+
+def landmark_readings(positions: np.ndarray, parents: np.ndarray) -> Iterator[tuple[np.ndarray, BodyParts]]:
+    """Humanoids found from their extremities alone, for a rig the symmetry plane cannot label (a
+    character in a pose, whose tree hangs one leg from the other), each (J,) parents made humanoid
+    and its :class:`BodyParts`, the likeliest first. The feet are the lowest leaf on either side
+    of the joints' median x, the head the highest leaf (or the next highest, :data:`HEAD_TRIES`
+    in all, for hands raised above it); the hips the first joint near the midline (the joints' median x, or
     midway between the feet, for a torso that leans) on the way to the head from where the spine
     leaves the legs (a two-joint pelvis may hang the spine from one hip; the tree is re-rooted
     there); the hands the leaves reaching furthest from the spine (hips to head) on either side,
@@ -563,7 +572,9 @@ def landmark_parts(positions: np.ndarray, parents: np.ndarray) -> tuple[np.ndarr
     spine joint each leaves, or of the arm's first joint off it: an arm across the body),
     pointing down or sideways, or up where no other is found, and not two tips of one arm. A leg
     or an arm that hangs from its twin is moved to the hips or to the spine joint the arms leave
-    the spine from (the chest)."""
+    the spine from (the chest). The next pair of hands and the next head are further readings (a
+    reading's hands may be a collar's stubs, the arms' real tips the next pair), up to
+    :data:`LANDMARK_READINGS`."""
     pos = np.asarray(positions, dtype=np.float64)
     parents = np.asarray(parents, dtype=np.int64)
     J = len(pos)
@@ -580,18 +591,16 @@ def landmark_parts(positions: np.ndarray, parents: np.ndarray) -> tuple[np.ndarr
             break
     others = [j for j in leaves if j not in feet]
     if min(feet) < 0 or not others:
-        return None
+        return
     # the head is the highest leaf, unless a hand is raised above it: the next highest are tried
-    for head in sorted(others, key=lambda j: -pos[j, 1])[:HEAD_TRIES]:
-        found = _landmarks_from(pos, parents.copy(), feet, others, head, mid, extent)
-        if found is not None:
-            return found
-    return None
+    heads = sorted(others, key=lambda j: -pos[j, 1])[:HEAD_TRIES]
+    readings = (r for head in heads for r in _landmarks_from(pos, parents.copy(), feet, others, head, mid, extent))
+    yield from itertools.islice(readings, LANDMARK_READINGS)
 
 
 def _landmarks_from(pos: np.ndarray, parents: np.ndarray, feet: list[int], others: list[int], head: int,
-                    mid: float, extent: float) -> tuple[np.ndarray, BodyParts] | None:
-    """:func:`landmark_parts` with its feet, the other leaves and a choice of head."""
+                    mid: float, extent: float) -> Iterator[tuple[np.ndarray, BodyParts]]:
+    """:func:`landmark_readings` with its feet, the other leaves and a choice of head."""
     J = len(pos)
     # the hips lie between the feet, whichever way the torso leans
     between = 0.5 * (pos[feet[0], 0] + pos[feet[1], 0])
@@ -602,30 +611,30 @@ def _landmarks_from(pos: np.ndarray, parents: np.ndarray, feet: list[int], other
     central = [j for j in up[leaves_legs:]
                if min(abs(pos[j, 0] - mid), abs(pos[j, 0] - between)) <= LOOSE_PLANE * extent]
     if not central:
-        return None
+        return
     hips = central[0]
     parents = reroot(parents, hips)
 
-    def untwin(tips, base):
+    def untwin(par, tips, base):
         """The first joints of the two limbs ending at ``tips`` off ``base``; where both run
-        through one joint off it, the limb on the other side is moved onto ``base``."""
-        shared = _lca(parents, *tips)
+        through one joint off it, the limb on the other side is moved onto ``base`` (in ``par``)."""
+        shared = _lca(par, *tips)
         if shared != base:
             own = 0 if (pos[shared, 0] - mid) * (pos[tips[0], 0] - mid) > 0 else 1
-            parents[_path(parents, shared, tips[1 - own])[1]] = base
-        return [_path(parents, base, t)[1] for t in tips]
+            par[_path(par, shared, tips[1 - own])[1]] = base
+        return [_path(par, base, t)[1] for t in tips]
 
     if hips in feet or _lca(parents, *feet) in feet:
-        return None
-    leg_firsts = untwin(feet, hips)
+        return
+    leg_firsts = untwin(parents, feet, hips)
     spine = _path(parents, hips, head)
     on_spine = set(spine)
     kids = _children(parents)
     in_legs = set(_subtree(kids, leg_firsts[0])) | set(_subtree(kids, leg_firsts[1]))
 
-    def attach(j):
+    def attach(j, par=parents):
         while j not in on_spine:
-            j = parents[j]
+            j = par[j]
         return j
 
     def hands_on(s: int, side_from: str, raised: bool = False) -> list[tuple[float, int]]:
@@ -650,9 +659,9 @@ def _landmarks_from(pos: np.ndarray, parents: np.ndarray, feet: list[int], other
                 found.append((float(np.linalg.norm(d)), j))
         return sorted(found, reverse=True)
 
-    def arm_pair(left: list[tuple[float, int]], right: list[tuple[float, int]]) -> list[int]:
-        """The two hands reaching furthest together whose arms share no more than a twin's stem:
-        two tips of one arm that crosses the body (hand and thumb) are not two arms."""
+    def arm_pairs(left: list[tuple[float, int]], right: list[tuple[float, int]]) -> Iterator[tuple[int, int]]:
+        """Pairs of hands, reaching furthest together first, whose arms share no more than a
+        twin's stem: two tips of one arm that crosses the body (hand and thumb) are not two arms."""
         pairs = sorted(((rl + rr, l, r) for rl, l in left for rr, r in right if l != r), reverse=True)
         for _, l, r in pairs:
             shared = _lca(parents, l, r)
@@ -660,45 +669,51 @@ def _landmarks_from(pos: np.ndarray, parents: np.ndarray, feet: list[int], other
             stem = _path(parents, base, shared)
             if shared == base or (np.linalg.norm(np.diff(pos[stem], axis=0), axis=1).sum()
                                   <= TWIN_STEM * min(np.linalg.norm(pos[t] - pos[base]) for t in (l, r))):
-                return [l, r]
-        return [-1, -1]
+                yield l, r
 
-    hands = [-1, -1]
+    def read(hands: list[int]) -> tuple[np.ndarray, BodyParts] | None:
+        """The reading with these hands: the arms hung from the chest (None where they meet above
+        the neck)."""
+        par = parents.copy()
+        chest = attach(_lca(par, *hands))
+        if chest == head:
+            return None
+        arm_firsts = untwin(par, hands, chest)
+        for i, first in enumerate(arm_firsts):
+            if first not in on_spine:
+                continue
+            leaves_at = attach(hands[i], par)
+            if leaves_at != first:
+                # the arm leaves the spine above its twin: it hangs from the chest with it
+                arm_firsts[i] = _path(par, leaves_at, hands[i])[1]
+                par[arm_firsts[i]] = chest
+            else:  # the neck hangs from a shoulder: it goes to the chest
+                par[spine[spine.index(first) + 1]] = chest
+        axis = _path(par, hips, head)
+        kids = _children(par)
+        label, side = [""] * J, [""] * J
+        limb = np.full(J, -1, np.int64)
+        limbs = []
+        for first, kind, s in ((leg_firsts[0], "leg", "l"), (leg_firsts[1], "leg", "r"),
+                               (arm_firsts[0], "arm", "l"), (arm_firsts[1], "arm", "r")):
+            members = _subtree(kids, first)
+            limb[members] = len(limbs)
+            limbs.append((first, int(par[first]), members))
+            for j in members:
+                label[j], side[j] = kind, s
+        for i, j in enumerate(axis):
+            label[j] = "head" if i > axis.index(chest) else "torso"
+        return par, BodyParts(label, side, limb, limbs, head, [])
+
+    # the hands as the arms hang, then as they cross the body, then raised: each way's pairs in turn
+    tried = set()
     for raised in (False, True):
         for side_from in ("median", "spine", "shoulder"):
-            if min(hands) < 0:
-                hands = arm_pair(hands_on(1, side_from, raised), hands_on(-1, side_from, raised))
-    if min(hands) < 0:
-        return None
-    chest = attach(_lca(parents, *hands))
-    if chest == head:
-        return None
-    arm_firsts = untwin(hands, chest)
-    for i, first in enumerate(arm_firsts):
-        if first not in on_spine:
-            continue
-        leaves_at = attach(hands[i])
-        if leaves_at != first:
-            # the arm leaves the spine above its twin: it hangs from the chest with it
-            arm_firsts[i] = _path(parents, leaves_at, hands[i])[1]
-            parents[arm_firsts[i]] = chest
-        else:  # the neck hangs from a shoulder: it goes to the chest
-            parents[spine[spine.index(first) + 1]] = chest
-    spine = _path(parents, hips, head)
-    kids = _children(parents)
-    label, side = [""] * J, [""] * J
-    limb = np.full(J, -1, np.int64)
-    limbs = []
-    for first, kind, s in ((leg_firsts[0], "leg", "l"), (leg_firsts[1], "leg", "r"),
-                           (arm_firsts[0], "arm", "l"), (arm_firsts[1], "arm", "r")):
-        members = _subtree(kids, first)
-        limb[members] = len(limbs)
-        limbs.append((first, int(parents[first]), members))
-        for j in members:
-            label[j], side[j] = kind, s
-    for i, j in enumerate(spine):
-        label[j] = "head" if i > spine.index(chest) else "torso"
-    return parents, BodyParts(label, side, limb, limbs, head, [])
+            for hands in arm_pairs(hands_on(1, side_from, raised), hands_on(-1, side_from, raised)):
+                reading = None if hands in tried else read(list(hands))
+                tried.add(hands)
+                if reading is not None:
+                    yield reading
 
 
 def hang_legs_from_hip_spurs(human: dict[int, str], inserted: list[Inserted], pos: np.ndarray,
@@ -787,12 +802,13 @@ def name_joints(positions: np.ndarray, parents: np.ndarray, side: np.ndarray, mi
                 human, inserted, parents = found
                 parts, mirror = attempt, plane[0]
                 break
-        if human is None:  # the plane cannot tell: the extremities may
-            marked = landmark_parts(pos, parents)
-            found = humanoid_bones(marked[1], pos, marked[0]) if marked is not None else None
-            if found is not None:
-                human, inserted, parents = found
-                parts, mirror = marked[1], None
+        if human is None:  # the plane cannot tell: the extremities may, the first reading that names a humanoid
+            for tree, marked in landmark_readings(pos, parents):
+                found = humanoid_bones(marked, pos, tree)
+                if found is not None:
+                    human, inserted, parents = found
+                    parts, mirror = marked, None
+                    break
     if human is not None and not _rehung:
         hung = hang_legs_from_hip_spurs(human, inserted, pos, parents)
         if hung is not None:  # named again on the tree with the legs at their hips, if still a humanoid
