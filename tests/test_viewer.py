@@ -19,6 +19,8 @@ torch = pytest.importorskip("torch")
 ROOT = Path(__file__).resolve().parents[1]
 BROWSER_TOOL = ROOT / "tools" / "browser-test"
 EXAMPLE_GLB = ROOT / "examples" / "soup_humanoid.glb"
+NEEDS_CHROMIUM = pytest.mark.skipif(shutil.which("node") is None or not Path("/usr/bin/chromium").exists(),
+                                    reason="needs node and Debian's chromium (.ci/run installs them)")
 
 
 @pytest.fixture(scope="module")
@@ -141,10 +143,6 @@ def uploading(base: str, token: str, data: bytes):
         yield done
     finally:
         worker.join(timeout=300)
-
-
-NEEDS_CHROMIUM = pytest.mark.skipif(shutil.which("node") is None or not Path("/usr/bin/chromium").exists(),
-                                    reason="needs node and Debian's chromium (.ci/run installs them)")
 
 
 @NEEDS_CHROMIUM

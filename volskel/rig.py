@@ -11,6 +11,11 @@ import scipy.sparse as sp
 from .errors import InputError
 
 _NAME_OK = re.compile(r"^\S+$")
+#: Evenly spaced samples per bone (both joints included) where a bone's share outside its mesh is
+#: measured (the evaluation's ``bone_out`` and ``bad_bones``, the extraction's snapped tips).
+BONE_OUT_SAMPLES = 24
+#: A bone is bad when more than this share of its samples lies outside the mesh.
+BAD_BONE_OUTSIDE = 0.25
 
 
 @dataclass
@@ -279,3 +284,10 @@ def bone_frames(skel: Skeleton, character: np.ndarray | None = None) -> np.ndarr
         if not ok[j]:
             frames[j] = frames[parents[j]] if parents[j] >= 0 else np.stack([left, up, front], axis=1)
     return frames
+
+
+def segment_samples(a: np.ndarray, b: np.ndarray, samples: int = BONE_OUT_SAMPLES) -> np.ndarray:
+    """(B, samples, 3) evenly spaced points on each segment from (B,3) ``a`` to (B,3) ``b``, both
+    ends included."""
+    t = np.linspace(0.0, 1.0, samples)
+    return a[:, None] + t[None, :, None] * (b - a)[:, None]

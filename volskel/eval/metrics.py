@@ -14,7 +14,7 @@ from scipy.spatial import cKDTree
 
 from ..arrays import normalized_rows
 from ..features.sdf import inside_mesh
-from ..rig import Skeleton
+from ..rig import BAD_BONE_OUTSIDE, BONE_OUT_SAMPLES, Skeleton, segment_samples
 
 #: Bone sampling step of CD-B2B, as a fraction of ``scale``.
 BONE_SAMPLE_STEP = 0.005
@@ -22,10 +22,6 @@ BONE_SAMPLE_STEP = 0.005
 TOLERANCE_FRACTION = 0.5
 #: Rays around the bone axis for the local shape diameter (7 opposite pairs).
 DIAMETER_RAYS = 14
-#: Evenly spaced samples per bone (both joints included) for ``bone_out`` and ``bad_bones``.
-BONE_OUT_SAMPLES = 24
-#: A bone is bad when more than this share of its samples lies outside the mesh.
-BAD_BONE_OUTSIDE = 0.25
 #: A predicted bone is a detour when the reference tree joins its ends by a path longer than
 #: DETOUR_FACTOR × its length + DETOUR_SLACK × scale.
 DETOUR_FACTOR = 2.0
@@ -193,10 +189,8 @@ def bone_outside_fractions(skel: Skeleton, vertices: np.ndarray, faces: np.ndarr
     included) outside the mesh (:func:`inside_mesh` false)."""
     if len(skel) < 2:
         return np.zeros(0)
-    a, b = segments(skel)
-    t = np.linspace(0.0, 1.0, samples)
-    pts = a[:, None] + t[None, :, None] * (b - a)[:, None]
-    return (~inside_mesh(pts.reshape(-1, 3), vertices, faces).reshape(len(a), samples)).mean(axis=1)
+    pts = segment_samples(*segments(skel), samples)
+    return (~inside_mesh(pts.reshape(-1, 3), vertices, faces).reshape(len(pts), samples)).mean(axis=1)
 
 
 def nearest_on_bones(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

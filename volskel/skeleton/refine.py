@@ -22,6 +22,7 @@ import numpy as np
 
 from ..arrays import unit_vectors
 from ..features.surface import local_frames
+from ..rig import BAD_BONE_OUTSIDE, BONE_OUT_SAMPLES, segment_samples
 from .shape import ShapeQuery
 
 #: Opposite ray pairs around a bone axis.
@@ -176,14 +177,13 @@ def pull_tips_inside(positions: np.ndarray, parents: np.ndarray, outside: np.nda
 #: A tip snapped in keeps at most this share of its bone outside the mesh (the evaluation's bad
 #: bone is more than a quarter outside): a hand's peak beside the fingers, whose bone from the
 #: wrist runs through the air between them, is dropped as before.
-SNAP_OUTSIDE = 0.25
+SNAP_OUTSIDE = BAD_BONE_OUTSIDE
 
 
-def bones_outside(shape: ShapeQuery, a: np.ndarray, b: np.ndarray, samples: int = 24) -> np.ndarray:
+def bones_outside(shape: ShapeQuery, a: np.ndarray, b: np.ndarray, samples: int = BONE_OUT_SAMPLES) -> np.ndarray:
     """(B,) the share of each segment from (B,3) ``a`` to (B,3) ``b`` outside the mesh: of
     ``samples`` evenly spaced points, its ends included (as the evaluation's bad bones count)."""
-    t = np.linspace(0.0, 1.0, samples)[None, :, None]
-    pts = (a[:, None] + t * (b - a)[:, None]).reshape(-1, 3)
+    pts = segment_samples(a, b, samples).reshape(-1, 3)
     return 1.0 - shape.inside(pts).reshape(len(a), samples).mean(axis=1)
 
 

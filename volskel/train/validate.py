@@ -20,10 +20,8 @@ from ..data.shards import ShardReader
 from ..eval.metrics import cd_j2j, hungarian_match, match_rates
 from ..features.grid import Grid
 from ..model.inputs import network_input
-from ..rig import Skeleton
+from ..rig import BAD_BONE_OUTSIDE, Skeleton
 from ..skeleton import ExtractionSettings, extract_skeleton
-
-BAD_BONE_OUTSIDE = 0.25
 
 
 def val_settings() -> ExtractionSettings:
