@@ -183,6 +183,32 @@ def test_one_winding_tree_gives_libigls_values_and_is_shared_with_extraction(cap
     assert shape.inside(np.stack([centre, hi + 1.0])).tolist() == [True, False]
 
 
+def test_features_cross_processes_and_build_their_trees_again(capsule_features):
+    """Pickled (the viewer's analysis process sends them), features leave Embree's scene and
+    libigl's tree behind; ``trees`` builds them again, giving the same inside test and ray hits."""
+    import pickle
+
+    from volskel.pipeline import shape_query
+
+    f = capsule_features
+    g = pickle.loads(pickle.dumps(f))
+    assert f.scene is not None and f.winding is not None and g.scene is None and g.winding is None
+    np.testing.assert_array_equal(g.channels, f.channels)
+    rng = np.random.default_rng(5)
+    lo, hi = f.vertices.min(0) - 0.1, f.vertices.max(0) + 0.1
+    q = lo + rng.random((2000, 3)) * (hi - lo)
+    directions = rng.normal(size=(2000, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    theirs, ours = shape_query(f), shape_query(g)
+    assert g.scene is not None and ours.winding is g.winding is not None
+    inside = ours.inside(q)
+    assert 0.05 < inside.mean() < 0.95
+    np.testing.assert_array_equal(inside, theirs.inside(q))
+    np.testing.assert_allclose(ours.hits(q, directions), theirs.hits(q, directions), rtol=1e-6)
+    scene, winding = g.trees()
+    assert scene is g.scene and winding is g.winding  # built once
+
+
 def test_orientation_reuses_a_scene_of_any_winding():
     """orient_faces gives the same faces with its own Embree scene or with one built from the
     same triangles wound differently (compute_features shares one scene with the shape diameter)."""

@@ -303,6 +303,39 @@ def test_heavy_work_does_not_block_the_page(stub_predictor, example):
         assert answered < done["upload"] - 0.1 and page < 0.25, (page, answered, done)
 
 
+def test_an_analysis_that_dies_is_a_one_line_error_and_the_next_upload_works(stub_predictor, example, tmp_path):
+    """The analysis process killed mid-upload (as the kernel's OOM killer would): the upload gets a
+    one-line VolskelError, and the next one a new process."""
+    import os
+    import signal
+
+    import trimesh
+
+    from volskel.errors import VolskelError
+    from volskel.viewer import app as viewer_app
+
+    big = tmp_path / "big.ply"
+    trimesh.creation.icosphere(subdivisions=7).export(big)
+    viewer = viewer_app.Viewer(stub_predictor)
+    failed = []
+
+    def upload():
+        try:
+            viewer.open_mesh(big, "big.ply")
+        except VolskelError as exc:
+            failed.append(str(exc))
+
+    worker = threading.Thread(target=upload)
+    worker.start()
+    time.sleep(0.3)  # loading or analysing it now (seconds of work); killed before it is sent: the same error
+    for pid in list(viewer_app.analysis_process()._processes):
+        os.kill(pid, signal.SIGKILL)
+    worker.join(timeout=120)
+    assert failed == ["the analysis of big.ply stopped (out of memory?)"]
+    sid = viewer.open_mesh(example, example.name)
+    assert viewer.prediction(sid, 0.02).skeleton.positions.shape[1] == 3
+
+
 def _gltf_upload(buffer_uri: str | None, image_uri: str | None = None, glb: bool = False) -> bytes:
     """A box as a .gltf (or .glb) whose buffer is ``buffer_uri`` (None: embedded as a data: URI,
     or the GLB's chunk), plus a second external buffer or an image where asked."""

@@ -39,7 +39,7 @@ def settings_for(predictor, **overrides) -> ExtractionSettings:
 
 def shape_query(feats: Features) -> ShapeQuery | None:
     """The exact mesh of the features, for extraction (None for features loaded from a file)."""
-    return ShapeQuery(feats.vertices, feats.faces, feats.scene, feats.winding) if feats.vertices is not None else None
+    return ShapeQuery(feats.vertices, feats.faces, *feats.trees()) if feats.vertices is not None else None
 
 
 def analyse(mesh: TriangleMesh, grid: int, up: str = "+y", front: str = "+z", timer: Timer | None = None

@@ -52,6 +52,7 @@ def crop_features(feats: Features, center: np.ndarray, side: float, size: int = 
         raise ValueError("crop_features needs features computed from a mesh, not loaded from a file")
     g = crop_grid(center, side, size)
     v, f = feats.vertices, feats.faces
+    scene, winding = feats.trees()
     lo = g.origin - (CROP_PAD + 0.5) * g.voxel_size
     hi = g.origin + (size - 0.5 + CROP_PAD) * g.voxel_size
     tri_min, tri_max = triangle_bounds if triangle_bounds is not None else (v[f].min(axis=1), v[f].max(axis=1))
@@ -71,7 +72,7 @@ def crop_features(feats: Features, center: np.ndarray, side: float, size: int = 
         return _crop(feats, channels, surface, g, None)
     tree = cKDTree(samples.points)  # every sample, those just outside the cube too
     unsigned = unsigned_distance(g, tree, surface)
-    inside = winding_occupancy(v, f, g, surface, feats.winding)
+    inside = winding_occupancy(v, f, g, surface, winding)
     sdf = np.where(inside, -unsigned, unsigned).astype(np.float32)
     mine = SurfaceSamples(samples.points[inside_cube], samples.normals[inside_cube], samples.voxel[inside_cube])
     orient_normals(mine, sdf, g)
@@ -80,7 +81,7 @@ def crop_features(feats: Features, center: np.ndarray, side: float, size: int = 
     n_vox = size**3
     dpts = first_per_voxel(mine.voxel, 1, seed + 1)
     centers = first_per_voxel(mine.voxel, 1, seed)
-    diam = shape_diameter(feats.scene, mine.points[dpts], mine.normals[dpts], g.voxel_size, seed)
+    diam = shape_diameter(scene, mine.points[dpts], mine.normals[dpts], g.voxel_size, seed)
     # the patches may reach the samples just outside the cube (oriented like their neighbours
     # inside by the fit's normal test)
     curv = principal_curvatures(mine.points[centers], mine.normals[centers], samples.points, samples.normals,
@@ -99,6 +100,7 @@ def cube_features(feats: Features, centers: np.ndarray, side: float, size: int, 
     and triangle bounds measured once, half of the cubes in a forked child (``parallel.Forked``)."""
     from ..parallel import Forked
 
+    feats.trees()  # built once here, before the fork, not in each cube (nor in the child)
     edge = mean_edge_length(feats.vertices, feats.faces)
     tri = feats.vertices[feats.faces]
     bounds = (tri.min(axis=1), tri.max(axis=1))

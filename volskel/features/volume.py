@@ -69,6 +69,22 @@ class Features:
         """(N,N,N) bool voxels that contain surface samples."""
         return self.channels[3] > 0
 
+    def __getstate__(self) -> dict:
+        # Embree's scene and libigl's tree are C objects that do not pickle: features sent to
+        # another process arrive without them, and :meth:`trees` builds them again there
+        return {**self.__dict__, "scene": None, "winding": None}
+
+    def trees(self) -> tuple[object, object]:
+        """The mesh's Embree ray scene and ``sdf.WindingNumber``, built here when missing (features
+        that came through a pickle); (None, None) for features without a mesh (from an .npz)."""
+        if self.vertices is None:
+            return None, None
+        if self.scene is None:
+            self.scene = ray_scene(self.vertices, self.faces)
+        if self.winding is None:
+            self.winding = WindingNumber(self.vertices, self.faces)
+        return self.scene, self.winding
+
     def save(self, path: str | Path) -> None:
         """Write ``features``, ``mask``, ``origin``, ``voxel_size`` (+ ``normalization``, ``channels``) to an .npz, atomically."""
         with atomic_path(path) as tmp:

@@ -736,8 +736,8 @@ def skin_mesh(mesh: TriangleMesh, skeleton: Skeleton, features=None, settings: S
     outward = winding = None
     if features is not None and features.faces is not None and features.source_vertex is not None:
         outward = features.source_vertex[features.faces]
-        if features.winding is not None:
-            winding = lambda p: features.winding(features.normalization.to_canonical(p))  # noqa: E731
+        _, tree = features.trees()
+        winding = lambda p: tree(features.normalization.to_canonical(p))  # noqa: E731
     W = geodesic_weights(np.asarray(mesh.vertices), np.asarray(mesh.faces), skeleton, settings, outward,
                          winding=winding)
     if (settings or SkinSettings()).hands:

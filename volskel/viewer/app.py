@@ -6,9 +6,9 @@ to mesh formats; every error reaches the page as a JSON message, never a stack t
 
 Safe to leave running: only loopback Host headers are served (a DNS-rebinding page cannot read
 it), every API call but ``/api/config`` needs the per-server token the page reads from there (a
-cross-site page cannot send it), requests from another Origin are refused, heavy work runs in a
-worker thread (the page stays responsive during an upload), the caches are bounded, and the model
-the server was started with is never evicted.
+cross-site page cannot send it), requests from another Origin are refused, an upload is analysed
+in a process of its own and predictions run on a worker thread (the page stays responsive), the
+caches are bounded, and the model the server was started with is never evicted.
 """
 
 from __future__ import annotations
@@ -111,6 +111,81 @@ def release_memory() -> None:
         pass
 
 
+def _analysed(path: Path, grid: int):
+    """The mesh at ``path`` and its features (what :func:`analyse_apart` runs in its process)."""
+    from ..pipeline import analyse
+
+    try:
+        mesh = load_mesh(path, external_files=False)  # an upload is one file: no URI may name another
+        return mesh, analyse(mesh, grid)[0]
+    finally:
+        release_memory()  # the process stays for the next upload: give this one's peak back
+
+
+def _worker_start() -> None:
+    """The analysis process leaves Ctrl-C to the server (no traceback of its own), and leaves when
+    the server has gone, however it went (the console command exits at once after Ctrl-C)."""
+    import os
+    import signal
+    import time
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    server = os.getppid()
+
+    def watch():
+        while os.getppid() == server:
+            time.sleep(0.5)
+        os._exit(0)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
+def _imports() -> None:
+    import volskel.pipeline  # noqa: F401
+
+
+_analysis: dict = {}
+
+
+def analysis_process():
+    """The process that analyses uploads (started on first use, importing what it needs at once)."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    if "pool" not in _analysis:
+        _analysis["pool"] = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"),
+                                                initializer=_worker_start)
+        _analysis["pool"].submit(_imports)
+    return _analysis["pool"]
+
+
+def close_analysis() -> None:
+    """Stop the analysis process (an analysis in flight is thrown away) and free its queues."""
+    pool = _analysis.pop("pool", None)
+    if pool is not None:
+        for process in list(pool._processes.values()):  # no public way to stop a busy worker before 3.14
+            process.terminate()
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def analyse_apart(path: Path, grid: int):
+    """(mesh, features) of the mesh file at ``path``, computed in a process of its own.
+
+    In a thread, the features' C libraries held the GIL for up to 0.65 s at a time on a 328k-face
+    upload (libigl's tree build, Embree's scene), and the page waited that long. One process
+    serves every upload (a fresh process per upload took 1.4-2 s to start beside the server);
+    it sends the features without their trees, which the first prediction builds again
+    (``Features.trees``). A process that dies (out of memory) is a one-line error, and the next
+    upload gets a new one."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    try:
+        return analysis_process().submit(_analysed, path, grid).result()
+    except BrokenProcessPool:
+        close_analysis()
+        raise VolskelError(f"the analysis of {path.name} stopped (out of memory?)") from None
+
+
 def _remember(cache: OrderedDict, key, value, limit: int):
     cache[key] = value
     cache.move_to_end(key)
@@ -133,14 +208,11 @@ class Viewer:
 
     # ------------------------------------------------------------------ model side
     def open_mesh(self, path: Path, name: str) -> str:
-        from ..pipeline import analyse
-
         with self.analysis_lock:
-            mesh = load_mesh(path, external_files=False)  # an upload is one file: no URI may name another
-            feats, plane = analyse(mesh, self.predictor.grid)
+            mesh, feats = analyse_apart(path, self.predictor.grid)
         sid = uuid.uuid4().hex[:12]
         with self.sessions_lock:
-            self.sessions[sid] = Session(name, mesh, feats, plane)
+            self.sessions[sid] = Session(name, mesh, feats, feats.plane)
         self.evict()
         return sid
 
@@ -240,6 +312,7 @@ def _attachment(filename: str) -> str:
 
 
 def create_app(predictor, initial: Path | None = None, detail=None) -> Starlette:
+    analysis_process()  # starting while the page loads, not at the first upload
     viewer = Viewer(predictor, detail)
     if initial is not None:
         viewer.initial = viewer.open_mesh(initial, initial.name)
@@ -449,7 +522,10 @@ def serve(predictor, initial: Path | None = None, port: int = 8765, open_browser
         import webbrowser
 
         threading.Timer(1.0, lambda: webbrowser.open(url)).start()
-    uvicorn.Server(server_config(app, port)).run()
+    try:
+        uvicorn.Server(server_config(app, port)).run()
+    finally:
+        close_analysis()
 
 
 __all__ = ["create_app", "serve", "server_config"]
