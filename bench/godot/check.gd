@@ -4,6 +4,8 @@
 # weights), and the bones that move no vertex by 0.1% of the mesh's size listed as dead. With a
 # PNG path among the arguments, Godot renders the rig posed (elbows, a knee, the head, a wrist,
 # every finger curled) from the front, and a second PNG (*_hand.png) close up on the left hand.
+# A rig with an animation clip (volskel retarget): the clip played by Godot's AnimationPlayer, the
+# vertices' largest travel over its frames, and a third PNG (*_anim.png) a third into the clip.
 extends SceneTree
 
 func find(n, cls):
@@ -75,6 +77,21 @@ func _init():
 			dead.append(name)
 		print("%-28s max %.2f%%" % [name, worst])
 	print("dead bones: ", dead.size(), " of ", tested, " ", dead)
+	player = find(scene, "AnimationPlayer")
+	if player != null and player.get_animation_list().size() > 0:
+		clip = player.get_animation_list()[0]
+		var anim = player.get_animation(clip)
+		player.play(clip)
+		var travel = 0.0
+		for k in range(9):  # nine instants over the clip, skinned as Godot skins them
+			player.seek(anim.length * k / 8.0, true)
+			var now = skinned(mi, sk, arrays, bind_bone, poses)
+			for v in range(now.size()):
+				travel = max(travel, now[v].distance_to(rest[v]) / size * 100.0)
+		print("clip %s: %.2f s, %d tracks, vertices travel up to %.1f%% of the size" % [clip, anim.length, anim.get_track_count(), travel])
+		player.stop()
+		for b in range(sk.get_bone_count()):
+			sk.set_bone_pose(b, Transform())
 	var args = OS.get_cmdline_args()
 	shot = ""
 	for a in args:
@@ -105,8 +122,12 @@ func _init():
 	get_root().add_child(light)
 	light.look_at_from_position(Vector3(1, 2, 3), Vector3(), Vector3(0, 1, 0))
 	frames = 0
+	view = cam.transform
 
 var shot = ""
+var player = null
+var clip = ""
+var view = Transform()
 var frames = -1
 var cam = null
 var hand = null
@@ -123,8 +144,25 @@ func _idle(_delta):
 		img.save_png(path)
 		print("saved ", path)
 		if frames == 8 or hand == null:
-			quit()
+			if clip == "":
+				quit()
+				return false
+			frames = 8
+			cam.transform = view
+			var sk = find(get_root(), "Skeleton")
+			for b in range(sk.get_bone_count()):
+				sk.set_bone_pose(b, Transform())
+			player.play(clip)
+			player.seek(player.get_animation(clip).length / 3.0, true)
+			player.stop(false)  # held at that instant
 		else:  # outside the left hand (+x), a little in front
 			var aim = hand
 			cam.look_at_from_position(aim + Vector3(1.1 * hand_size, -0.1 * hand_size, 0.8 * hand_size), aim, Vector3(0, 1, 0))
+	if frames == 12:
+		var img = get_root().get_texture().get_data()
+		img.flip_y()
+		var path = shot.replace(".png", "_anim.png")
+		img.save_png(path)
+		print("saved ", path)
+		quit()
 	return false
