@@ -345,3 +345,23 @@ def test_godot_skins_every_bone_of_the_example(example_rig):
     dead = next(line for line in out.splitlines() if line.startswith("dead bones: "))
     assert dead.startswith("dead bones: 0 of "), dead
     assert "left_lower_arm " in out  # the profile's names, as Godot 3 spells them
+
+
+@pytest.mark.skipif(shutil.which("godot3") is None or shutil.which("xvfb-run") is None,
+                    reason="Godot 3 is not installed (apt-get install godot3 xvfb)")
+def test_godot_plays_the_retargeted_walk(example_rig, tmp_path):
+    """Godot's AnimationPlayer plays the clip `volskel retarget` writes: the built-in walk's 2 s,
+    a track on every bone, the root striding forward and the limbs moving beside it."""
+    import re
+
+    from volskel.cli import main
+
+    walking = tmp_path / "walking.glb"
+    assert main(["retarget", str(example_rig[0]), "walk", "-o", str(walking)]) == 0
+    out = subprocess.run([sys.executable, str(Path(__file__).parents[1] / "bench" / "godot_check.py"), str(walking)],
+                         capture_output=True, text=True, timeout=600, check=True).stdout
+    clip = re.search(r"clip (\S+): ([\d.]+) s, (\d+) tracks, the root travels ([\d.]+)% of the size, "
+                     r"the vertices beside it up to ([\d.]+)%", out)
+    assert clip is not None, out
+    assert abs(float(clip[2]) - 2.0) < 0.05 and int(clip[3]) == len(example_rig[3])
+    assert 30 < float(clip[4]) < 200 and float(clip[5]) > 10  # a stride forward; the arms and legs swing

@@ -5,7 +5,8 @@
 # PNG path among the arguments, Godot renders the rig posed (elbows, a knee, the head, a wrist,
 # every finger curled) from the front, and a second PNG (*_hand.png) close up on the left hand.
 # A rig with an animation clip (volskel retarget): the clip played by Godot's AnimationPlayer, the
-# vertices' largest travel over its frames, and a third PNG (*_anim.png) a third into the clip.
+# root's travel over its frames and the vertices' largest beside it (the limbs' own motion), and
+# a third PNG (*_anim.png) a third of the way into the clip.
 extends SceneTree
 
 func find(n, cls):
@@ -82,13 +83,20 @@ func _init():
 		clip = player.get_animation_list()[0]
 		var anim = player.get_animation(clip)
 		player.play(clip)
+		var root = 0
+		while sk.get_bone_parent(root) >= 0:
+			root = sk.get_bone_parent(root)
+		var root_rest = sk.get_bone_global_pose(root).origin
 		var travel = 0.0
+		var moved = 0.0
 		for k in range(9):  # nine instants over the clip, skinned as Godot skins them
 			player.seek(anim.length * k / 8.0, true)
 			var now = skinned(mi, sk, arrays, bind_bone, poses)
-			for v in range(now.size()):
-				travel = max(travel, now[v].distance_to(rest[v]) / size * 100.0)
-		print("clip %s: %.2f s, %d tracks, vertices travel up to %.1f%% of the size" % [clip, anim.length, anim.get_track_count(), travel])
+			var shift = sk.get_bone_global_pose(root).origin - root_rest
+			moved = max(moved, shift.length() / size * 100.0)
+			for v in range(now.size()):  # beside the root's own travel: the limbs' motion
+				travel = max(travel, (now[v] - shift).distance_to(rest[v]) / size * 100.0)
+		print("clip %s: %.2f s, %d tracks, the root travels %.1f%% of the size, the vertices beside it up to %.1f%%" % [clip, anim.length, anim.get_track_count(), moved, travel])
 		player.stop()
 		for b in range(sk.get_bone_count()):
 			sk.set_bone_pose(b, Transform())
