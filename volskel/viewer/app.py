@@ -163,7 +163,7 @@ def close_analysis() -> None:
     """Stop the analysis process (an analysis in flight is thrown away) and free its queues."""
     pool = _analysis.pop("pool", None)
     if pool is not None:
-        for process in list(pool._processes.values()):  # no public way to stop a busy worker before 3.14
+        for process in list((pool._processes or {}).values()):  # no public way to stop a busy worker before 3.14
             process.terminate()
         pool.shutdown(wait=True, cancel_futures=True)
 
