@@ -259,6 +259,54 @@ def test_rigid_pieces_one_joint_or_the_pieces_mean_and_never_a_piece_with_a_join
     np.testing.assert_allclose(rigid_pieces(u, P, F, V, edges, joints, 0.5, blend=False)[mixed], u[mixed])
 
 
+def test_a_soups_limb_piece_slides_in_the_torso_and_a_sleeve_follows_its_arm():
+    """A torso box that the shoulder joint sits 8 cm inside, the arm a separate box: the torso's
+    side takes no upper-arm weight (it took more than 0.2 bound through the volume alone), the arm
+    keeps it. A short open sleeve keeps its weights, round an arm that is one piece with the
+    body (which holds the arm's bone and the clavicle's both) or round the gap between a torso
+    and its separate arm (the bone leaves every closed piece there)."""
+    from volskel.skin.geodesic import SkinSettings
+
+    names = ["hips", "chest", "l_shoulder", "l_upperarm", "l_forearm", "l_hand"]
+    joints = np.array([[0, -0.4, 0], [0, 0.2, 0], [0.02, 0.35, 0], [0.12, 0.35, 0], [0.45, 0.35, 0], [0.72, 0.35, 0]])
+    skel = Skeleton(names, joints, np.array([-1, 0, 1, 2, 3, 4]))
+    torso = trimesh.creation.box([0.4, 1.0, 0.3]).subdivide().subdivide()
+    arm = trimesh.creation.box([0.6, 0.12, 0.12]).subdivide().subdivide()
+    arm.apply_translation([0.45, 0.35, 0])
+    soup = trimesh.util.concatenate([torso, arm])
+    V, F = np.asarray(soup.vertices), np.asarray(soup.faces)
+    on_torso = np.arange(len(V)) < len(torso.vertices)
+    ua = names.index("l_upperarm")
+    W = geodesic_weights(V, F, skel).toarray()
+    volume = geodesic_weights(V, F, skel, SkinSettings(limb_pieces=False)).toarray()
+    assert (volume[on_torso, ua] > 0.2).sum() >= 10  # what the rule undoes
+    assert W[on_torso, ua].max() <= 0.05
+    assert (W[~on_torso, ua] > 0.5).sum() >= 20  # the arm's own piece keeps its upper arm
+    # one body holding both bones, and an open sleeve round the upper arm's start
+    body = trimesh.creation.box([1.5, 0.3, 0.3]).subdivide().subdivide()
+    body.apply_translation([0.0, 0.35, 0])
+    sleeve = trimesh.creation.cylinder(radius=0.17, height=0.1, sections=24, transform=trimesh.transformations.rotation_matrix(
+        np.pi / 2, [0, 1, 0], [0, 0, 0]))
+    sleeve.apply_translation([0.2, 0.35, 0])
+    caps = np.abs(np.asarray(sleeve.face_normals)[:, 0]) > 0.9
+    sleeve.update_faces(~caps)
+    clothed = trimesh.util.concatenate([body, sleeve])
+    V2, F2 = np.asarray(clothed.vertices), np.asarray(clothed.faces)
+    on_sleeve = np.arange(len(V2)) >= len(body.vertices)
+    W2 = geodesic_weights(V2, F2, skel).toarray()
+    np.testing.assert_allclose(W2, geodesic_weights(V2, F2, skel, SkinSettings(limb_pieces=False)).toarray())
+    assert W2[on_sleeve, ua].max() > 0.3  # the sleeve turns with its arm
+    # the torso of the soup with an open sleeve round a gap before its arm (0 A.D.'s tunics)
+    arm_out = trimesh.creation.box([0.5, 0.12, 0.12]).subdivide().subdivide()
+    arm_out.apply_translation([0.5, 0.35, 0])
+    cuff = sleeve.copy()
+    cuff.apply_translation([0.02, 0, 0])
+    tunic = trimesh.util.concatenate([torso, cuff, arm_out])
+    V3, F3 = np.asarray(tunic.vertices), np.asarray(tunic.faces)
+    np.testing.assert_allclose(geodesic_weights(V3, F3, skel).toarray(),
+                               geodesic_weights(V3, F3, skel, SkinSettings(limb_pieces=False)).toarray())
+
+
 def test_the_probe_aims_past_the_first_quarter_of_a_bone():
     from volskel.features.grid import grid_for_bounds
     from volskel.features.sdf import solid_voxels

@@ -79,6 +79,7 @@ class SkinSettings:
     probe_floor: float = 0.3
     rigid_share: float = 0.5
     rigid_blend: bool = True
+    limb_pieces: bool = True
     surface_ratio: tuple[float, float] = (2.0, 4.0)
     surface_core: float = 0.5
     ease_iterations: int = 10
@@ -219,6 +220,8 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
     counts = np.asarray(P.sum(axis=0)).ravel()
     u = (P.T @ w) / np.maximum(counts, 1)[:, None]
     pieces = mesh_pieces(edges, len(u))  # the contacts, the surface cut and the rigid pieces share them
+    if s.limb_pieces:
+        u = limb_pieces(u, P, f, v, pieces, skel)
     for _ in range(s.smooth_iterations):
         u = (1 - s.smooth_amount) * u + s.smooth_amount * (A @ u)
     if s.contact_share > 0:
@@ -515,6 +518,85 @@ def ease_levers(u: np.ndarray, positions: np.ndarray, edges: np.ndarray, skel: S
         pull = (gather @ flow) / np.maximum(damp[changed], 1e-300)[:, None]
         u[changed] = normalized_rows(np.maximum(u[changed] + EASE_RATE * pull, 0.0))
         active = np.unique(incident[changed].indices)
+    return u
+
+
+#: Points along each bone (joint to child) tested inside each piece of a soup, and the share of
+#: them a piece must hold to count as holding the bone (:func:`limb_pieces`).
+BONE_SAMPLES = 8
+HOLDS_BONE = 0.5
+
+
+def bone_points_inside(skel: Skeleton, vertices: np.ndarray, faces: np.ndarray, piece_of_face: np.ndarray,
+                       pieces: int) -> tuple[np.ndarray, np.ndarray]:
+    """(S,) the joint each of S points along the bones belongs to (its segments to its children,
+    :data:`BONE_SAMPLES` points each; none for a leaf) and (S, pieces) bool: the point lies inside
+    that closed piece of the mesh (winding number > 0.5 over the piece's faces alone). Only the
+    pieces whose bounding box holds a point are tested."""
+    import igl
+
+    kids = [np.flatnonzero(skel.parents == j) for j in range(len(skel))]
+    t = (np.arange(BONE_SAMPLES) + 0.5) / BONE_SAMPLES
+    owner = np.concatenate([np.full(len(k) * BONE_SAMPLES, j) for j, k in enumerate(kids)]).astype(np.int64)
+    pts = np.concatenate([skel.positions[j] + t[:, None] * (skel.positions[c] - skel.positions[j])
+                          for j, k in enumerate(kids) for c in k] or [np.zeros((0, 3))])
+    inside = np.zeros((len(pts), pieces), dtype=bool)
+    if not len(pts):
+        return owner, inside
+    # only the pieces with faces (a body's loose vertices are pieces too: thousands on MakeHuman's)
+    with_faces, face_piece = np.unique(piece_of_face, return_inverse=True)
+    corner = vertices[faces]
+    lo = np.full((len(with_faces), 3), np.inf)
+    hi = np.full((len(with_faces), 3), -np.inf)
+    np.minimum.at(lo, face_piece, corner.min(axis=1))
+    np.maximum.at(hi, face_piece, corner.max(axis=1))
+    boxed = ((pts[:, None] >= lo[None]) & (pts[:, None] <= hi[None])).all(axis=2)  # (points, pieces)
+    for k in np.flatnonzero(boxed.any(axis=0)):  # the few pieces round a bone
+        near = np.flatnonzero(boxed[:, k])
+        wn = igl.fast_winding_number(vertices, np.ascontiguousarray(faces[face_piece == k]), pts[near])
+        inside[near, with_faces[k]] = wn > 0.5
+    return owner, inside
+
+
+def limb_pieces(u: np.ndarray, P: sp.csr_matrix, faces: np.ndarray, vertices: np.ndarray, pieces: np.ndarray,
+                skel: Skeleton) -> np.ndarray:
+    """(U,J) weights on unique positions where a soup's limb is a piece of its own: a piece that
+    holds a joint's parent bone but only the start of the joint's own bone, which lies mostly in
+    another piece that holds the limb on from it and not the parent's bone (a torso capsule that
+    the shoulder joint sits just inside, the arm a separate capsule), gives that joint's weight
+    to the parent, where the limb's piece does not reach into it. Bound through the volume, the
+    torso's side took the upper arm's weight and crumpled when the arm turned down; the arm's
+    piece slides inside the torso instead, as in the artists' rigs of such soups. A sleeve keeps
+    its weight: an open one leaves the bone outside every closed piece along it (0 A.D.'s tunics
+    with short sleeves over bare arms), a closed one has the arm's piece run on under it, and a
+    body that holds the arm's bone holds the clavicle's too."""
+    count = int(pieces.max()) + 1 if len(pieces) else 0
+    if count < 2:
+        return u
+    pos = np.zeros((len(u), 3))
+    pos[P.indices] = vertices
+    fu = P.indices[faces]
+    owner, inside = bone_points_inside(skel, pos, fu, pieces[fu[:, 0]], count)
+    share = np.stack([inside[owner == j].mean(axis=0) if (owner == j).any() else np.zeros(count)
+                      for j in range(len(skel))], axis=1)  # (pieces, J)
+    holds = share >= HOLDS_BONE
+    u = u.copy()
+    for j in np.flatnonzero(skel.parents >= 0):
+        parent, kids = skel.parents[j], np.flatnonzero(skel.parents == j)
+        # pieces that hold the bone and the limb on from it, not the parent's bone: a limb of its
+        # own (a piece that ends part way down the bone, a thigh's shorts, is flesh of the body)
+        limb = holds[:, j] & ~holds[:, parent] & holds[:, kids].any(axis=1)
+        if not limb.any():
+            continue
+        mine = inside[owner == j]
+        if not mine.any(axis=1).all():  # the bone crosses a gap, an open sleeve round it: left alone
+            continue
+        under = mine[:, limb].any(axis=1)  # the bone's points inside the limb's piece
+        torso = [p for p in np.flatnonzero(holds[:, parent] & ~holds[:, j] & (share[:, j] > 0))
+                 if not (mine[:, p] & under).sum() * 2 > mine[:, p].sum()]  # the limb runs on under a sleeve
+        rows = np.flatnonzero(np.isin(pieces, torso) & (u[:, j] > 0))
+        u[rows, parent] += u[rows, j]
+        u[rows, j] = 0.0
     return u
 
 
