@@ -56,7 +56,9 @@ class SkinSettings:
     hands, hand_grid: a hand with fingers is bound again on a grid of its own, of this many voxels
     across (:func:`refine_hands`); rigid_share, rigid_blend: a separate piece that holds no joint
     moves with the one joint that carries this share of its weight or more (0: never), and where
-    none does, with its mean weights (rigid_blend; :func:`rigid_pieces`); surface_ratio,
+    none does, with its mean weights (rigid_blend; :func:`rigid_pieces`); limb_pieces: a soup's
+    limb that is a piece of its own slides in the torso piece its joint sits in
+    (:func:`limb_pieces`); surface_ratio,
     surface_core: a joint's weight fades where the surface path from its core (the vertices it
     carries surface_core of) is this many times longer than the straight line, from the first to
     the second ((0, 0): never; :func:`surface_cut`); ease_iterations: passes of
