@@ -529,35 +529,44 @@ BONE_SAMPLES = 8
 HOLDS_BONE = 0.5
 
 
-def bone_points_inside(skel: Skeleton, vertices: np.ndarray, faces: np.ndarray, piece_of_face: np.ndarray,
-                       pieces: int) -> tuple[np.ndarray, np.ndarray]:
-    """(S,) the joint each of S points along the bones belongs to (its segments to its children,
-    :data:`BONE_SAMPLES` points each; none for a leaf) and (S, pieces) bool: the point lies inside
-    that closed piece of the mesh (winding number > 0.5 over the piece's faces alone). Only the
-    pieces whose bounding box holds a point are tested."""
+def inside_pieces(points: np.ndarray, positions: np.ndarray, faces: np.ndarray, piece_of_face: np.ndarray,
+                  pieces: int, among: np.ndarray | None = None) -> np.ndarray:
+    """(P, pieces) bool: each of (P,3) ``points`` lies inside that closed piece of the mesh
+    (|winding number| > 0.5 over the piece's faces alone, either way wound). (F,3) ``faces`` into
+    (U,3) ``positions``, (F,) ``piece_of_face``; ``among``: (pieces,) bool, the only pieces to test.
+    Only pieces with faces whose bounding box holds a point are tested (a body's loose vertices
+    are pieces too: thousands on MakeHuman's)."""
     import igl
 
+    inside = np.zeros((len(points), pieces), dtype=bool)
+    with_faces, face_piece = np.unique(piece_of_face, return_inverse=True)
+    if not len(points) or not len(with_faces):
+        return inside
+    corner = positions[faces]
+    lo = np.full((len(with_faces), 3), np.inf)
+    hi = np.full((len(with_faces), 3), -np.inf)
+    np.minimum.at(lo, face_piece, corner.min(axis=1))
+    np.maximum.at(hi, face_piece, corner.max(axis=1))
+    boxed = ((points[:, None] >= lo[None]) & (points[:, None] <= hi[None])).all(axis=2)  # (points, pieces)
+    if among is not None:
+        boxed &= among[with_faces][None]
+    for k in np.flatnonzero(boxed.any(axis=0)):  # the few pieces round the points
+        near = np.flatnonzero(boxed[:, k])
+        wn = igl.fast_winding_number(positions, np.ascontiguousarray(faces[face_piece == k], np.int64), points[near])
+        inside[near, with_faces[k]] = np.abs(wn) > 0.5
+    return inside
+
+
+def bone_points(skel: Skeleton) -> tuple[np.ndarray, np.ndarray]:
+    """(S,3) points along the bones, :data:`BONE_SAMPLES` per segment from a joint to each child
+    at the segments' midpoints (the joints themselves sit where pieces meet), and (S,) the joint
+    each belongs to (none for a leaf)."""
     kids = [np.flatnonzero(skel.parents == j) for j in range(len(skel))]
     t = (np.arange(BONE_SAMPLES) + 0.5) / BONE_SAMPLES
     owner = np.concatenate([np.full(len(k) * BONE_SAMPLES, j) for j, k in enumerate(kids)]).astype(np.int64)
     pts = np.concatenate([skel.positions[j] + t[:, None] * (skel.positions[c] - skel.positions[j])
                           for j, k in enumerate(kids) for c in k] or [np.zeros((0, 3))])
-    inside = np.zeros((len(pts), pieces), dtype=bool)
-    if not len(pts):
-        return owner, inside
-    # only the pieces with faces (a body's loose vertices are pieces too: thousands on MakeHuman's)
-    with_faces, face_piece = np.unique(piece_of_face, return_inverse=True)
-    corner = vertices[faces]
-    lo = np.full((len(with_faces), 3), np.inf)
-    hi = np.full((len(with_faces), 3), -np.inf)
-    np.minimum.at(lo, face_piece, corner.min(axis=1))
-    np.maximum.at(hi, face_piece, corner.max(axis=1))
-    boxed = ((pts[:, None] >= lo[None]) & (pts[:, None] <= hi[None])).all(axis=2)  # (points, pieces)
-    for k in np.flatnonzero(boxed.any(axis=0)):  # the few pieces round a bone
-        near = np.flatnonzero(boxed[:, k])
-        wn = igl.fast_winding_number(vertices, np.ascontiguousarray(faces[face_piece == k]), pts[near])
-        inside[near, with_faces[k]] = wn > 0.5
-    return owner, inside
+    return pts, owner
 
 
 def limb_pieces(u: np.ndarray, P: sp.csr_matrix, faces: np.ndarray, vertices: np.ndarray, pieces: np.ndarray,
@@ -578,7 +587,8 @@ def limb_pieces(u: np.ndarray, P: sp.csr_matrix, faces: np.ndarray, vertices: np
     pos = np.zeros((len(u), 3))
     pos[P.indices] = vertices
     fu = P.indices[faces]
-    owner, inside = bone_points_inside(skel, pos, fu, pieces[fu[:, 0]], count)
+    pts, owner = bone_points(skel)
+    inside = inside_pieces(pts, pos, fu, pieces[fu[:, 0]], count)
     share = np.stack([inside[owner == j].mean(axis=0) if (owner == j).any() else np.zeros(count)
                       for j in range(len(skel))], axis=1)  # (pieces, J)
     holds = share >= HOLDS_BONE
@@ -613,8 +623,6 @@ def rigid_pieces(u: np.ndarray, P: sp.csr_matrix, faces: np.ndarray, vertices: n
     unique positions; (F,3) ``faces`` and (V,3) ``vertices``; (E,2) ``edges`` between unique
     positions (:func:`_vertex_adjacency`'s) and (U,) their :func:`mesh_pieces` when the caller has
     them; (J,3) joints."""
-    import igl
-
     n = len(u)
     inverse = P.indices  # one unique position per vertex row
     fu = inverse[faces]
@@ -625,18 +633,11 @@ def rigid_pieces(u: np.ndarray, P: sp.csr_matrix, faces: np.ndarray, vertices: n
     sizes = np.bincount(piece, minlength=count)
     pos = np.zeros((n, 3))
     pos[inverse] = vertices
-    lo, hi = np.full((count, 3), np.inf), np.full((count, 3), -np.inf)
-    np.minimum.at(lo, piece, pos)
-    np.maximum.at(hi, piece, pos)
     mass = np.zeros((count, u.shape[1]))
     np.add.at(mass, piece, u)
     mean = mass / np.maximum(mass.sum(axis=1, keepdims=True), 1e-300)
     free = sizes < sizes.max()  # pieces that hold no joint (never the largest, the body)
-    boxed = ((joints[None] >= lo[:, None]) & (joints[None] <= hi[:, None])).all(axis=2)  # (pieces, J)
-    face_piece = piece[fu[:, 0]]
-    for p in np.flatnonzero(free & boxed.any(axis=1)):  # only pieces whose box holds a joint: a few
-        wn = igl.fast_winding_number(pos, np.ascontiguousarray(fu[face_piece == p], np.int64), joints[boxed[p]])
-        free[p] = not (np.abs(wn) > 0.5).any()
+    free &= ~inside_pieces(joints, pos, fu, piece[fu[:, 0]], count, among=free).any(axis=0)
     one = free & (mean.max(axis=1) >= min_share)
     u = u.copy()
     if blend:
