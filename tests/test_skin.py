@@ -513,3 +513,32 @@ def test_ease_levers_spreads_a_step_far_from_its_joint_and_keeps_one_at_it():
     # joints not near each other in the tree (a contact between far parts) exchange nothing
     pos, edges, u, skel = _strip(2.5, 0.02)
     np.testing.assert_array_equal(ease_levers(u, pos, edges, skel, np.eye(2, dtype=bool), 10), u)
+
+
+def _bent_arm(forearm_turn_degrees: float):
+    """A shoulder block with an upper arm along +x (0.5 long) and a forearm (0.5) turned by the
+    given angle towards +z at the elbow, two overlapping capsules; and a rig whose forearm joint is a leaf at the
+    elbow (as STK's artists export their arms): shoulder 0, elbow 1; and a point near the
+    forearm's far end."""
+    a = np.radians(forearm_turn_degrees)
+    direction = np.array([np.cos(a), 0.0, np.sin(a)])
+    upper = trimesh.creation.cylinder(radius=0.06, segment=[[0.0, 0, 0], [0.55, 0, 0]], sections=16)
+    elbow = np.array([0.5, 0.0, 0.0])
+    fore = trimesh.creation.cylinder(radius=0.06, segment=[elbow - 0.05 * direction, elbow + 0.5 * direction],
+                                     sections=16)
+    arm = trimesh.util.concatenate([upper, fore]).subdivide().subdivide()  # a soup: the two overlap
+    skel = Skeleton(["upper_arm", "forearm"], [[0.02, 0, 0], elbow], [-1, 0])
+    tip = elbow + 0.45 * direction
+    return np.asarray(arm.vertices), np.asarray(arm.faces), skel, tip
+
+
+@pytest.mark.parametrize("turn", [0.0, 45.0])
+def test_a_leaf_at_a_bent_elbow_owns_its_forearm(turn):
+    V, F, skel, tip = _bent_arm(turn)
+    W = geodesic_weights(V, F, skel).toarray()
+    hand = np.linalg.norm(V - tip, axis=1) < 0.08
+    assert hand.sum() > 20
+    # the forearm's far end follows the forearm joint whichever way the elbow bends
+    assert W[hand, 1].min() > 0.95, W[hand, 1].min()
+    shoulder = V[:, 0] < 0.2
+    assert W[shoulder, 0].min() > 0.95

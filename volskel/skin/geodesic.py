@@ -661,11 +661,52 @@ def _segment_points(a: np.ndarray, b: np.ndarray, step: float) -> np.ndarray:
     return a + np.linspace(0.0, 1.0, n + 1)[:, None] * (b - a)
 
 
+def _fibonacci_cone(count: int, degrees: float) -> np.ndarray:
+    """(K,3) unit directions spread evenly over the cap of ``degrees`` round +z (the first, +z)."""
+    k = np.arange(count) + 0.5
+    z = 1.0 - k / count * (1.0 - np.cos(np.radians(degrees)))
+    phi = k * np.pi * (3.0 - np.sqrt(5.0))
+    r = np.sqrt(np.maximum(1.0 - z * z, 0.0))
+    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
+
+
+#: A leaf whose part leaves its parent bone's line within half its reach looks for it in a cone of
+#: LEAF_CONE degrees round that line (an artist's leaf forearm joint at a bent elbow), and takes
+#: the longest run there if that goes at least half the reach and twice as far as the line's;
+#: only where the parent bone is LEAF_TURN_VOXELS voxels long or more (a fingertip's bend is
+#: below the grid's resolution).
+LEAF_CONE = 60.0
+LEAF_TURN_VOXELS = 5.0
+LEAF_CONE_DIRECTIONS = _fibonacci_cone(96, LEAF_CONE)
+
+
+def _frame(axis: np.ndarray) -> np.ndarray:
+    """(3,3) rows: an orthonormal frame whose third row is ``axis``'s direction (so that a
+    direction d of :data:`LEAF_CONE_DIRECTIONS` about +z becomes d @ frame about ``axis``)."""
+    z = axis / max(np.linalg.norm(axis), 1e-300)
+    x = np.cross(z, [1.0, 0.0, 0.0] if abs(z[0]) < 0.9 else [0.0, 1.0, 0.0])
+    x /= np.linalg.norm(x)
+    return np.stack([x, np.cross(z, x), z])
+
+
+def _leaf_run(start: np.ndarray, direction: np.ndarray, reach: float, grid, solid: np.ndarray,
+              depth: np.ndarray, at: float, step: float) -> tuple[np.ndarray, int]:
+    """(R,3) points every ``step`` from ``start`` along ``direction`` for ``reach``, and how many
+    of them from the first lie in the part beyond a leaf: the solid, no more than LEAF_THICKER
+    times as deep as at the joint (``at``, voxels: a hand resting on a thigh joins its voxels,
+    the thigh is no hand's)."""
+    ray = _segment_points(start, start + reach * direction / max(np.linalg.norm(direction), 1e-300), step)
+    idx = grid.voxel_index(ray)
+    inside = solid[tuple(idx.T)] & (depth[tuple(idx.T)] <= LEAF_THICKER * at + 1)
+    return ray, len(ray) if inside.all() else int(np.argmin(inside))
+
+
 def bone_seeds(skel: Skeleton, grid, solid: np.ndarray) -> list[np.ndarray]:
     """Per joint, the (S,3) voxel indices of the geometry it owns the start of, as artists weight:
     a joint owns its bones to its children; a leaf owns what lies beyond it, along its parent
-    bone's direction, as far as the parent bone is long (or three times the body's depth at the
-    joint, if more) or until the path leaves the solid (a hand
+    bone's direction (where the part bends away at the joint, along the direction near it that
+    runs furthest in the part: :data:`LEAF_CONE`), as far as the parent bone is long (or three
+    times the body's depth at the joint, if more) or until the path leaves the solid (a hand
     joint at the wrist owns the hand, a head joint the head). End markers own nothing (empty): a
     leaf named as one (``*_end``, ``*nub``, ``*_tip``). A leaf with less solid beyond it than
     between it and the surface (a joint at the very tip of a part, not named as its marker: a
@@ -691,12 +732,19 @@ def bone_seeds(skel: Skeleton, grid, solid: np.ndarray) -> list[np.ndarray]:
             # as far as the parent bone is long, and through the part's thickness at least (a head
             # joint on a short neck bone still reaches the top of the head)
             reach = max(np.linalg.norm(bone), 3 * at * grid.voxel_size)
-            ray = _segment_points(p[j], p[j] + reach * bone / max(np.linalg.norm(bone), 1e-300), step)
-            idx = grid.voxel_index(ray)
-            # the part beyond a leaf ends where the solid does, or where it grows much thicker than
-            # at the joint (a hand resting on a thigh: the voxels join, the thigh is no hand's)
-            inside = solid[tuple(idx.T)] & (depth[tuple(idx.T)] <= LEAF_THICKER * at + 1)
-            run = len(ray) if inside.all() else int(np.argmin(inside))  # the solid run from the joint
+            ray, run = _leaf_run(p[j], bone, reach, grid, solid, depth, at, step)
+            long_bone = np.linalg.norm(bone) >= LEAF_TURN_VOXELS * grid.voxel_size
+            if 2 * run < len(ray) and long_bone and len(skel.children(parent)) == 1:
+                # the part bends away from the parent bone's line at the joint (an artist's forearm
+                # joint at the elbow, a leaf, with the hand held in front of the body): the longest
+                # solid run in a cone round that line, if it goes half the reach and twice as far
+                # as the line's (not a foot's corner: the sole's diagonal). Not for a leaf with
+                # siblings, which share their parent's part (a face's joints in the head: their
+                # rays run along its skin)
+                turned = max((_leaf_run(p[j], d, reach, grid, solid, depth, at, step)
+                              for d in LEAF_CONE_DIRECTIONS @ _frame(bone)), key=lambda r: r[1])
+                if 2 * turned[1] >= len(turned[0]) and turned[1] >= 2 * run:
+                    ray, run = turned
             beyond = run * reach / max(len(ray) - 1, 1) / grid.voxel_size
             own = beyond >= at
             pts = ray[: max(run, 1)] if own else p[j][None]
