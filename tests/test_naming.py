@@ -579,3 +579,63 @@ def test_a_spur_off_the_elbow_is_not_taken_for_the_hand():
     sword = np.vstack([pos, pos[hand] + [0.02, 0.0, 0.1], pos[hand] + [0.04, 0.0, 0.5]])
     armed = name_joints(sword, np.r_[parents, hand, len(pos)], sword[:, 0])[0]
     assert armed[hand] == "LeftHand" and armed[names.index("l_forearm")] == "LeftLowerArm"
+
+
+def _posed_legs_body(left_leg, right_leg):
+    """A humanoid torso (hips at the origin's height 0.55, chest, head, two arms) with the two
+    legs given as lists of (name, position) from the first joint below the hips to the toe tip;
+    returns names, positions, parents."""
+    names = ["hips", "chest", "head", "l_arm", "l_elbow", "l_hand", "r_arm", "r_elbow", "r_hand"]
+    pos = [[0, 0.55, 0], [0, 0.82, 0], [0, 1.0, 0], [0.12, 0.8, 0], [0.35, 0.8, 0], [0.55, 0.8, 0],
+           [-0.12, 0.8, 0], [-0.35, 0.8, 0], [-0.55, 0.8, 0]]
+    parents = [-1, 0, 1, 1, 3, 4, 1, 6, 7]
+    for leg in (left_leg, right_leg):
+        for i, (name, p) in enumerate(leg):
+            parents.append(0 if i == 0 else len(names) - 1)
+            names.append(name)
+            pos.append(p)
+    return names, np.array(pos, np.float64), np.array(parents)
+
+
+def _mirror_leg(leg):
+    return [("r" + name[1:], [-p[0], p[1], p[2]]) for name, p in leg]
+
+
+def test_a_crouched_or_raised_leg_keeps_its_hip_at_the_hip():
+    """Thighs that run forward, not down: a crouch whose thigh the map splits in several joints
+    (the first drops less than the rule for a hip asks), and a knee raised to the hips' height. The
+    hip is where the thigh leaves the pelvis's sideways offset, not the last joint before the first
+    bone that drops (one mid-thigh, or the knee)."""
+    crouch = [("l_offset", [0.05, 0.55, 0.0]), ("l_hip", [0.09, 0.53, 0.01]), ("l_mid", [0.11, 0.51, 0.13]),
+              ("l_mid2", [0.14, 0.46, 0.31]), ("l_knee", [0.17, 0.38, 0.50]), ("l_ankle", [0.17, 0.06, 0.05]),
+              ("l_tip", [0.17, 0.0, 0.15])]
+    raised = [("l_hip", [0.09, 0.52, 0.0]), ("l_knee", [0.10, 0.52, 0.42]), ("l_ankle", [0.10, 0.12, 0.42]),
+              ("l_tip", [0.10, 0.08, 0.52])]
+    standing = [("l_hip", [0.09, 0.52, 0.0]), ("l_knee", [0.09, 0.28, 0.0]), ("l_ankle", [0.09, 0.05, 0.0]),
+                ("l_tip", [0.09, 0.0, 0.1])]
+    for left in (crouch, raised):
+        names, pos, parents = _posed_legs_body(left, _mirror_leg(standing))
+        got, new_parents, _ = name_joints(pos, parents, pos[:, 0], None, side_tolerance=0.01)
+        assert got[names.index("l_hip")] == "LeftUpperLeg", list(zip(names, got))
+        assert got[names.index("l_knee")] == "LeftLowerLeg" and got[names.index("l_ankle")] == "LeftFoot"
+        assert got[names.index("r_hip")] == "RightUpperLeg" and got[names.index("r_knee")] == "RightLowerLeg"
+
+
+def test_a_leg_hung_from_the_hips_by_its_knee_gets_a_hip_joint():
+    """The hips joint sits on the right hip (a posed body): the right leg's first joint is its
+    knee. A hip joint is inserted above the knee at the hips' height; the left leg is as it was."""
+    from volskel.rig import Skeleton
+
+    left = [("l_hip", [0.09, 0.55, 0.0]), ("l_knee", [0.09, 0.30, 0.0]), ("l_ankle", [0.09, 0.05, 0.0]),
+            ("l_tip", [0.09, 0.0, 0.1])]
+    right = [("r_knee", [-0.09, 0.30, 0.02]), ("r_shin", [-0.09, 0.18, 0.02]), ("r_ankle", [-0.09, 0.05, 0.0]),
+             ("r_tip", [-0.09, 0.0, 0.1])]
+    names, pos, parents = _posed_legs_body(left, right)
+    got, new_parents, new_pos = name_joints(pos, parents, pos[:, 0], None, side_tolerance=0.01)
+    Skeleton(got, new_pos, new_parents).validate()
+    hip, knee, ankle = (got.index("Right" + p) for p in ("UpperLeg", "LowerLeg", "Foot"))
+    np.testing.assert_allclose(new_pos[hip], [-0.09, 0.55, 0.0])
+    assert new_parents[hip] == got.index("Hips") and new_parents[knee] == hip
+    np.testing.assert_allclose(new_pos[knee], pos[names.index("r_knee")])
+    np.testing.assert_allclose(new_pos[ankle], pos[names.index("r_ankle")])
+    assert got[names.index("l_hip")] == "LeftUpperLeg" and got[names.index("l_knee")] == "LeftLowerLeg"

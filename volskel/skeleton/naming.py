@@ -273,10 +273,15 @@ HAND_REACH = 0.6
 CLAVICLE_AT = 0.35
 #: Where inserted toes (the ball of the foot) sit between the ankle and the toe tip.
 TOES_AT = 0.6
-#: A leg's hip joint is the last one before its first segment that drops more than this share
-#: of the leg's height (a joint before it is a pelvis offset); its knee the joint nearest
-#: ``KNEE_AT`` of the arc length from hip to ankle (a thigh about as long as the shin).
+#: A leg's hip joint is the last one before its first segment that drops more than HIP_DROP of
+#: the leg's height, is longer than HIP_LONG of its arc length to the ankle or, longer than
+#: HIP_STUB of it, runs less than HIP_SIDEWAYS of its length sideways (a joint before it is a
+#: pelvis offset); its knee the joint
+#: nearest ``KNEE_AT`` of the arc length from hip to ankle (a thigh about as long as the shin).
 HIP_DROP = 0.15
+HIP_LONG = 0.25
+HIP_SIDEWAYS = 0.5
+HIP_STUB = 0.08
 #: A leg's ankle is its first joint within this share of the leg's height above its lowest point.
 ANKLE_HEIGHT = 0.15
 KNEE_AT = 0.5
@@ -289,6 +294,9 @@ MERGED_BELOW = 0.75
 #: down from its hip to its ankle or lower hangs from the knee (the fork of a striding dress's
 #: legs, where its shin starts); from a higher one (its hip), its knee goes half way down.
 FORK_BELOW = 0.25
+#: A leg whose hip joint lies lower than this share of the other leg's hip above the ground
+#: starts at its knee: its hip is inserted above it.
+LOW_HIP = 0.8
 #: A leg whose knee is higher than this share of its hip's height above the ground has no thigh
 #: in the tree (a human's knee is at about half of it).
 HIGH_KNEE = 0.75
@@ -345,14 +353,23 @@ def _arm_joints(pos: np.ndarray, chain: list[int], kids: list[list[int]], attach
 
 def _leg_joints(pos: np.ndarray, chain: list[int]) -> tuple[int, int, int] | None:
     """Indices in ``chain`` of the hip, knee and ankle joints: the ankle is the first joint where
-    the leg reaches the ground, the hip and knee as :data:`HIP_DROP` and :data:`KNEE_AT` say.
+    the leg reaches the ground, the hip and knee as :data:`HIP_DROP`, :data:`HIP_LONG`,
+    :data:`HIP_SIDEWAYS` and :data:`KNEE_AT` say.
     None when the chain reaches the ground before its third joint."""
     y = pos[chain, 1]
     low = np.flatnonzero(y - y.min() <= ANKLE_HEIGHT * (y[0] - y.min()))
     if not len(low) or low[0] < 2:
         return None
     foot = int(low[0])
-    steep = np.flatnonzero(y[:foot - 1] - y[1:foot] > HIP_DROP * (y[0] - y[foot]))
+    step = np.diff(pos[chain[:foot + 1]], axis=0)
+    length = np.linalg.norm(step, axis=1)
+    # a thigh drops, or runs long where it is raised (a knee lifted, a seated body), or leaves the
+    # hips forward (a crouch, its thigh in several joints); a pelvis offset before the hip runs
+    # sideways, or is a stub
+    steep = np.flatnonzero(((y[:foot - 1] - y[1:foot] > HIP_DROP * (y[0] - y[foot]))
+                            | (length[:foot - 1] > HIP_LONG * length.sum())
+                            | ((np.abs(step[:foot - 1, 0]) < HIP_SIDEWAYS * length[:foot - 1])
+                               & (length[:foot - 1] > HIP_STUB * length.sum()))))
     hip = int(steep[0]) if len(steep) else 0
     arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(pos[chain[hip:foot + 1]], axis=0), axis=1))]
     inner = np.arange(1, foot - hip)
@@ -426,6 +443,8 @@ def humanoid_bones(parts: BodyParts, positions: np.ndarray, parents: np.ndarray
         if pos[top, 1] <= pos[hips, 1]:
             return None
         hips = top
+    # each leg's hip joint's height above the ground, as its chain gives it
+    hip_heights = {k: pos[leg_paths[k][at[0]], 1] - ground for k, at in zip(legs, found) if at is not None}
     parents = reroot(parents, hips)
     kids = _children(parents)
     axis = _path(parents, hips, parts.head)
@@ -487,6 +506,16 @@ def humanoid_bones(parts: BodyParts, positions: np.ndarray, parents: np.ndarray
                 at = _leg_joints(pos, chain)
                 named = dict(zip(at, ("UpperLeg", "LowerLeg", "Foot")))
                 foot = at[2]
+                if hip_heights[k] < LOW_HIP * max(hip_heights.values()):
+                    # the leg's first joint is its knee (a posed body whose hips joint sits on one
+                    # hip, that leg hung from it): its hip joint goes above the knee, at the hips'
+                    # height, and the shin's joints below keep generic names
+                    first_joint = chain[at[0]]
+                    hip_at = np.array([pos[first_joint, 0], pos[hips, 1], pos[hips, 2]])
+                    inserted.append(Inserted(side + "UpperLeg", hip_at, parents[first_joint], first_joint))
+                    y = pos[chain, 1]  # the ankle by the whole leg's height, from the hip
+                    foot = max(int(np.flatnonzero(y - y.min() <= ANKLE_HEIGHT * (hip_at[1] - y.min()))[0]), at[0] + 1)
+                    named = {at[0]: "LowerLeg", foot: "Foot"}
             if foot + 2 < len(chain):
                 named[foot + 1] = "Toes"
                 end = foot + 1
