@@ -276,8 +276,8 @@ TOES_AT = 0.6
 #: A leg's hip joint is the last one before its first segment that drops more than HIP_DROP of
 #: the leg's height, is longer than HIP_LONG of its arc length to the ankle or, longer than
 #: HIP_STUB of it, runs less than HIP_SIDEWAYS of its length sideways (a joint before it is a
-#: pelvis offset); its knee the joint
-#: nearest ``KNEE_AT`` of the arc length from hip to ankle (a thigh about as long as the shin).
+#: pelvis offset); its knee the joint nearest ``KNEE_AT`` of the arc length from hip to ankle (a
+#: thigh about as long as the shin).
 HIP_DROP = 0.15
 HIP_LONG = 0.25
 HIP_SIDEWAYS = 0.5
@@ -354,7 +354,7 @@ def _arm_joints(pos: np.ndarray, chain: list[int], kids: list[list[int]], attach
 def _leg_joints(pos: np.ndarray, chain: list[int]) -> tuple[int, int, int] | None:
     """Indices in ``chain`` of the hip, knee and ankle joints: the ankle is the first joint where
     the leg reaches the ground, the hip and knee as :data:`HIP_DROP`, :data:`HIP_LONG`,
-    :data:`HIP_SIDEWAYS` and :data:`KNEE_AT` say.
+    :data:`HIP_SIDEWAYS`, :data:`HIP_STUB` and :data:`KNEE_AT` say.
     None when the chain reaches the ground before its third joint."""
     y = pos[chain, 1]
     low = np.flatnonzero(y - y.min() <= ANKLE_HEIGHT * (y[0] - y.min()))
@@ -514,7 +514,8 @@ def humanoid_bones(parts: BodyParts, positions: np.ndarray, parents: np.ndarray
                     hip_at = np.array([pos[first_joint, 0], pos[hips, 1], pos[hips, 2]])
                     inserted.append(Inserted(side + "UpperLeg", hip_at, parents[first_joint], first_joint))
                     y = pos[chain, 1]  # the ankle by the whole leg's height, from the hip
-                    foot = max(int(np.flatnonzero(y - y.min() <= ANKLE_HEIGHT * (hip_at[1] - y.min()))[0]), at[0] + 1)
+                    low = np.flatnonzero(y - y.min() <= ANKLE_HEIGHT * (hip_at[1] - y.min()))
+                    foot = max(int(low[0]), at[0] + 1)
                     named = {at[0]: "LowerLeg", foot: "Foot"}
             if foot + 2 < len(chain):
                 named[foot + 1] = "Toes"
