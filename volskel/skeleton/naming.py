@@ -351,13 +351,25 @@ def _arm_joints(pos: np.ndarray, chain: list[int], kids: list[list[int]], attach
     return tuple(int(x) for x in triples[int(np.argmin(cost))])
 
 
+def _near_ground(y: np.ndarray, top: float) -> np.ndarray:
+    """Indices of the heights ``y`` (a leg's joints, hip first) within :data:`ANKLE_HEIGHT` of the
+    leg's height (from ``top``, the hip's height) above their lowest: the first is the ankle."""
+    return np.flatnonzero(y - y.min() <= ANKLE_HEIGHT * (top - y.min()))
+
+
+def _hip_above(pos: np.ndarray, joint: int, hips: int) -> np.ndarray:
+    """(3,) where a hip joint missing from the tree goes above a leg's ``joint``: at the hips'
+    height and depth, to the side where the leg is."""
+    return np.array([pos[joint, 0], pos[hips, 1], pos[hips, 2]])
+
+
 def _leg_joints(pos: np.ndarray, chain: list[int]) -> tuple[int, int, int] | None:
     """Indices in ``chain`` of the hip, knee and ankle joints: the ankle is the first joint where
     the leg reaches the ground, the hip and knee as :data:`HIP_DROP`, :data:`HIP_LONG`,
     :data:`HIP_SIDEWAYS`, :data:`HIP_STUB` and :data:`KNEE_AT` say.
     None when the chain reaches the ground before its third joint."""
     y = pos[chain, 1]
-    low = np.flatnonzero(y - y.min() <= ANKLE_HEIGHT * (y[0] - y.min()))
+    low = _near_ground(y, y[0])
     if not len(low) or low[0] < 2:
         return None
     foot = int(low[0])
@@ -430,11 +442,11 @@ def humanoid_bones(parts: BodyParts, positions: np.ndarray, parents: np.ndarray
     # one joint above the ankle (a knee, no hip) on a leg hung low, or a knee as high as the hip
     # (0 A.D.'s robes: hip and knee both at the robe's knees): the thighs are not in the tree
     kneeless = all((pos[leg_paths[k], 1] - ground > ANKLE_HEIGHT * (target - ground)).sum() <= 1 for k in legs)
-    found = [_leg_joints(pos, leg_paths[k]) for k in legs]
+    found = {k: _leg_joints(pos, leg_paths[k]) for k in legs}
     thighless = all(at is not None and pos[leg_paths[k][at[1]], 1] - ground > HIGH_KNEE * (pos[leg_paths[k][at[0]], 1] - ground)
-                    for k, at in zip(legs, found))
+                    for k, at in found.items())
     merged = (((kneeless or thighless) and pos[hips, 1] - ground < MERGED_BELOW * (target - ground))
-              or any(at is None for at in found))
+              or any(at is None for at in found.values()))
     if merged:  # the legs leave the midline at the knees: the thighs run inside one shape
         torso = axis[1: axis.index(chest)]
         if not torso:
@@ -444,7 +456,7 @@ def humanoid_bones(parts: BodyParts, positions: np.ndarray, parents: np.ndarray
             return None
         hips = top
     # each leg's hip joint's height above the ground, as its chain gives it
-    hip_heights = {k: pos[leg_paths[k][at[0]], 1] - ground for k, at in zip(legs, found) if at is not None}
+    hip_heights = {k: pos[leg_paths[k][at[0]], 1] - ground for k, at in found.items() if at is not None}
     parents = reroot(parents, hips)
     kids = _children(parents)
     axis = _path(parents, hips, parts.head)
@@ -483,10 +495,9 @@ def humanoid_bones(parts: BodyParts, positions: np.ndarray, parents: np.ndarray
         else:
             chain = leg_paths[k]
             if merged:  # a hip joint above the leg, at the hips' height; the knee by arc length below it
-                hip_at = np.array([pos[first, 0], pos[hips, 1], pos[hips, 2]])
+                hip_at = _hip_above(pos, first, hips)
                 inserted.append(Inserted(side + "UpperLeg", hip_at, hips, first))
-                y = pos[chain, 1]
-                low = np.flatnonzero(y - y.min() <= ANKLE_HEIGHT * (hip_at[1] - y.min()))
+                low = _near_ground(pos[chain, 1], hip_at[1])
                 if not len(low):
                     return None
                 foot = int(low[0])
@@ -503,7 +514,7 @@ def humanoid_bones(parts: BodyParts, positions: np.ndarray, parents: np.ndarray
                     knee = int(np.argmin(np.abs(arc[:foot] / max(arc[-1], 1e-300) - KNEE_AT)))
                     named = {knee: "LowerLeg", foot: "Foot"}
             else:
-                at = _leg_joints(pos, chain)
+                at = found[k]  # the same chain and positions: re-rooting moves no joint
                 named = dict(zip(at, ("UpperLeg", "LowerLeg", "Foot")))
                 foot = at[2]
                 if hip_heights[k] < LOW_HIP * max(hip_heights.values()):
@@ -511,11 +522,10 @@ def humanoid_bones(parts: BodyParts, positions: np.ndarray, parents: np.ndarray
                     # hip, that leg hung from it): its hip joint goes above the knee, at the hips'
                     # height, and the shin's joints below keep generic names
                     first_joint = chain[at[0]]
-                    hip_at = np.array([pos[first_joint, 0], pos[hips, 1], pos[hips, 2]])
+                    hip_at = _hip_above(pos, first_joint, hips)
                     inserted.append(Inserted(side + "UpperLeg", hip_at, parents[first_joint], first_joint))
-                    y = pos[chain, 1]  # the ankle by the whole leg's height, from the hip
-                    low = np.flatnonzero(y - y.min() <= ANKLE_HEIGHT * (hip_at[1] - y.min()))
-                    foot = max(int(low[0]), at[0] + 1)
+                    # the ankle by the whole leg's height, from the hip
+                    foot = max(int(_near_ground(pos[chain, 1], hip_at[1])[0]), at[0] + 1)
                     named = {at[0]: "LowerLeg", foot: "Foot"}
             if foot + 2 < len(chain):
                 named[foot + 1] = "Toes"

@@ -561,7 +561,7 @@ def bone_points(skel: Skeleton) -> tuple[np.ndarray, np.ndarray]:
     """(S,3) points along the bones, :data:`BONE_SAMPLES` per segment from a joint to each child
     at the segments' midpoints (the joints themselves sit where pieces meet), and (S,) the joint
     each belongs to (none for a leaf)."""
-    kids = [np.flatnonzero(skel.parents == j) for j in range(len(skel))]
+    kids = [skel.children(j) for j in range(len(skel))]
     t = (np.arange(BONE_SAMPLES) + 0.5) / BONE_SAMPLES
     owner = np.concatenate([np.full(len(k) * BONE_SAMPLES, j) for j, k in enumerate(kids)]).astype(np.int64)
     pts = np.concatenate([skel.positions[j] + t[:, None] * (skel.positions[c] - skel.positions[j])
@@ -594,7 +594,7 @@ def limb_pieces(u: np.ndarray, P: sp.csr_matrix, faces: np.ndarray, vertices: np
     holds = share >= HOLDS_BONE
     u = u.copy()
     for j in np.flatnonzero(skel.parents >= 0):
-        parent, kids = skel.parents[j], np.flatnonzero(skel.parents == j)
+        parent, kids = skel.parents[j], skel.children(j)
         # pieces that hold the bone and the limb on from it, not the parent's bone: a limb of its
         # own (a piece that ends part way down the bone, a thigh's shorts, is flesh of the body)
         limb = holds[:, j] & ~holds[:, parent] & holds[:, kids].any(axis=1)
