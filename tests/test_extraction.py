@@ -786,3 +786,41 @@ def test_maps_the_network_is_unsure_of_still_give_a_rig_of_several_joints(humano
     single = np.zeros_like(jm)
     single[tuple(np.argwhere(jm == jm.max())[0])] = 1.0
     assert len(extract_skeleton(single, bm, feats.mask, feats.grid, None, settings)) == 1
+
+
+def _foot():
+    """A box foot, 0.12 tall, 0.08 wide, from the heel at z = -0.05 to the toe tip at z = 0.19,
+    the ankle above it at (0, 0.1, 0)."""
+    import trimesh
+
+    from volskel.skeleton.shape import ShapeQuery
+
+    box = trimesh.creation.box(extents=[0.08, 0.12, 0.24]).apply_translation([0, 0.06, 0.07])
+    return ShapeQuery(box.vertices, box.faces)
+
+
+def test_a_foot_chain_short_of_the_toe_tip_gets_its_toes_at_the_ball_and_a_tip_marker():
+    """The network's foot chain stops short of the tip: named as a chain (first joint past the
+    ankle Toes, the last its marker), the marker sits where the ball is (0.67 of the way to the
+    tip at z = 0.19: z 0.127) and mid-foot carries the toes' name; seated, the last joint is Toes,
+    the one before it mid-foot, and a marker is added inside the tip."""
+    from volskel.skeleton.refine import seat_toes
+
+    parents = np.array([-1, 0, 1])
+    pos = np.array([[0.0, 0.1, 0.0], [0.0, 0.05, 0.06], [0.0, 0.04, 0.12]])
+    names, new_pos, new_parents = seat_toes(["LeftFoot", "LeftToes", "LeftToes_end"], pos, parents, _foot())
+    assert names == ["LeftFoot", "LeftMidFoot", "LeftToes", "LeftToes_end"]
+    np.testing.assert_array_equal(new_parents, [-1, 0, 1, 2])
+    np.testing.assert_array_equal(new_pos[:3], pos)
+    assert 0.17 < new_pos[3, 2] < 0.19 and _foot().inside(new_pos[3][None])[0]  # inside the tip
+    # a chain whose last joint is at the tip already keeps its names and joints
+    at_tip = np.array([[0.0, 0.1, 0.0], [0.0, 0.04, 0.12], [0.0, 0.04, 0.18]])
+    names, new_pos, new_parents = seat_toes(["LeftFoot", "LeftToes", "LeftToes_end"], at_tip, parents, _foot())
+    assert names == ["LeftFoot", "LeftToes", "LeftToes_end"]
+    np.testing.assert_array_equal(new_pos, at_tip)
+    # a last joint outside the mesh, or a foot that branches, is left as it is
+    outside = pos.copy()
+    outside[2] = [0.0, 0.3, 0.12]
+    assert seat_toes(["LeftFoot", "LeftToes", "LeftToes_end"], outside, parents, _foot())[0][1] == "LeftToes"
+    branching = np.array([-1, 0, 0])
+    assert seat_toes(["LeftFoot", "LeftToes", "l_heel"], pos, branching, _foot())[0] == ["LeftFoot", "LeftToes", "l_heel"]

@@ -87,6 +87,7 @@ def add_detail(canon: Skeleton, feats: Features, plane: SymmetryPlane | None, de
     from .skeleton.detail import DETAIL_SIDE, PREDICT_CUBES, detail_centers, graft, mirror_index
     from .skeleton.extract import depth_first_order
     from .skeleton.naming import name_joints
+    from .skeleton.refine import seat_toes
     from .skeleton.symmetry import is_mirror_image
 
     timer = timer or Timer()
@@ -129,4 +130,6 @@ def add_detail(canon: Skeleton, feats: Features, plane: SymmetryPlane | None, de
     mirror = mirror_index(pos, plane, 0.5 * cubes[0].grid.voxel_size) if symmetric else None
     names, par, pos = name_joints(pos, par, plane.side(pos) if plane is not None else pos[:, 0], mirror,
                                   side_tolerance=0.5 * coarse_voxel, scheme=settings.names)
+    if "LeftFoot" in names:  # named again: the toes seated again (the tip marker added before is the leaf now)
+        names, pos, par = seat_toes(names, pos, par, shape_query(feats), plane if symmetric else None)
     return depth_first_order(Skeleton(names, pos, par)).validate()

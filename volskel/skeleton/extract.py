@@ -13,7 +13,7 @@ from ..rig import Skeleton
 from .bones import bone_tree, prim_tree, symmetric_tree
 from .naming import name_joints
 from .nms import soft_nms
-from .refine import centre_joints, in_gaps, in_open_part, pull_tips_inside, seat_head_joint
+from .refine import centre_joints, in_gaps, in_open_part, pull_tips_inside, seat_head_joint, seat_toes
 from .reroute import bend_outside_bones
 from .shape import ShapeQuery
 from .symmetry import mirror_joints, symmetric_soft_nms, symmetrize_volumes
@@ -168,6 +168,8 @@ def extract_skeleton(joint_prob: np.ndarray, bone_prob: np.ndarray, mask: np.nda
     names, parents, pos = name_joints(pos, parents, plane.side(pos) if plane is not None else pos[:, 0],
                                  mirror if symmetric else None, side_tolerance=0.5 * grid.voxel_size,
                                  scheme=s.names)
+    if shape is not None and "LeftFoot" in names:
+        names, pos, parents = seat_toes(names, pos, parents, shape, plane if symmetric else None)
     if shape is not None and "Head" in names:  # the humanoid's; a quadruped's head gained nothing measurable
         names, pos, parents = seat_head_joint(names, pos, parents, shape)
         if symmetric:  # the seat is centred by rays; on a mirror-symmetric rig the head stays on the plane

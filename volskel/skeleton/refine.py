@@ -13,7 +13,7 @@ The same rays judge the joints the map puts outside the mesh: in a gap between t
 (:func:`in_gaps`), inside a part whose surface is open (:func:`in_open_part`), or just past the
 end of a part (:func:`pull_tips_inside` moves such a tip back in). And the humanoid's head joint,
 which the map puts near the crown, is seated where the skull turns on the neck
-(:func:`seat_head`).
+(:func:`seat_head`), and its toes at the ball of the foot (:func:`seat_toes`).
 """
 
 from __future__ import annotations
@@ -290,3 +290,75 @@ def seat_head_joint(names: list[str], positions: np.ndarray, parents: np.ndarray
     parents = np.append(parents, parents[head])
     parents[head] = len(parents) - 1
     return names, np.vstack([pos, seat]), parents
+
+
+#: The ball of the foot lies this share of the way from the ankle to the toe tip (the artists'
+#: rigs of the MakeHuman bodies: 8.3 of 12.3% of the height ahead of the ankle).
+BALL_AT = 0.67
+#: The toe tip marker sits this share of the way back from the foremost point of the toes to the
+#: foot chain's last joint: inside the toes.
+TIP_INSET = 0.1
+
+
+def _foot_seat(names: list[str], pos: np.ndarray, parents: np.ndarray, side: str, shape: ShapeQuery):
+    """(the foot's chain of joints, (C-1,) each later joint's distance to the ball, (3,) the tip
+    marker's place), or None where the foot keeps its names (:func:`seat_toes`)."""
+    if side + "Foot" not in names or side + "Toes" not in names:
+        return None
+    chain = [names.index(side + "Foot")]
+    while len(kids := np.flatnonzero(parents == chain[-1])) == 1:
+        chain.append(int(kids[0]))
+    if len(chain) < 2 or len(kids) or not shape.inside(pos[chain[-1]][None])[0]:
+        return None
+    leaf, ankle = chain[-1], pos[chain[0]]
+    forward = pos[leaf] - ankle
+    forward[1] = 0.0  # the canonical frame is y-up: the toes reach forward over the ground
+    if np.linalg.norm(forward) < 1e-9:
+        return None
+    # the toe tip: the surface point furthest forward within the foot's length of its last joint
+    # (a ray from that joint leaves through the tapering top of the toes, short of the tip)
+    near = shape.vertices[np.linalg.norm(shape.vertices - pos[leaf], axis=1) <= np.linalg.norm(pos[leaf] - ankle)]
+    if not len(near):
+        return None
+    front = near[np.argmax((near - ankle) @ unit_vectors(forward))]
+    ball = ankle + BALL_AT * (front - ankle)
+    return chain, np.linalg.norm(pos[chain[1:]] - ball, axis=1), front + TIP_INSET * (pos[leaf] - front)
+
+
+def seat_toes(names: list[str], positions: np.ndarray, parents: np.ndarray, shape: ShapeQuery,
+              plane=None) -> tuple[list[str], np.ndarray, np.ndarray]:
+    """(names, (J',3) positions, (J',) parents) with each humanoid foot's ``Toes`` at the ball of
+    the foot and its ``Toes_end`` at the toe tip. The network's foot chains stop short of the
+    tip (their last joint ~7% of the height ahead of the ankle where a human's toes end at ~12%),
+    so the naming's first joint past the ankle is mid-foot and the marker at the ball. The
+    surface point furthest forward near the chain's end is the tip; the chain's joint nearest
+    :data:`BALL_AT` of the way there from the ankle is named ``Toes``, the joints before it
+    ``MidFoot`` (they move geometry: generic joints), and the marker is the chain's leaf where
+    that lies past the toes, else a joint added at the tip (J' = J + 1). A foot that branches,
+    or whose last joint lies outside the mesh, keeps its names. The frame is canonical (y up).
+    With a symmetry ``plane`` (a mirror-symmetric rig) two mirrored feet choose alike and their
+    tips are mirror images."""
+    names, pos, parents = list(names), np.array(positions, dtype=np.float64), np.asarray(parents).copy()
+    seats = {side: _foot_seat(names, pos, parents, side, shape) for side in ("Left", "Right")}
+    left, right = seats["Left"], seats["Right"]
+    if plane is not None and left is not None and right is not None and len(left[0]) == len(right[0]):
+        both = left[1] + right[1]
+        tip = 0.5 * (left[2] + plane.reflect(right[2][None])[0])
+        seats = {"Left": (left[0], both, tip), "Right": (right[0], both, plane.reflect(tip[None])[0])}
+    for side, seat in seats.items():
+        if seat is None:
+            continue
+        chain, to_ball, tip = seat
+        toes = 1 + int(np.argmin(to_ball))
+        for k, j in enumerate(chain[1:toes]):
+            names[j] = side + "MidFoot" + (str(k + 1) if k else "")
+        names[chain[toes]] = side + "Toes"
+        for k, j in enumerate(chain[toes + 1:-1]):
+            names[j] = side + "ToesMid" + (str(k + 1) if k else "")
+        if toes < len(chain) - 1:
+            names[chain[-1]] = side + "Toes_end"
+        else:
+            names.append(side + "Toes_end")
+            pos = np.vstack([pos, tip])
+            parents = np.append(parents, chain[-1])
+    return names, pos, parents
