@@ -298,6 +298,8 @@ BALL_AT = 0.67
 #: The toe tip marker sits this share of the way back from the foremost point of the toes to the
 #: foot chain's last joint: inside the toes.
 TIP_INSET = 0.1
+#: Points this share of the foot's length behind the foremost one count as the tip too.
+TIP_TIE = 0.05
 
 
 def _foot_seat(names: list[str], pos: np.ndarray, parents: np.ndarray, side: str, shape: ShapeQuery):
@@ -320,7 +322,9 @@ def _foot_seat(names: list[str], pos: np.ndarray, parents: np.ndarray, side: str
     near = shape.vertices[np.linalg.norm(shape.vertices - pos[leaf], axis=1) <= np.linalg.norm(pos[leaf] - ankle)]
     if not len(near):
         return None
-    front = near[np.argmax((near - ankle) @ unit_vectors(forward))]
+    ahead = (near - ankle) @ unit_vectors(forward)
+    # the centre of the foremost points (a square toe's corners tie)
+    front = near[ahead >= ahead.max() - TIP_TIE * np.linalg.norm(pos[leaf] - ankle)].mean(axis=0)
     ball = ankle + BALL_AT * (front - ankle)
     return chain, np.linalg.norm(pos[chain[1:]] - ball, axis=1), front + TIP_INSET * (pos[leaf] - front)
 
