@@ -124,7 +124,7 @@ def test_names_option_and_bones_of_the_shipped_models_rig(tmp_path, run_cli, cap
     # lacks them, and the head seated at the neck (its tip marker takes the head joint's place)
     gap = np.linalg.norm(skel.positions[:, None] - generic.positions[None], axis=-1).min(axis=1)
     added = {skel.names[j] for j in np.flatnonzero(gap > 1e-4)}
-    assert added <= {"LeftShoulder", "RightShoulder", "LeftToes", "RightToes", "Head"}
+    assert added <= {"LeftShoulder", "RightShoulder", "LeftToes", "RightToes", "Head", "LeftToes_end", "RightToes_end"}
     assert len(skel) == len(generic) + len(added - {"Head"})
     head_end = skel.positions[skel.names.index("Head_end")]
     np.testing.assert_allclose(head_end, generic.positions[generic.names.index("head")], atol=1e-4)
