@@ -22,6 +22,7 @@ import numpy as np
 
 from ..arrays import unit_vectors
 from ..features.surface import local_frames
+from ..features.symmetry import SymmetryPlane
 from ..rig import BAD_BONE_OUTSIDE, BONE_OUT_SAMPLES, segment_samples
 from .shape import ShapeQuery
 
@@ -330,15 +331,16 @@ def _foot_seat(names: list[str], pos: np.ndarray, parents: np.ndarray, side: str
 
 
 def seat_toes(names: list[str], positions: np.ndarray, parents: np.ndarray, shape: ShapeQuery,
-              plane=None) -> tuple[list[str], np.ndarray, np.ndarray]:
+              plane: SymmetryPlane | None = None) -> tuple[list[str], np.ndarray, np.ndarray]:
     """(names, (J',3) positions, (J',) parents) with each humanoid foot's ``Toes`` at the ball of
     the foot and its ``Toes_end`` at the toe tip. The network's foot chains stop short of the
     tip (their last joint ~7% of the height ahead of the ankle where a human's toes end at ~12%),
     so the naming's first joint past the ankle is mid-foot and the marker at the ball. The
     surface point furthest forward near the chain's end is the tip; the chain's joint nearest
     :data:`BALL_AT` of the way there from the ankle is named ``Toes``, the joints before it
-    ``MidFoot`` (they move geometry: generic joints), and the marker is the chain's leaf where
-    that lies past the toes, else a joint added at the tip (J' = J + 1). A foot that branches,
+    ``MidFoot`` and any between it and the leaf ``ToesMid`` (they move geometry: generic
+    joints), and the marker is the chain's leaf where that lies past the toes, else a joint
+    added at the tip (J' = J + 1). A foot that branches,
     or whose last joint lies outside the mesh, keeps its names. The frame is canonical (y up).
     With a symmetry ``plane`` (a mirror-symmetric rig) two mirrored feet choose alike and their
     tips are mirror images."""
