@@ -82,6 +82,9 @@ class FakeAnny:
             to_kept[n] = keep.index(k)
         self.bone_labels = keep
         self.bone_parents = [keep.index(parent_of[n]) if parent_of[n] else -1 for n in keep]
+        # and, as anny's base mesh has, helper points on no face (a cage past the feet and the head)
+        V = np.vstack([V, [[x, y, z] for x in (-0.3, 0.3) for y in (-0.2, 0.2) for z in (-0.05, 1.95)]])
+        owner = np.r_[owner, np.full(8, names.index("pelvis"))]
         self._V, self._F, self._heads = V, F, np.array([heads[n] for n in keep])
         idx = np.array([to_kept[names[o]] for o in owner])
         self.vertex_bone_indices = torch.as_tensor(np.stack([idx, np.zeros_like(idx)], 1))
@@ -117,6 +120,10 @@ def test_body_in_volskels_frame_with_artist_rules(fake_models):
     np.testing.assert_allclose(np.asarray(game.weights.sum(axis=1)).ravel(), 1.0)
     m = trimesh.Trimesh(body.vertices, body.faces, process=False)
     assert m.volume > 0  # the axis change is a rotation: faces stay outward
+    # the helper points are gone, from the mesh and the weights: every vertex lies on a face
+    assert len(body.vertices) == len(fake_models["game_engine"]._V) - 8 == len(np.unique(body.faces))
+    assert game.weights.shape[0] == len(body.vertices)
+    assert np.ptp(body.vertices[:, 1]) == pytest.approx(1.5 * (1.6 + 0.22 + 0.1 + 0.035), rel=0.01)  # not 3.0
 
 
 def _forced_gear(monkeypatch, **odds):
@@ -329,7 +336,9 @@ def test_real_anny_body_at_every_level():
     body = bodies.make_body(models, {"gender": 0.2, "age": 0.8, "muscle": 0.5, "weight": 0.5, "height": 0.5,
                                      "proportions": 0.5})
     counts = {k: len(r) for k, r in body.rigs.items()}
-    assert counts == {"cmu_mb": 31, "game_engine": 52, "mixamo": 52, "default": 139}
+    # the default level's tongue, root and three "special" joints weight only helper points: gone
+    assert counts == {"cmu_mb": 31, "game_engine": 52, "mixamo": 52, "default": 135}
+    assert len(body.vertices) == len(np.unique(body.faces)) == 13750  # of the base mesh's 19,158
     height = np.ptp(body.vertices[:, 1])
     assert 1.4 < height < 2.1
     for rig in body.rigs.values():

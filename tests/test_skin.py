@@ -129,9 +129,44 @@ def test_the_marches_on_their_box_give_the_whole_grids_weights(monkeypatch):
     whole = geodesic_weights(V, F, bare, processes=1).toarray()
     np.testing.assert_array_equal(on_boxes, whole)
     voxels = [np.prod([b.stop - b.start for b in box]) / np.prod(shape) for shape, box in boxes]
-    assert len(voxels) == len(np.unique(parents[parents >= 0]))  # one box per march
+    assert len(voxels) == 1 + len(np.unique(parents[parents >= 0]))  # the march from every seed, one per joint
     # the antenna's box reaches up to its seeds, the others end a few voxels above the head
     assert max(voxels) < 0.9 and min(voxels) < max(voxels) - 0.05
+
+
+def test_the_marches_stop_where_no_weight_is_left_with_the_same_weights(monkeypatch):
+    """A joint further than reach × a vertex's nearest travel time gets none of its weight, so the
+    marches stop at reach × the largest nearest time (from one march from every seed at once),
+    on boxes a fraction of the body's: the weights equal the full band's bit for bit, also when
+    that first estimate is too low on purpose and the marches run again; a loose vertex (on no
+    face) takes the weights of the surface vertex nearest it and changes no other vertex's."""
+    import volskel.skin.geodesic as geodesic
+
+    V, F, S, _ = generate_character(5, 0, plan="humanoid")
+    bare = Skeleton(S.names, S.positions, S.parents)
+    boxes = []
+    march_box = geodesic.march_box
+    monkeypatch.setattr(geodesic, "march_box", lambda shape, *a: boxes.append(march_box(shape, *a)) or boxes[-1])
+    tight = geodesic_weights(V, F, bare, processes=1).toarray()
+    size = [np.prod([b.stop - b.start for b in box]) for box in boxes]
+    union, marches = size[0], size[1:]
+    monkeypatch.setattr(geodesic, "BAND_MARGIN", 1e9)  # the band of the whole grid
+    boxes.clear()
+    full = geodesic_weights(V, F, bare, processes=1).toarray()
+    np.testing.assert_array_equal(tight, full)
+    assert np.median(marches) < 0.5 * np.median([np.prod([b.stop - b.start for b in box]) for box in boxes])
+    monkeypatch.setattr(geodesic, "BAND_MARGIN", 0.5)  # too low: the marches run again
+    boxes.clear()
+    np.testing.assert_array_equal(geodesic_weights(V, F, bare, processes=1).toarray(), full)
+    assert len(boxes) > 1 + len(marches) and union == np.prod([b.stop - b.start for b in boxes[0]])
+    # loose points: one beside the left hand, one far out in the air
+    hand = S.positions[S.index("hand_l")] if "hand_l" in S.names else V[np.argmax(V[:, 0])]
+    loose = np.array([hand + [0.003, 0.0, 0.0], V.mean(axis=0) + [0.0, 0.0, 5.0]])
+    monkeypatch.setattr(geodesic, "BAND_MARGIN", 1.1)
+    with_loose = geodesic_weights(np.vstack([V, loose]), F, bare, processes=1).toarray()
+    np.testing.assert_array_equal(with_loose[: len(V)], full)
+    nearest = np.linalg.norm(V[:, None] - loose[None], axis=-1).argmin(axis=0)
+    np.testing.assert_array_equal(with_loose[len(V):], full[nearest])
 
 
 def test_a_march_on_its_box_gives_the_whole_grids_travel_times():

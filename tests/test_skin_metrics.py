@@ -83,6 +83,11 @@ def test_skin_scores_identical_swapped_and_bleeding_weights():
     assert r["deform_mean"] > 0
     empty = skin_scores(np.zeros_like(ref), ref, s, v, f)
     assert empty["unweighted"] == 1 and empty["skin_prec"] == 0
+    # loose points (on no face, far out, weighted wrong and not at all) count in no figure
+    v2 = np.vstack([[[5.0, 9.0, 0.0], [0.1, 2.0, 3.0]], v])
+    f2 = f + 2
+    bad2, ref2 = np.vstack([[np.eye(5)[4], np.zeros(5)], bad]), np.vstack([[np.eye(5)[0], np.eye(5)[1]], ref])
+    assert skin_scores(bad2, ref2, s, v2, f2) == r
 
 
 @pytest.fixture(scope="module")

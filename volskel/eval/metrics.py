@@ -12,7 +12,7 @@ import igl
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..arrays import normalized_rows
+from ..arrays import normalized_rows, referenced
 from ..features.sdf import inside_mesh
 from ..rig import BAD_BONE_OUTSIDE, BONE_OUT_SAMPLES, Skeleton, segment_samples
 
@@ -421,7 +421,8 @@ def skin_scores(weights, ref_weights, skel: Skeleton, vertices: np.ndarray, face
                 transforms: np.ndarray | None = None) -> dict:
     """Skin weights against the reference's on one skeleton: (V,J) ``weights`` (a method's, sparse
     or dense; an all-zero row is an unweighted vertex) and ``ref_weights`` (the artist's), the
-    skeleton in the mesh's frame, (V,3) vertices and (F,3) faces.
+    skeleton in the mesh's frame, (V,3) vertices and (F,3) faces. Every figure is over the vertices
+    on faces: a loose vertex (a body model's helper point) is never drawn and nothing stretches it.
 
     Returns {skin_prec, skin_rec (influences above INFLUENCE_WEIGHT, per vertex, averaged over
     weighted vertices), skin_l1 (mean per-vertex L1 of the weight rows, 0..2), deform_mean,
@@ -433,8 +434,11 @@ def skin_scores(weights, ref_weights, skel: Skeleton, vertices: np.ndarray, face
     from ..skin.pose import linear_blend
 
     v = np.asarray(vertices, dtype=np.float64)
+    W, R = _rows(weights, len(v)), _rows(ref_weights, len(v))
+    used, on_faces = referenced(faces, len(v), return_inverse=True)
+    if 0 < len(used) < len(v):  # a loose vertex (on no face: a body model's helper point) is never seen
+        v, W, R, faces = v[used], W[used], R[used], on_faces
     V = len(v)
-    W, R = _rows(weights, V), _rows(ref_weights, V)
     scale = max(model_scale(v, faces), 1e-300)
     on, ref_on = W > INFLUENCE_WEIGHT, R > INFLUENCE_WEIGHT
     both = (on & ref_on).sum(axis=1)

@@ -190,5 +190,6 @@ def solid_voxels(vertices: np.ndarray, faces: np.ndarray, grid: Grid, samples_pe
     samples = sample_surface(vertices, faces, grid, per_voxel_area=samples_per_voxel_area)
     surface = np.zeros(grid.shape, bool)
     surface.flat[samples.voxel] = True
-    outward = orient_faces(vertices, faces) if outward is None else outward
+    if winding is None and outward is None:  # the caller's winding numbers need no faces wound outward
+        outward = orient_faces(vertices, faces)
     return winding_occupancy(vertices, outward, grid, surface, winding) | surface

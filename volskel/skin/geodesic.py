@@ -28,7 +28,7 @@ import numpy as np
 import scipy.sparse as sp
 import skfmm
 
-from ..arrays import normalized_rows, unique_rows
+from ..arrays import normalized_rows, referenced, unique_rows
 from ..errors import InputError
 from ..eval.metrics import tree_hops
 from ..features.grid import grid_for_bounds, trilinear
@@ -103,8 +103,9 @@ def _vertex_adjacency(vertices: np.ndarray, faces: np.ndarray
     inverse = inverse.reshape(-1)
     V, U = len(vertices), int(inverse.max()) + 1
     f = inverse[faces]
-    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
-    e = np.unique(np.sort(e, axis=1), axis=0)
+    e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    key = np.unique(e[:, 0] * U + e[:, 1])  # one integer per edge: numpy's row-wise unique is ~25x slower
+    e = np.stack([key // U, key % U], axis=1)
     e = e[e[:, 0] != e[:, 1]]
     pos = np.zeros((U, 3))
     pos[inverse] = vertices
@@ -142,6 +143,24 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
     s = settings or SkinSettings()
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
+    used, f_used = referenced(f, len(v), return_inverse=True)
+    if 0 < len(used) < len(v):
+        # a loose vertex (on no face: a helper point of a body model, a leftover of an edit) has no
+        # surface to bind through and nothing to stretch: it moves with the surface vertex nearest
+        # it, and the surface is bound without it (its travel through the air would widen every
+        # march's band)
+        from scipy.spatial import cKDTree
+
+        if outward_faces is not None:
+            at = -np.ones(len(v), np.int64)
+            at[used] = np.arange(len(used))
+            outward_faces = at[outward_faces] if (at[outward_faces] >= 0).all() else None
+        W = geodesic_weights(v[used], f_used, skel, s, outward_faces, processes, winding)
+        row = np.zeros(len(v), np.int64)
+        row[used] = np.arange(len(used))
+        loose = np.setdiff1d(np.arange(len(v)), used)
+        row[loose] = cKDTree(v[used]).query(v[loose])[1]
+        return W[row]
     # weights do not depend on the frame: compute them in a unit box, so that the winding numbers
     # and ray casts (float32 inside libigl and Embree) see no huge or tiny coordinates
     pts = np.concatenate([v, skel.positions])
@@ -177,9 +196,8 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
     solid_idx = np.argwhere(solid)
     solid_box = np.stack([solid_idx.min(0), solid_idx.max(0)]) if len(solid_idx) else None
 
-    def travel_time(m: int) -> np.ndarray:
-        """(V,) travel time in voxels from owner ``owners[m]``'s seed voxels to every vertex."""
-        seeds = seeds_of[owners[m]]
+    def travel_time(seeds: np.ndarray, band: float) -> np.ndarray:
+        """(V,) travel time in voxels from (S,3) seed voxels to every vertex, within ``band``."""
         phi = np.ones(grid.shape)
         phi[tuple(seeds.T)] = -1.0
         box = march_box(grid.shape, seeds, solid_box, band, s.outside_speed)
@@ -197,8 +215,30 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
         at_solid = trilinear(np.where(solid, t, 0.0), vox_v) / np.where(in_solid, solid_share, 1.0)
         return np.where(in_solid, at_solid, trilinear(t, vox_v))
 
-    # scikit-fmm holds the GIL for a whole march, so the marches share the cores as processes
-    dist[:, owners] = forked_rows(travel_time, len(owners), len(v), processes).T
+    def marches(band: float) -> np.ndarray:
+        """(V, owners) travel times; scikit-fmm holds the GIL for a whole march, so the marches
+        share the cores as processes."""
+        return forked_rows(lambda m: travel_time(seeds_of[owners[m]], band), len(owners), len(v), processes).T
+
+    # a joint further than reach × the nearest one's travel time gets no weight, so each joint's
+    # march may stop at reach × the largest nearest time of any vertex, where its box is much
+    # smaller than the body's: the same weights at half the time on a body. The nearest times come
+    # from one march from every joint's seeds at once, whose times lie at or a little below each
+    # vertex's nearest joint's (where two fronts meet): hence the margin, and the check after it
+    full_band = band
+    if s.reach > 1:
+        union = travel_time(unique_rows(np.concatenate([seeds_of[j] for j in owners])), band)
+        reached = union < 1e5
+        if reached.any():
+            band = min(band, s.reach * float(union[reached].max()) * BAND_MARGIN + 2.0)
+    dist[:, owners] = marches(band)
+    if band < full_band:
+        # each vertex's nearest time is exact now (it lies well inside the band): where the
+        # union's was too low, the marches run again to the band it asks for
+        needed = s.reach * float(dist[reached][:, owners].min(axis=1).max()) + 2.0
+        if needed > band:
+            band = min(full_band, needed)
+            dist[:, owners] = marches(band)
     lost = ~np.isfinite(dist[:, owners]).any(axis=1) | (dist[:, owners].min(axis=1) >= 1e5)
     if lost.any():  # beyond the band (a part floating far from the body): straight through the air
         from scipy.spatial import cKDTree
@@ -484,7 +524,7 @@ def ease_levers(u: np.ndarray, positions: np.ndarray, edges: np.ndarray, skel: S
     length = np.maximum(np.linalg.norm(positions[a] - positions[b], axis=1), 1e-12)
     anc, lca = joint_lca(skel.parents)
     # above[e, j]: the summed distances from edge e to j and every joint above it
-    above = cdist((positions[a] + positions[b]) / 2, skel.positions) @ anc.T.astype(np.float64)
+    above = cdist((positions[a] + positions[b]) / 2, skel.positions) @ sp.csr_matrix(anc.T.astype(np.float64))
     damp = np.bincount(np.r_[a, b], weights=np.r_[1 / length, 1 / length], minlength=n)
     incident = sp.csr_matrix((np.ones(2 * E), (np.r_[a, b], np.r_[np.arange(E), np.arange(E)])), shape=(n, E))
     u = u.copy()
@@ -752,6 +792,11 @@ def bone_seeds(skel: Skeleton, grid, solid: np.ndarray) -> list[np.ndarray]:
     return out
 
 
+#: How far above reach × the nearest travel time (from one march from every seed) each joint's
+#: march runs (:func:`geodesic_weights`).
+BAND_MARGIN = 1.1
+
+
 def march_box(shape: tuple, seeds: np.ndarray, solid_box: np.ndarray | None, band: float, outside_speed: float
               ) -> tuple[slice, ...]:
     """The part of a grid of ``shape`` that a first-order fast march from ``seeds`` ((S,3) voxel
@@ -771,7 +816,11 @@ def march_box(shape: tuple, seeds: np.ndarray, solid_box: np.ndarray | None, ban
     if solid_box is not None:
         lo, hi = np.minimum(lo, solid_box[0]), np.maximum(hi, solid_box[1])
     margin = int(np.floor(band * outside_speed)) + 1 if outside_speed < 1 else max(shape)
-    return tuple(slice(max(int(a) - margin, 0), min(int(b) + margin + 1, n)) for a, b, n in zip(lo, hi, shape))
+    # and no speed exceeds 1: the band reaches no point more than band + 1/2 voxels from a seed
+    near = int(np.floor(band)) + 2
+    lo = np.maximum(lo - margin, seeds.min(axis=0) - near)
+    hi = np.minimum(hi + margin, seeds.max(axis=0) + near)
+    return tuple(slice(max(int(a), 0), min(int(b) + 1, n)) for a, b, n in zip(lo, hi, shape))
 
 
 def limit_influences(w: np.ndarray, k: int = 4, min_weight: float = 0.01) -> np.ndarray:
@@ -812,7 +861,7 @@ HAND_FINGERS = 3
 
 
 def refine_hands(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, W: sp.csr_matrix,
-                 settings: SkinSettings | None = None) -> sp.csr_matrix:
+                 settings: SkinSettings | None = None, winding=None) -> sp.csr_matrix:
     """(V,J) weights ``W`` with each hand's share of them bound again on a grid of the hand's own.
 
     The whole body's binding grid (56³: a voxel about 2 cm on a 1.2 m body) is coarser than the
@@ -823,7 +872,9 @@ def refine_hands(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, W: sp.
     bound again to that subtree alone on a grid fitted to them (``hand_grid`` voxels across, the
     mesh's faces among them: a voxel of 5 mm on that body): each vertex keeps the hand's share
     of its weight from the whole body's binding (the wrist's blend into the forearm) and takes
-    how it splits among the hand and the fingers from the hand's own."""
+    how it splits among the hand and the fingers from the hand's own. ``winding``: (P,3) points
+    -> (P,) winding numbers of the whole mesh wound outward (:func:`outward_winding`): the hand's
+    inside as the whole body tells it (the hand's faces alone are open at the wrist), one tree."""
     from ..skeleton.aliases import profile_joints
 
     roles = profile_joints(skel.names, skel.parents)
@@ -849,7 +900,8 @@ def refine_hands(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, W: sp.
         hand_tree = Skeleton([skel.names[j] for j in members], skel.positions[members],
                              np.array([-1] + [column[int(skel.parents[j])] for j in members[1:]]))
         try:
-            mine = geodesic_weights(vertices[verts], sub_faces, hand_tree, replace(s, grid=s.hand_grid)).toarray()
+            mine = geodesic_weights(vertices[verts], sub_faces, hand_tree, replace(s, grid=s.hand_grid),
+                                    winding=winding).toarray()
         except InputError:  # no face of the hand with area: the body's binding stands
             continue
         bound = mine.sum(axis=1) > 0
@@ -862,19 +914,37 @@ def refine_hands(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, W: sp.
     return sp.csr_matrix(w)
 
 
+def outward_winding(vertices: np.ndarray, faces: np.ndarray):
+    """(P,3) points of the frame of (V,3) ``vertices`` -> (P,) generalized winding numbers of
+    (F,3) ``faces`` (those with area) wound outward, the tree built in a unit box (libigl and
+    Embree compute in float32); None when no face has area."""
+    v = np.asarray(vertices, dtype=np.float64)
+    lo, size = v.min(axis=0), max(float(np.ptp(v, axis=0).max()), 1e-300)
+    v = (v - lo) / size
+    f = np.asarray(faces, dtype=np.int64)
+    f = f[np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1) > 0]
+    if not len(f):
+        return None
+    tree = WindingNumber(v, orient_faces(v, f))
+    return lambda p: tree((np.asarray(p, dtype=np.float64) - lo) / size)
+
+
 def skin_mesh(mesh: TriangleMesh, skeleton: Skeleton, features=None, settings: SkinSettings | None = None) -> Skeleton:
     """The skeleton with geodesic weights for ``mesh`` (both in the mesh's frame). ``features``
-    of that mesh lend their face orientation."""
-    check_joints_near(np.asarray(mesh.vertices), skeleton)
-    outward = winding = None
+    of that mesh lend their face orientation and winding tree; without them one tree serves the
+    body's binding and the hands'."""
+    vertices, faces = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    check_joints_near(vertices, skeleton)
+    outward = None
     if features is not None and features.faces is not None and features.source_vertex is not None:
         outward = features.source_vertex[features.faces]
         _, tree = features.trees()
         winding = lambda p: tree(features.normalization.to_canonical(p))  # noqa: E731
-    W = geodesic_weights(np.asarray(mesh.vertices), np.asarray(mesh.faces), skeleton, settings, outward,
-                         winding=winding)
+    else:
+        winding = outward_winding(vertices, faces) if len(faces) else None
+    W = geodesic_weights(vertices, faces, skeleton, settings, outward, winding=winding)
     if (settings or SkinSettings()).hands:
-        W = refine_hands(np.asarray(mesh.vertices), np.asarray(mesh.faces), skeleton, W, settings)
+        W = refine_hands(vertices, faces, skeleton, W, settings, winding)
     empty = np.asarray(W.sum(axis=1)).ravel() <= 0
     if empty.any():
         W = W.tolil()

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import scipy.sparse as sp
 
+from ...arrays import referenced
 from ...errors import MissingDependencyError
 from ...rig import Skeleton
 
@@ -113,9 +114,12 @@ def make_body(models: dict, phenotype: dict[str, float]) -> Body:
             out = m(phenotype_kwargs={k: torch.tensor([v], dtype=m.dtype) for k, v in phenotype.items()})
             v = out["rest_vertices"][0].double().numpy() @ ANNY_TO_VOLSKEL
             if vertices is None:
-                vertices = v
-                faces = np.ascontiguousarray(m.get_triangular_faces().numpy(), dtype=np.int64)
+                # the base mesh's helper geometry (5,408 of its 19,158 points: clothes and hair
+                # proxies' cages) lies on no face: dropped, or it would count in every skin figure
+                # and in the body's height
+                used, faces = referenced(m.get_triangular_faces().numpy(), len(v), return_inverse=True)
+                vertices = v[used]
             heads = out["rest_bone_heads"][0].double().numpy() @ ANNY_TO_VOLSKEL
             rigs[level] = artist_skeleton(list(m.bone_labels), heads, np.asarray(m.bone_parents),
-                                          _weights(m, len(v))).validate()
+                                          _weights(m, len(v))[used]).validate()
     return Body(vertices, faces, rigs, dict(phenotype))
