@@ -221,8 +221,8 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
         return forked_rows(lambda m: travel_time(seeds_of[owners[m]], band), len(owners), len(v), processes).T
 
     # a joint further than reach × the nearest one's travel time gets no weight, so each joint's
-    # march may stop at reach × the largest nearest time of any vertex, where its box is much
-    # smaller than the body's: the same weights at half the time on a body. The nearest times come
+    # march may stop at reach × the largest nearest time of any vertex, on a box much smaller
+    # than the body's, with the same weights (tests/test_skin.py). The nearest times come
     # from one march from every joint's seeds at once, whose times lie at or a little below each
     # vertex's nearest joint's (where two fronts meet): hence the margin, and the check after it
     full_band = band
@@ -523,8 +523,12 @@ def ease_levers(u: np.ndarray, positions: np.ndarray, edges: np.ndarray, skel: S
     E, n = len(edges), len(u)
     length = np.maximum(np.linalg.norm(positions[a] - positions[b], axis=1), 1e-12)
     anc, lca = joint_lca(skel.parents)
-    # above[e, j]: the summed distances from edge e to j and every joint above it
-    above = cdist((positions[a] + positions[b]) / 2, skel.positions) @ sp.csr_matrix(anc.T.astype(np.float64))
+    # above[e, j]: the summed distances from edge e to j and every joint above it, a column per
+    # joint from its parent's (parents first), cheaper than the product with the (J,J) ancestors
+    above = np.asfortranarray(cdist((positions[a] + positions[b]) / 2, skel.positions))
+    for j in np.argsort(anc.sum(axis=1), kind="stable"):
+        if skel.parents[j] >= 0:
+            above[:, j] += above[:, skel.parents[j]]
     damp = np.bincount(np.r_[a, b], weights=np.r_[1 / length, 1 / length], minlength=n)
     incident = sp.csr_matrix((np.ones(2 * E), (np.r_[a, b], np.r_[np.arange(E), np.arange(E)])), shape=(n, E))
     u = u.copy()
@@ -534,15 +538,12 @@ def ease_levers(u: np.ndarray, positions: np.ndarray, edges: np.ndarray, skel: S
         top = u.argmax(axis=1)
         ta, tb = top[ea], top[eb]  # the edge's strongest joint: the stronger of its ends' strongest
         strongest = np.where(u[ea, ta] + u[eb, ta] >= u[ea, tb] + u[eb, tb], ta, tb)
-        # the parting on the few joints of each edge (sparse: most rows hold one or two joints)
-        k = len(active)
-        ends, inverse = np.unique(np.r_[ea, eb], return_inverse=True)
-        across = sp.csr_matrix((np.r_[np.ones(k), -np.ones(k)], (np.r_[np.arange(k), np.arange(k)], inverse)),
-                               shape=(k, len(ends)))
-        step = (across @ sp.csr_matrix(u[ends])).tocoo()
-        e, c = active[step.row], strongest[step.row]
-        arm = above[e, step.col] + above[e, c] - 2 * above[e, lca[step.col, c]]
-        parting = turn * np.bincount(step.row, np.abs(step.data) * arm, minlength=len(active)) / length[active]
+        # the parting on the few joints of each edge (most rows hold one or two joints)
+        diff = u[ea] - u[eb]
+        row, col = np.nonzero(diff)
+        e, c = active[row], strongest[row]
+        arm = above[e, col] + above[e, c] - 2 * above[e, lca[col, c]]
+        parting = turn * np.bincount(row, np.abs(diff[row, col]) * arm, minlength=len(active)) / length[active]
         hot = parting > lever
         if not hot.any():
             break
@@ -554,12 +555,12 @@ def ease_levers(u: np.ndarray, positions: np.ndarray, edges: np.ndarray, skel: S
         held = free * (u[ah] + u[bh])
         flow -= held * (flow.sum(axis=1) / np.maximum(held.sum(axis=1), 1e-300))[:, None]
         flow *= ((1 - lever / parting[hot]) / length[active[hot]])[:, None]
-        changed, side = np.unique(np.r_[ah, bh], return_inverse=True)
+        changed, side = referenced(np.r_[ah, bh], n, return_inverse=True)
         gather = sp.csr_matrix((np.r_[np.ones(H), -np.ones(H)], (side, np.r_[np.arange(H), np.arange(H)])),
                                shape=(len(changed), H))
         pull = (gather @ flow) / np.maximum(damp[changed], 1e-300)[:, None]
         u[changed] = normalized_rows(np.maximum(u[changed] + EASE_RATE * pull, 0.0))
-        active = np.unique(incident[changed].indices)
+        active = referenced(incident[changed].indices, E)
     return u
 
 
@@ -916,8 +917,8 @@ def refine_hands(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, W: sp.
 
 def outward_winding(vertices: np.ndarray, faces: np.ndarray):
     """(P,3) points of the frame of (V,3) ``vertices`` -> (P,) generalized winding numbers of
-    (F,3) ``faces`` (those with area) wound outward, the tree built in a unit box (libigl and
-    Embree compute in float32); None when no face has area."""
+    (F,3) ``faces`` (those with area) wound outward, the tree built in a unit box (libigl's
+    tree computes in float32); None when no face has area."""
     v = np.asarray(vertices, dtype=np.float64)
     lo, size = v.min(axis=0), max(float(np.ptp(v, axis=0).max()), 1e-300)
     v = (v - lo) / size
