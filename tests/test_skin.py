@@ -159,8 +159,8 @@ def test_the_marches_stop_where_no_weight_is_left_with_the_same_weights(monkeypa
     boxes.clear()
     np.testing.assert_array_equal(geodesic_weights(V, F, bare, processes=1).toarray(), full)
     assert len(boxes) > 1 + len(marches) and union == np.prod([b.stop - b.start for b in boxes[0]])
-    # loose points: one beside the left hand, one far out in the air
-    hand = S.positions[S.index("hand_l")] if "hand_l" in S.names else V[np.argmax(V[:, 0])]
+    # loose points: one beside the left hand's outermost point, one far out in the air
+    hand = V[np.argmax(V[:, 0])]
     loose = np.array([hand + [0.003, 0.0, 0.0], V.mean(axis=0) + [0.0, 0.0, 5.0]])
     monkeypatch.setattr(geodesic, "BAND_MARGIN", 1.1)
     with_loose = geodesic_weights(np.vstack([V, loose]), F, bare, processes=1).toarray()

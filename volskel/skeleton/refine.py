@@ -315,17 +315,18 @@ def _foot_seat(names: list[str], pos: np.ndarray, parents: np.ndarray, side: str
         return None
     leaf, ankle = chain[-1], pos[chain[0]]
     forward = pos[leaf] - ankle
+    length = np.linalg.norm(forward)  # the foot's, ankle to the chain's last joint
     forward[1] = 0.0  # the canonical frame is y-up: the toes reach forward over the ground
     if np.linalg.norm(forward) < 1e-9:
         return None
     # the toe tip: the surface point furthest forward within the foot's length of its last joint
     # (a ray from that joint leaves through the tapering top of the toes, short of the tip)
-    near = shape.vertices[np.linalg.norm(shape.vertices - pos[leaf], axis=1) <= np.linalg.norm(pos[leaf] - ankle)]
+    near = shape.vertices[np.linalg.norm(shape.vertices - pos[leaf], axis=1) <= length]
     if not len(near):
         return None
     ahead = (near - ankle) @ unit_vectors(forward)
     # the centre of the foremost points (a square toe's corners tie)
-    front = near[ahead >= ahead.max() - TIP_TIE * np.linalg.norm(pos[leaf] - ankle)].mean(axis=0)
+    front = near[ahead >= ahead.max() - TIP_TIE * length].mean(axis=0)
     ball = ankle + BALL_AT * (front - ankle)
     return chain, np.linalg.norm(pos[chain[1:]] - ball, axis=1), front + TIP_INSET * (pos[leaf] - front)
 

@@ -33,7 +33,7 @@ from ..errors import InputError
 from ..eval.metrics import tree_hops
 from ..features.grid import grid_for_bounds, trilinear
 from ..features.sdf import WindingNumber, orient_faces, solid_voxels
-from ..io.mesh import TriangleMesh
+from ..io.mesh import TriangleMesh, triangle_areas
 from ..parallel import cpu_budget, forked_rows
 from ..rig import Skeleton, joint_lca
 
@@ -151,14 +151,12 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
         # march's band)
         from scipy.spatial import cKDTree
 
-        if outward_faces is not None:
-            at = -np.ones(len(v), np.int64)
-            at[used] = np.arange(len(used))
-            outward_faces = at[outward_faces] if (at[outward_faces] >= 0).all() else None
-        W = geodesic_weights(v[used], f_used, skel, s, outward_faces, processes, winding)
-        row = np.zeros(len(v), np.int64)
+        row = -np.ones(len(v), np.int64)  # each vertex's row among the surface's
         row[used] = np.arange(len(used))
-        loose = np.setdiff1d(np.arange(len(v)), used)
+        if outward_faces is not None:
+            outward_faces = row[outward_faces] if (row[outward_faces] >= 0).all() else None
+        W = geodesic_weights(v[used], f_used, skel, s, outward_faces, processes, winding)
+        loose = np.flatnonzero(row < 0)
         row[loose] = cKDTree(v[used]).query(v[loose])[1]
         return W[row]
     # weights do not depend on the frame: compute them in a unit box, so that the winding numbers
@@ -167,8 +165,7 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
     lo, size = pts.min(axis=0), max(float(np.ptp(pts, axis=0).max()), 1e-300)
     v = (v - lo) / size
     skel = skel.with_positions((skel.positions - lo) / size)
-    area = np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
-    f_ok = f[area > 0]
+    f_ok = f[triangle_areas(v, f) > 0]
     if not len(f_ok):  # no surface to bind to (and libigl's winding tree crashes on none)
         raise InputError("the mesh has no faces of non-zero area to skin")
     pts = np.concatenate([v, skel.positions])
@@ -203,7 +200,7 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
         box = march_box(grid.shape, seeds, solid_box, band, s.outside_speed)
         t = np.full(grid.shape, np.inf)
         try:
-            # a band of 0.8 × the grid: weights further away are negligible, and the band makes
+            # a band of 0.8 × the grid at most: weights further away are negligible, and the band makes
             # scikit-fmm ~3.5x faster here (identical weights on the test characters); the box as
             # C-contiguous copies: scikit-fmm gave other times on the strided views of the slices
             tb = skfmm.travel_time(np.ascontiguousarray(phi[box]), np.ascontiguousarray(speed[box]), dx=1.0, order=1,
@@ -923,7 +920,7 @@ def outward_winding(vertices: np.ndarray, faces: np.ndarray):
     lo, size = v.min(axis=0), max(float(np.ptp(v, axis=0).max()), 1e-300)
     v = (v - lo) / size
     f = np.asarray(faces, dtype=np.int64)
-    f = f[np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1) > 0]
+    f = f[triangle_areas(v, f) > 0]
     if not len(f):
         return None
     tree = WindingNumber(v, orient_faces(v, f))
