@@ -387,6 +387,58 @@ def test_landmarks_read_on_past_a_collars_stubs_to_the_raised_arms():
     assert got[names.index("neck")] == "Head" and got[names.index("head")] == "Head_end"
 
 
+#: human_0_00391_mixamo_posed0's tree as the network gives it (canonical positions, parents), each
+#: joint's distance to its surface and to the (not mirror-symmetric) body's plane: the right hand raised past the head (joints 2, 7, 19, 24,
+#: 22, the highest leaf), the head's chain 1, 23, 12, 26 off the chest (20), the left arm hanging.
+RAISED_HAND_TREE = (
+    [[-0.12, 0.072, -0.0955], [0.005, 0.7865, -0.0208], [-0.1982, 0.9622, 0.1492],
+     [-0.0679, 0.337, 0.006], [0.2007, 0.6836, 0.0246], [0.1104, 0.0663, -0.0909],
+     [-0.0191, 0.513, 0.0037], [-0.1722, 0.8876, 0.0249], [-0.0922, 0.7643, -0.0226],
+     [0.1051, 0.7464, 0.1531], [0.0803, 0.7628, -0.0007], [0.0839, 0.3346, 0.0053],
+     [-0.0187, 0.9631, -0.0235], [-0.0434, 0.8618, 0.0029], [0.0073, 0.6121, 0.0267],
+     [0.0543, 0.5127, 0.0044], [0.1057, 0.0348, -0.0292], [0.1293, 0.7392, 0.1291],
+     [-0.1206, 0.0502, -0.0267], [-0.1629, 0.8419, -0.0196], [-0.0179, 0.7404, -0.0009],
+     [0.126, 0.74, -0.0143], [-0.2068, 0.9745, 0.1887], [0.0019, 0.8587, -0.0197],
+     [-0.1908, 0.9411, 0.1089], [0.0514, 0.5863, 0.0262], [0.0018, 0.9615, -0.0624],
+     [0.1063, 0.2362, -0.0433], [0.0054, 0.6605, 0.0068], [0.2019, 0.6753, -0.005],
+     [-0.0592, 0.512, 0.0033]],
+    [3, 20, 24, 6, 21, 27, 15, 19, 20, 17, 1, 15, 23, 20, -1, 25, 5, 4, 0, 8, 28, 10, 2, 1, 7, 14, 12, 11, 14, 4, 6],
+    [0.017, 0.039, 0.007, 0.036, 0.012, 0.018, 0.058, 0.019, 0.018, 0.004, 0.031, 0.039, 0.036, 0.0, 0.05, 0.059,
+     0.013, 0.012, 0.007, 0.016, 0.045, 0.019, 0.002, 0.02, 0.011, 0.046, 0.021, 0.024, 0.061, 0.003, 0.024],
+    [-0.1149, -0.0175, -0.225, -0.072, 0.1828, 0.1156, -0.0302, -0.1978, -0.1137, 0.0867,
+     0.059, 0.0798, -0.0481, -0.0684, -0.0075, 0.0432, 0.1131, 0.1108, -0.1136, -0.1874,
+     -0.0381, 0.1054, -0.2335, -0.0234, -0.2174, 0.0376, -0.0281, 0.1054, -0.0116, 0.184,
+     -0.0702])
+
+
+def test_a_hand_raised_past_the_head_is_not_the_head_when_the_surface_says_which_is_thicker():
+    """The highest leaf is a raised hand: read from the extremities alone, the first humanoid
+    found takes it for the head and the real head for the right hand. With each joint's depth in
+    the surface, that reading's head (0.007 deep at most) is thinner than the arm it made of the
+    head (0.036), so the next reading is taken: the head's chain is the head, the raised arm the
+    right arm, its elbow and wrist the forearm's and the hand's joints."""
+    from volskel.skeleton.naming import head_thicker
+
+    pos, parents, radius, side = (np.array(a, float) for a in RAISED_HAND_TREE)
+    parents = parents.astype(np.int64)
+    raised, head_chain = [2, 7, 19, 24, 22], [23, 12, 26]
+
+    def depth(points):  # each joint's own depth (name_joints asks for the joints it was given)
+        return radius[np.argmin(np.linalg.norm(points[:, None] - pos[None], axis=-1), axis=1)]
+
+    blind, _, _ = name_joints(pos, parents, side, None, side_tolerance=0.0125)
+    assert blind.index("Head") in raised and blind.index("RightHand") in head_chain  # the failure it fixes
+    got, new_parents, _ = name_joints(pos, parents, side, None, side_tolerance=0.0125, depth=depth)
+    assert got.index("Head") in head_chain and got.index("Head_end") == 26
+    assert {got.index(b) for b in ("RightLowerArm", "RightHand")} <= set(raised)
+    assert got.index("RightHand") != 22 and pos[got.index("RightHand"), 1] > pos[got.index("RightLowerArm"), 1] > 0.85
+    assert got.index("LeftHand") == 4 and got.index("LeftLowerArm") == 21  # the hanging arm as it was
+    human = {j: n for j, n in enumerate(got)}
+    assert head_thicker(human, new_parents, radius)
+    assert not head_thicker({j: n for j, n in enumerate(blind)}, name_joints(pos, parents, pos[:, 0], None,
+                                                                            side_tolerance=0.0125)[1], radius)
+
+
 def test_landmarks_hang_an_arm_that_leaves_the_spine_above_its_twin_from_the_chest():
     """The left arm leaves the chest, the right one two spine joints higher, at the neck's base
     (the network's tree of a torso turned in a pose): the right arm is hung from the chest beside

@@ -128,8 +128,10 @@ def add_detail(canon: Skeleton, feats: Features, plane: SymmetryPlane | None, de
     if len(pos) == len(canon) and np.array_equal(pos, canon.positions):
         return canon
     mirror = mirror_index(pos, plane, 0.5 * cubes[0].grid.voxel_size) if symmetric else None
+    shape = shape_query(feats)
     names, par, pos = name_joints(pos, par, plane.side(pos) if plane is not None else pos[:, 0], mirror,
-                                  side_tolerance=0.5 * coarse_voxel, scheme=settings.names)
+                                  side_tolerance=0.5 * coarse_voxel, scheme=settings.names,
+                                  depth=shape.distance if shape is not None else None)
     if "LeftFoot" in names:  # named again: the toes seated again (the tip marker added before is the leaf now)
-        names, pos, par = seat_toes(names, pos, par, shape_query(feats), plane if symmetric else None)
+        names, pos, par = seat_toes(names, pos, par, shape, plane if symmetric else None)
     return depth_first_order(Skeleton(names, pos, par)).validate()

@@ -166,8 +166,8 @@ def extract_skeleton(joint_prob: np.ndarray, bone_prob: np.ndarray, mask: np.nda
         if symmetric:
             pos = _resymmetrize(pos, mirror, plane)
     names, parents, pos = name_joints(pos, parents, plane.side(pos) if plane is not None else pos[:, 0],
-                                 mirror if symmetric else None, side_tolerance=0.5 * grid.voxel_size,
-                                 scheme=s.names)
+                                      mirror if symmetric else None, side_tolerance=0.5 * grid.voxel_size,
+                                      scheme=s.names, depth=shape.distance if shape is not None else None)
     if shape is not None and "LeftFoot" in names:
         names, pos, parents = seat_toes(names, pos, parents, shape, plane if symmetric else None)
     if shape is not None and "Head" in names:  # the humanoid's; a quadruped's head gained nothing measurable

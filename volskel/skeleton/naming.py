@@ -34,7 +34,7 @@ profile's names are CamelCase by definition; Godot 4, Unity, Blender and three.j
 from __future__ import annotations
 
 import itertools
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -756,6 +756,29 @@ def _landmarks_from(pos: np.ndarray, parents: np.ndarray, feet: list[int], other
                     yield reading
 
 
+#: A reading's head thinner than this share of a forearm is a hand (a raised arm taken for the
+#: head): a head's joints sit in the skull, about twice as deep in the surface as an elbow in its
+#: arm, but the network's joints lie anywhere across a part, so only a clear difference counts.
+#: On the humans' posed val characters, the profile's 90th percentile: 10.3% of height taking
+#: the first reading, 10.0% with this share, 10.2% at 1.0; the best reading of each, 9.7%.
+HEAD_DEPTH = 0.3
+
+
+def head_thicker(human: dict[int, str], parents: np.ndarray, radius: np.ndarray) -> bool:
+    """Whether the head in ``human`` ({joint: humanoid bone name} of the tree ``parents``) is no
+    hand: the deepest of ``radius`` ((J,) each joint's distance to the surface) over the ``Head``
+    joint and the joints past it is at least :data:`HEAD_DEPTH` of the same over each
+    ``LowerArm`` and past it (joints at a tip lie near the surface, so the whole part counts)."""
+    kids = _children(parents)
+    at = {bone: j for j, bone in human.items()}
+
+    def deepest(bone: str) -> float:
+        return float(radius[_subtree(kids, at[bone])].max())
+
+    arms = [deepest(f"{side}LowerArm") for side in ("Left", "Right") if f"{side}LowerArm" in at]
+    return "Head" not in at or not arms or deepest("Head") >= HEAD_DEPTH * max(arms)
+
+
 def hang_legs_from_hip_spurs(human: dict[int, str], inserted: list[Inserted], pos: np.ndarray,
                              parents: np.ndarray) -> np.ndarray | None:
     """(J,) parents with each leg hung from its hip spur (:data:`SPUR_NEAR`: off the torso or the
@@ -807,8 +830,8 @@ def hang_legs_from_hip_spurs(human: dict[int, str], inserted: list[Inserted], po
 
 
 def name_joints(positions: np.ndarray, parents: np.ndarray, side: np.ndarray, mirror: np.ndarray | None = None,
-                side_tolerance: float = 0.0, scheme: str = "humanoid", _rehung: bool = False
-                ) -> tuple[list[str], np.ndarray, np.ndarray]:
+                side_tolerance: float = 0.0, scheme: str = "humanoid",
+                depth: Callable[[np.ndarray], np.ndarray] | None = None, _rehung: bool = False) -> tuple[list[str], np.ndarray, np.ndarray]:
     """Names for a rig (arguments as :func:`label_joints`), its parents and positions: (J',)
     names, (J',) parents re-rooted at the hips when humanoid names are given, (J',3) positions,
     where J' - J joints the humanoid profile needs were appended (a clavicle, the toes; see
@@ -818,7 +841,10 @@ def name_joints(positions: np.ndarray, parents: np.ndarray, side: np.ndarray, mi
     ``l_arm_branch_1_2``, neutral ``chain_2_1``). A leaf at the end of a limb's or a tail's main
     chain is its tip marker, named ``*_end``: skinning gives such joints no weight. A humanoid
     whose legs hang from the wrong joint while the network found their hips is named again with
-    the legs hung there (:func:`hang_legs_from_hip_spurs`)."""
+    the legs hung there (:func:`hang_legs_from_hip_spurs`). ``depth``: a function from
+    (P,3) points to their (P,) distance to the surface, or None; with it, a reading from the
+    extremities whose head is much thinner than an arm (:func:`head_thicker`: a raised hand)
+    gives way to the next one that is not."""
     if scheme not in ("humanoid", "generic"):
         raise ValueError(f"unknown naming scheme {scheme!r}")
     pos = np.asarray(positions, dtype=np.float64)
@@ -843,16 +869,25 @@ def name_joints(positions: np.ndarray, parents: np.ndarray, side: np.ndarray, mi
                 parts, mirror = attempt, plane[0]
                 break
         if human is None:  # the plane cannot tell: the extremities may, the first reading that names a humanoid
-            for tree, marked in landmark_readings(pos, parents):
-                found = humanoid_bones(marked, pos, tree)
-                if found is not None:
-                    human, inserted, parents = found
-                    parts, mirror = marked, None
+            # whose head is no hand (else the first that names one): a raised hand is the highest
+            # leaf, and the head then reads as a hand
+            named = ((found, marked) for tree, marked in landmark_readings(pos, parents)
+                     if (found := humanoid_bones(marked, pos, tree)) is not None)
+            chosen = fallback = radius = None
+            for found, marked in named:
+                if depth is not None and radius is None:
+                    radius = depth(pos)
+                if radius is None or head_thicker(found[0], found[2], radius):
+                    chosen = found, marked
                     break
+                fallback = fallback or (found, marked)
+            if (chosen := chosen or fallback) is not None:
+                (human, inserted, parents), parts = chosen
+                mirror = None
     if human is not None and not _rehung:
         hung = hang_legs_from_hip_spurs(human, inserted, pos, parents)
         if hung is not None:  # named again on the tree with the legs at their hips, if still a humanoid
-            again = name_joints(pos, hung, side, mirror, side_tolerance, scheme, _rehung=True)
+            again = name_joints(pos, hung, side, mirror, side_tolerance, scheme, depth, _rehung=True)
             if "Hips" in again[0]:
                 return again
     kids = _children(parents)

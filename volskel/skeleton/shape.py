@@ -65,6 +65,16 @@ class ShapeQuery:
                     near[i], dist[i] = c[0], np.sqrt(sq[0])
         return near, dist
 
+    def distance(self, points: np.ndarray) -> np.ndarray:
+        """(P,) unsigned distance from each of (P,3) canonical ``points`` to the surface: one
+        libigl tree over every triangle (15 ms for 22k), for many points at once."""
+        import igl
+
+        points = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 3))
+        if not len(points):
+            return np.zeros(0)
+        return np.sqrt(igl.point_mesh_squared_distance(points, self.vertices, self.faces)[0])
+
     def first_faces(self, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
         """(R,) int64 index into ``faces`` of the first triangle each ray meets; -1 where it misses."""
         res = self._scene().run(np.ascontiguousarray(origins, np.float32),
