@@ -227,3 +227,18 @@ def test_orientation_reuses_a_scene_of_any_winding():
     assert np.array_equal(own, orient_faces(soup.vertices, faces, scene=ray_scene(soup.vertices, soup.faces)))
     # and it is outward: the closed sphere and box get positive signed volume
     assert trimesh.Trimesh(soup.vertices, own, process=False).volume > 0
+
+
+def test_a_trilinear_stencil_samples_as_trilinear_does_edges_clamped():
+    """The (P,8) stencil gives scipy's trilinear values (to rounding) at points inside, on a
+    voxel centre, on the last layer and outside the grid (clamped), with weights summing to 1."""
+    from volskel.features.grid import trilinear, trilinear_stencil
+
+    rng = np.random.default_rng(3)
+    volume = rng.random((9, 7, 5))
+    points = np.concatenate([rng.uniform(-2, [11, 9, 7], (400, 3)), [[0, 0, 0], [8, 6, 4], [3, 2, 1], [8.5, -1, 2.25]]])
+    index, weight = trilinear_stencil(volume.shape, points)
+    assert index.shape == weight.shape == (len(points), 8)
+    np.testing.assert_allclose(weight.sum(axis=1), 1.0, atol=1e-12)
+    np.testing.assert_allclose((volume.ravel()[index] * weight).sum(axis=1), trilinear(volume, points), atol=1e-12)
+    assert (volume.ravel()[index] * weight).sum(axis=1)[-2] == pytest.approx(volume[3, 2, 1])

@@ -108,6 +108,8 @@ def test_the_marches_on_their_box_give_the_whole_grids_weights(monkeypatch):
     the empty voxels the band crosses), not the whole grid: the weights are the same bit for bit,
     also with a bone through the air beyond the body, and the box is smaller than the grid."""
     import volskel.skin.geodesic as geodesic
+    from volskel.io.mesh import TriangleMesh
+    from volskel.parallel import Forked
 
     V, F, S, _ = generate_character(5, 0, plan="humanoid")
     # a chain far above the head: its seeds lie in empty space, outside the body's box
@@ -141,6 +143,8 @@ def test_the_marches_stop_where_no_weight_is_left_with_the_same_weights(monkeypa
     that first estimate is too low on purpose and the marches run again; a loose vertex (on no
     face) takes the weights of the surface vertex nearest it and changes no other vertex's."""
     import volskel.skin.geodesic as geodesic
+    from volskel.io.mesh import TriangleMesh
+    from volskel.parallel import Forked
 
     V, F, S, _ = generate_character(5, 0, plan="humanoid")
     bare = Skeleton(S.names, S.positions, S.parents)
@@ -451,6 +455,34 @@ def test_a_hand_with_fingers_is_bound_again_on_its_own_grid():
     np.testing.assert_allclose(fine[:, hand].sum(axis=1), coarse[:, hand].sum(axis=1), atol=0.05)
     np.testing.assert_allclose(fine.sum(axis=1), 1.0)
     assert ((fine > 0).sum(axis=1) <= 4).all()
+
+
+def test_two_fingered_hands_bind_at_once_with_the_weights_of_one_after_the_other(monkeypatch):
+    """Both arms of the fingered test arm (the right one its mirror image): with two cores the
+    second hand binds in a forked child while the first binds here; the weights are those of one
+    process binding both in turn, to rounding."""
+    import volskel.skin.geodesic as geodesic
+    from volskel.io.mesh import TriangleMesh
+    from volskel.parallel import Forked
+
+    mesh, skel, _ = _arm_with_fingers()
+    V, J = len(mesh.vertices), len(skel)
+    both = TriangleMesh(np.concatenate([mesh.vertices, mesh.vertices * [-1, 1, 1]]),
+                        np.concatenate([mesh.faces, mesh.faces[:, ::-1] + V]))
+    names = skel.names + [n.replace("Left", "Right") for n in skel.names[1:]]
+    parents = np.concatenate([skel.parents, np.where(skel.parents[1:] == 0, 0, skel.parents[1:] + J - 1)])
+    two = Skeleton(names, np.concatenate([skel.positions, skel.positions[1:] * [-1, 1, 1]]), parents)
+    forks = []
+    monkeypatch.setattr(geodesic, "Forked", lambda *a, **k: forks.append(1) or Forked(*a, **k))
+    monkeypatch.setenv("OMP_NUM_THREADS", "2")
+    apart = skin_mesh(both, two).weights.toarray()
+    assert len(forks) == 1
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")
+    in_turn = skin_mesh(both, two).weights.toarray()
+    assert len(forks) == 1  # one core: no child
+    np.testing.assert_allclose(apart, in_turn, atol=1e-12)
+    right = [two.index(n) for n in names if n.startswith("Right")]
+    assert apart[V:, right].sum(axis=1).mean() > 0.9  # the mirrored arm is bound to its own joints
 
 
 def test_a_joint_left_without_weight_takes_its_own_share_back_where_it_pulls_hardest():

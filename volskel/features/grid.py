@@ -88,3 +88,24 @@ def trilinear(volume: np.ndarray, voxel_coords: np.ndarray) -> np.ndarray:
     if volume.ndim == 3:
         return map_coordinates(volume, coords, order=1, mode="nearest")
     return np.stack([map_coordinates(volume[..., c], coords, order=1, mode="nearest") for c in range(volume.shape[-1])], -1)
+
+
+def trilinear_stencil(shape: tuple[int, int, int], voxel_coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(P,8) flat indices into a volume of ``shape`` and (P,8) weights (rows summing to 1) such
+    that ``(volume.ravel()[index] * weight).sum(axis=1)`` is :func:`trilinear` at (P,3)
+    continuous voxel coordinates, edges clamped: for sampling many volumes at the same points
+    (a binding's travel times, one volume a joint), where scipy's map_coordinates recomputes the
+    stencil on every call."""
+    c = np.clip(np.asarray(voxel_coords, dtype=np.float64), 0, np.asarray(shape) - 1)
+    lo = np.minimum(np.floor(c).astype(np.int64), np.asarray(shape) - 1)
+    hi = np.minimum(lo + 1, np.asarray(shape) - 1)
+    frac = c - lo
+    index = np.empty((len(c), 8), np.int64)
+    weight = np.empty((len(c), 8))
+    for k in range(8):  # the cube's 8 corners: bit d of k picks the upper index along axis d
+        bits = [(k >> d) & 1 for d in range(3)]
+        ijk = [np.where(b, hi[:, d], lo[:, d]) for d, b in enumerate(bits)]
+        index[:, k] = np.ravel_multi_index(ijk, shape)
+        weight[:, k] = np.prod([frac[:, d] if b else 1 - frac[:, d] for d, b in enumerate(bits)], axis=0)
+    return index, weight
+

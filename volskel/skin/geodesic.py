@@ -31,10 +31,10 @@ import skfmm
 from ..arrays import normalized_rows, referenced, unique_rows
 from ..errors import InputError
 from ..eval.metrics import tree_hops
-from ..features.grid import grid_for_bounds, trilinear
+from ..features.grid import grid_for_bounds, trilinear_stencil
 from ..features.sdf import WindingNumber, orient_faces, solid_voxels
 from ..io.mesh import TriangleMesh, triangle_areas
-from ..parallel import cpu_budget, forked_rows
+from ..parallel import Forked, cpu_budget, forked_rows
 from ..rig import Skeleton, joint_lca
 
 #: Largest grid the binding runs on (a finer feature grid is resampled down to it).
@@ -187,30 +187,33 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
     # a vertex reads the travel time of the solid voxels around it only: an empty voxel beside the
     # surface is 1/outside_speed voxels "further", so plain trilinear interpolation would make
     # the weights of two vertices a sliver apart differ (and short edges stretch when posed)
-    solid_share = trilinear(solid.astype(np.float64), vox_v)
+    corner, corner_w = trilinear_stencil(grid.shape, vox_v)  # every march is read at these points
+    solid_w = corner_w * solid.ravel()[corner]
+    solid_share = solid_w.sum(axis=1)
     in_solid = solid_share > 1e-6
+    # where a vertex has solid corners it reads them alone (their share normalized), else all
+    read_w = np.where(in_solid[:, None], solid_w / np.where(in_solid, solid_share, 1.0)[:, None], corner_w)
     band = 0.8 * s.grid
     solid_idx = np.argwhere(solid)
     solid_box = np.stack([solid_idx.min(0), solid_idx.max(0)]) if len(solid_idx) else None
 
     def travel_time(seeds: np.ndarray, band: float) -> np.ndarray:
         """(V,) travel time in voxels from (S,3) seed voxels to every vertex, within ``band``."""
-        phi = np.ones(grid.shape)
-        phi[tuple(seeds.T)] = -1.0
         box = march_box(grid.shape, seeds, solid_box, band, s.outside_speed)
-        t = np.full(grid.shape, np.inf)
+        lo = np.array([b.start for b in box])
+        phi = np.ones([b.stop - b.start for b in box])  # the march's box alone; beyond it, 1e6
+        phi[tuple((seeds - lo).T)] = -1.0
         try:
             # a band of 0.8 × the grid at most: weights further away are negligible, and the band makes
-            # scikit-fmm ~3.5x faster here (identical weights on the test characters); the box as
-            # C-contiguous copies: scikit-fmm gave other times on the strided views of the slices
-            tb = skfmm.travel_time(np.ascontiguousarray(phi[box]), np.ascontiguousarray(speed[box]), dx=1.0, order=1,
-                                   narrow=band)
-            t[box] = np.ma.filled(tb, np.inf) if np.ma.isMaskedArray(tb) else tb
+            # scikit-fmm ~3.5x faster here (identical weights on the test characters); the speeds as
+            # a C-contiguous copy: scikit-fmm gave other times on the strided views of the slices
+            tb = skfmm.travel_time(phi, np.ascontiguousarray(speed[box]), dx=1.0, order=1, narrow=band)
+            tb = np.ma.filled(tb, np.inf) if np.ma.isMaskedArray(tb) else tb
         except ValueError:  # the seeds cover the whole box
-            t[box] = 0.0
-        t = np.minimum(np.where(phi < 0, 0.0, t), 1e6)
-        at_solid = trilinear(np.where(solid, t, 0.0), vox_v) / np.where(in_solid, solid_share, 1.0)
-        return np.where(in_solid, at_solid, trilinear(t, vox_v))
+            tb = np.zeros_like(phi)
+        t = np.full(grid.shape, 1e6)
+        t[box] = np.minimum(np.where(phi < 0, 0.0, tb), 1e6)
+        return np.einsum("ij,ij->i", t.ravel()[corner], read_w)
 
     def marches(band: float) -> np.ndarray:
         """(V, owners) travel times; scikit-fmm holds the GIL for a whole march, so the marches
@@ -883,6 +886,7 @@ def refine_hands(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, W: sp.
     w = W.toarray()
     s = settings or SkinSettings()
     touched = np.zeros(len(vertices), dtype=bool)
+    jobs = []  # (members, share, verts, the hand's binding: processes -> (len(verts), len(members)))
     for h in fingered:
         members = [h]  # the hand's subtree, the hand first (it is the local tree's root)
         for j in members:
@@ -897,9 +901,18 @@ def refine_hands(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, W: sp.
         column = {j: i for i, j in enumerate(members)}
         hand_tree = Skeleton([skel.names[j] for j in members], skel.positions[members],
                              np.array([-1] + [column[int(skel.parents[j])] for j in members[1:]]))
+
+        def bind(p: int | None = None, v=vertices[verts], f=sub_faces, t=hand_tree) -> np.ndarray:
+            return geodesic_weights(v, f, t, replace(s, grid=s.hand_grid), processes=p, winding=winding).toarray()
+
+        jobs.append((members, share, verts, bind))
+    # two hands bind at once, a process each (most of a hand's binding is not its marches, which
+    # are all that one binding shares among processes); the weights do not depend on it
+    apart = len(jobs) > 1 and cpu_budget() > 1
+    later = [Forked(lambda job=job: job[3](p=1), (len(job[2]), len(job[0]))) for job in jobs[1:]] if apart else []
+    for i, (members, share, verts, bind) in enumerate(jobs):
         try:
-            mine = geodesic_weights(vertices[verts], sub_faces, hand_tree, replace(s, grid=s.hand_grid),
-                                    winding=winding).toarray()
+            mine = later[i - 1].result() if i and apart else bind(p=1 if apart else None)
         except InputError:  # no face of the hand with area: the body's binding stands
             continue
         bound = mine.sum(axis=1) > 0
