@@ -439,6 +439,43 @@ def test_a_hand_raised_past_the_head_is_not_the_head_when_the_surface_says_which
                                                                             side_tolerance=0.0125)[1], radius)
 
 
+#: human_0_00371_mixamo_posed0's tree as the network gives it (canonical positions, parents, the
+#: side of the plane): the hips (22) carry the left hip (4), which carries the spine (11) and the
+#: left leg; the right leg is its knee (3) and ankle (0) alone, hung from the hips.
+KNEE_ONLY_LEG_TREE = (
+    [[-0.1247, 0.0369, -0.0462], [0.0237, 0.9602, -0.0458], [0.0748, 0.0415, -0.0647],
+     [-0.0779, 0.3382, 0.0036], [-0.0506, 0.5611, 0.0028], [0.0455, 0.5604, 0.0022],
+     [-0.1754, 0.7602, 0.0787], [0.0215, 0.8367, -0.0202], [0.3005, 0.6758, 0.0534],
+     [0.1743, 0.7114, -0.0943], [-0.1284, 0.7598, 0.2577], [-0.0024, 0.6636, 0.0068],
+     [0.0515, 0.34, 0.0272], [0.097, 0.7642, -0.0469], [-0.0511, 0.8118, 0.0052],
+     [-0.1277, 0.7866, 0.0534], [-0.0026, 0.7365, 0.0043], [0.0066, 0.9153, -0.0236],
+     [0.2162, 0.6887, -0.072], [0.313, 0.6573, 0.075], [0.0731, 0.0366, -0.0039],
+     [-0.1656, 0.7515, 0.2064], [-0.0013, 0.5422, -0.0175], [0.0491, 0.7874, -0.0437],
+     [-0.1887, 0.75, 0.1247], [0.0744, 0.0748, -0.0633], [-0.1124, 0.7597, 0.2873],
+     [0.2926, 0.676, 0.0171], [0.0234, 0.9444, -0.0789]],
+    [3, 17, 25, 4, 22, 4, 15, 14, 27, 13, 21, 22, 5, 23, 16, 14, 11, 7, 9, 8, 2, 24, -1, 7, 6, 12, 10, 18, 1],
+    [-0.0984, 0.0093, 0.1011, -0.0662, -0.0486, 0.0475, -0.1838, 0.0119, 0.2958, 0.1719,
+     -0.1412, -0.005, 0.0625, 0.0911, -0.0602, -0.1367, -0.0083, -0.0064, 0.2141, 0.3086,
+     0.0982, -0.1768, 0.002, 0.0422, -0.1978, 0.0992, -0.126, 0.2888, 0.0105])
+
+
+def test_a_leg_of_a_knee_and_an_ankle_beside_a_whole_one_gets_its_hip_inserted():
+    """One leg is its knee and ankle alone, hung from the hips, while the spine hangs from the
+    other leg's hip joint: read as a dress's legs (thighs not in the tree), its hips went to a
+    spine joint no higher than they are, and no humanoid was named. The knee is that leg's
+    `RightLowerLeg` now, the ankle its `RightFoot`, and its `RightUpperLeg` is inserted above
+    the knee at the other hip's height."""
+    pos, parents, side = (np.array(a, float) for a in KNEE_ONLY_LEG_TREE)
+    parents = parents.astype(np.int64)
+    got, new_parents, new_pos = name_joints(pos, parents, side, None, side_tolerance=0.0125)
+    assert (got[3], got[0]) == ("RightLowerLeg", "RightFoot")
+    assert (got[5], got[12], got[25]) == ("LeftUpperLeg", "LeftLowerLeg", "LeftFoot")
+    hip = got.index("RightUpperLeg")
+    assert hip >= len(pos) and new_parents[3] == hip  # inserted, above the knee
+    assert new_pos[hip, 1] == pytest.approx(pos[5, 1], abs=0.03) and new_pos[hip, 1] > pos[3, 1] + 0.15
+    assert {"Hips", "Head", "LeftHand", "RightHand", "LeftLowerArm", "RightLowerArm"} <= set(got)
+
+
 def test_landmarks_hang_an_arm_that_leaves_the_spine_above_its_twin_from_the_chest():
     """The left arm leaves the chest, the right one two spine joints higher, at the neck's base
     (the network's tree of a torso turned in a pose): the right arm is hung from the chest beside

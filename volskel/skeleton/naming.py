@@ -443,6 +443,17 @@ def humanoid_bones(parts: BodyParts, positions: np.ndarray, parents: np.ndarray
     # (0 A.D.'s robes: hip and knee both at the robe's knees): the thighs are not in the tree
     kneeless = all((pos[leg_paths[k], 1] - ground > ANKLE_HEIGHT * (target - ground)).sum() <= 1 for k in legs)
     found = {k: _leg_joints(pos, leg_paths[k]) for k in legs}
+    whole = [at for at in found.values() if at is not None]
+    for k in legs:
+        # a knee and an ankle alone beside a whole leg (the spine hangs from that leg's hip joint,
+        # and the tree hangs this knee from the hips): the knee stands for the hip here, and
+        # LOW_HIP below inserts the hip above it; not the legs of a dress, which both lack it
+        chain, at = leg_paths[k], found[k]
+        if at is None and len(whole) == 1 and len(chain) >= 2:
+            other = leg_paths[next(j for j in legs if j != k)]
+            low = _near_ground(pos[chain, 1], pos[chain[0], 1])
+            if len(low) and low[0] >= 1 and pos[chain[0], 1] - ground < LOW_HIP * (pos[other[whole[0][0]], 1] - ground):
+                found[k] = (0, 0, int(low[0]))
     thighless = all(at is not None and pos[leg_paths[k][at[1]], 1] - ground > HIGH_KNEE * (pos[leg_paths[k][at[0]], 1] - ground)
                     for k, at in found.items())
     merged = (((kneeless or thighless) and pos[hips, 1] - ground < MERGED_BELOW * (target - ground))
