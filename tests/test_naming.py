@@ -388,8 +388,9 @@ def test_landmarks_read_on_past_a_collars_stubs_to_the_raised_arms():
 
 
 #: human_0_00391_mixamo_posed0's tree as the network gives it (canonical positions, parents), each
-#: joint's distance to its surface and to the (not mirror-symmetric) body's plane: the right hand raised past the head (joints 2, 7, 19, 24,
-#: 22, the highest leaf), the head's chain 1, 23, 12, 26 off the chest (20), the left arm hanging.
+#: joint's distance to its surface and to the (not mirror-symmetric) body's plane: the right hand
+#: raised past the head (joints 2, 7, 19, 24, 22, the highest leaf), the head's chain 1, 23, 12, 26
+#: off the chest (20), the left arm hanging.
 RAISED_HAND_TREE = (
     [[-0.12, 0.072, -0.0955], [0.005, 0.7865, -0.0208], [-0.1982, 0.9622, 0.1492],
      [-0.0679, 0.337, 0.006], [0.2007, 0.6836, 0.0246], [0.1104, 0.0663, -0.0909],
@@ -426,17 +427,16 @@ def test_a_hand_raised_past_the_head_is_not_the_head_when_the_surface_says_which
     def depth(points):  # each joint's own depth (name_joints asks for the joints it was given)
         return radius[np.argmin(np.linalg.norm(points[:, None] - pos[None], axis=-1), axis=1)]
 
-    blind, _, _ = name_joints(pos, parents, side, None, side_tolerance=0.0125)
+    blind, blind_parents, _ = name_joints(pos, parents, side, None, side_tolerance=0.0125)
     assert blind.index("Head") in raised and blind.index("RightHand") in head_chain  # the failure it fixes
     got, new_parents, _ = name_joints(pos, parents, side, None, side_tolerance=0.0125, depth=depth)
     assert got.index("Head") in head_chain and got.index("Head_end") == 26
     assert {got.index(b) for b in ("RightLowerArm", "RightHand")} <= set(raised)
     assert got.index("RightHand") != 22 and pos[got.index("RightHand"), 1] > pos[got.index("RightLowerArm"), 1] > 0.85
     assert got.index("LeftHand") == 4 and got.index("LeftLowerArm") == 21  # the hanging arm as it was
-    human = {j: n for j, n in enumerate(got)}
-    assert head_thicker(human, new_parents, radius)
-    assert not head_thicker({j: n for j, n in enumerate(blind)}, name_joints(pos, parents, pos[:, 0], None,
-                                                                            side_tolerance=0.0125)[1], radius)
+    # (the profile's inserted joints, a clavicle or the toes, lie on neither part)
+    assert head_thicker(dict(enumerate(got)), new_parents, radius)
+    assert not head_thicker(dict(enumerate(blind)), blind_parents, radius)
 
 
 #: human_0_00371_mixamo_posed0's tree as the network gives it (canonical positions, parents, the

@@ -108,4 +108,3 @@ def trilinear_stencil(shape: tuple[int, int, int], voxel_coords: np.ndarray) -> 
         index[:, k] = np.ravel_multi_index(ijk, shape)
         weight[:, k] = np.prod([frac[:, d] if b else 1 - frac[:, d] for d, b in enumerate(bits)], axis=0)
     return index, weight
-

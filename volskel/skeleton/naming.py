@@ -452,7 +452,8 @@ def humanoid_bones(parts: BodyParts, positions: np.ndarray, parents: np.ndarray
         if at is None and len(whole) == 1 and len(chain) >= 2:
             other = leg_paths[next(j for j in legs if j != k)]
             low = _near_ground(pos[chain, 1], pos[chain[0], 1])
-            if len(low) and low[0] >= 1 and pos[chain[0], 1] - ground < LOW_HIP * (pos[other[whole[0][0]], 1] - ground):
+            knee_low = pos[chain[0], 1] - ground < LOW_HIP * (pos[other[whole[0][0]], 1] - ground)
+            if len(low) and low[0] >= 1 and knee_low:
                 found[k] = (0, 0, int(low[0]))
     thighless = all(at is not None and pos[leg_paths[k][at[1]], 1] - ground > HIGH_KNEE * (pos[leg_paths[k][at[0]], 1] - ground)
                     for k, at in found.items())
@@ -842,7 +843,8 @@ def hang_legs_from_hip_spurs(human: dict[int, str], inserted: list[Inserted], po
 
 def name_joints(positions: np.ndarray, parents: np.ndarray, side: np.ndarray, mirror: np.ndarray | None = None,
                 side_tolerance: float = 0.0, scheme: str = "humanoid",
-                depth: Callable[[np.ndarray], np.ndarray] | None = None, _rehung: bool = False) -> tuple[list[str], np.ndarray, np.ndarray]:
+                depth: Callable[[np.ndarray], np.ndarray] | None = None, _rehung: bool = False
+                ) -> tuple[list[str], np.ndarray, np.ndarray]:
     """Names for a rig (arguments as :func:`label_joints`), its parents and positions: (J',)
     names, (J',) parents re-rooted at the hips when humanoid names are given, (J',3) positions,
     where J' - J joints the humanoid profile needs were appended (a clavicle, the toes; see
