@@ -629,6 +629,25 @@ def test_knuckles_the_tree_chained_are_hung_from_the_hand_and_five_fingers_named
         assert not any(f in got[names.index(f"{s}_bump")] for f in ("Thumb", "Index", "Middle", "Ring", "Little"))
 
 
+def test_a_staff_held_in_the_hand_is_no_finger():
+    """A chain off the hand that reaches further than the forearm is long (a staff the network
+    rigged, human_0_00051_mixamo's prop 0.5 m down from the wrist) keeps generic names; the five
+    fingers beside it are named as without it."""
+    joints = _legs_and_head() | {
+        "spine": ((0, 1.2, 0), "hips"), "chest": ((0, 1.4, 0), "spine"), "neck": ((0, 1.55, 0), "chest"),
+        "head": ((0, 1.7, 0), "neck"), "l_arm": ((.15, 1.42, 0), "chest"), "l_elbow": ((.45, 1.4, 0), "l_arm"),
+        "r_arm": ((-.15, 1.42, 0), "chest"), "r_elbow": ((-.45, 1.4, 0), "r_arm")} | _hand("l", 1) | _hand("r", -1)
+    joints |= {"r_staff1": ((-.72, 1.3, .12), "r_hand"), "r_staff2": ((-.74, 1.05, .3), "r_staff1"),
+               "r_staff3": ((-.76, .8, .48), "r_staff2")}  # 0.5 from the wrist; the forearm is 0.25
+    names, pos, parents = _humanoid_from(joints)
+    got, _, _ = name_joints(pos, parents, pos[:, 0], None, side_tolerance=0.01)
+    assert not any(any(f in got[names.index(f"r_staff{k}")] for f in ("Thumb", "Index", "Middle", "Ring", "Little"))
+                   for k in (1, 2, 3))
+    for finger in ("index", "middle", "ring", "little"):
+        assert got[names.index(f"r_{finger}1")] == f"Right{finger.title()}Proximal"
+    assert got[names.index("r_thumb1")] == "RightThumbMetacarpal"
+
+
 def test_a_finger_hung_from_its_neighbours_knuckle_goes_on_from_its_own():
     """The tree leaves the little finger's knuckle a lone joint on the hand and hangs the rest of
     that finger from the ring finger's knuckle beside it (the shorter edge): the chain is

@@ -1059,18 +1059,30 @@ def hang_knuckles(pos: np.ndarray, parents: np.ndarray, hand: int, elbow: int) -
     return parents
 
 
+#: A chain off the hand is a finger only within this many forearm lengths (elbow to wrist) of
+#: the wrist: a whole hand, wrist to fingertip, is about 0.75 of a forearm, but the network's
+#: elbow joint may sit down the forearm (at 1.0, 2 of 40 val bodies' detail-stage hands lost real
+#: fingers; at 1.5 none did, and a staff held 2 forearms out is still no finger).
+FINGER_REACH = 1.5
+
+
 def finger_names(pos: np.ndarray, kids: list[list[int]], main: np.ndarray, hand: int, elbow: int,
                  side: str) -> dict[int, str]:
     """{joint: name} for the fingers of the hand joint ``hand`` (the wrist; ``elbow`` the joint
     before it; ``side`` "Left" or "Right"): each chain that leaves the hand (or a palm joint
     that is the hand's one child) is a finger, along its main children (call
-    :func:`hang_knuckles` first); a lone joint among two or more longer ones is not. The thumb is
+    :func:`hang_knuckles` first); a lone joint among two or more longer ones is not, nor is a
+    chain that reaches further than :data:`FINGER_REACH` forearms (a held staff). The thumb is
     the one furthest to the front of the hand (+z across the forearm; up, +y, when the forearm
     points forward), the others follow front to back: index, middle, ring, little. That holds
     with the palms down, in, or facing each other; a hand of one chain has no fingers to name."""
     roots = list(kids[hand])
     if len(roots) == 1 and len(kids[roots[0]]) >= 2:  # a palm joint between the wrist and the fingers
         roots = list(kids[roots[0]])
+    # a chain reaching further from the wrist than the forearm is long is something held (a staff,
+    # a shield), no finger
+    reach = FINGER_REACH * np.linalg.norm(pos[hand] - pos[elbow])
+    roots = [r for r in roots if np.linalg.norm(pos[_subtree(kids, r)] - pos[hand], axis=1).max() <= reach]
     longer = [r for r in roots if kids[r]]
     if len(longer) >= 2:  # a lone joint beside fingers of two joints or more is a bump, not one
         roots = longer
