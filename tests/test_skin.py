@@ -519,7 +519,8 @@ def test_a_joint_reaching_a_vertex_only_the_long_way_round_the_surface_loses_its
     the left leg, joint 1 the right one, and the right leg's top, 0.2 from the left leg's top in
     a straight line but 2 round the bend, took 30% of joint 0 through the volume. There the
     surface path is 10x the straight one: the weight goes; at the bend, where the two paths are
-    alike, it stays; a vertex on a piece of its own keeps its weights."""
+    alike, it stays; a vertex on a piece of its own keeps its weights; a joint without weight
+    before them changes nothing, with the marches in one process or two."""
     from volskel.skin.geodesic import surface_cut
 
     down = np.linspace(1.0, 0.0, 11)
@@ -538,6 +539,10 @@ def test_a_joint_reaching_a_vertex_only_the_long_way_round_the_surface_loses_its
     np.testing.assert_allclose(out[12], [0.3, 0.7])  # 0.1 straight, 0.2 round: a ratio of 2
     np.testing.assert_allclose(out[23:], u[23:])
     np.testing.assert_allclose(out[:11], u[:11])
+    # the same behind a joint with no weight (an end marker), its marches shared by two processes
+    for processes in (1, 2):
+        behind = surface_cut(np.c_[np.zeros(n), u], pts, edges, (2.0, 4.0), 0.5, processes=processes)
+        np.testing.assert_array_equal(behind, np.c_[np.zeros(n), out])
 
 
 def _strip(step_at: float, y: float):

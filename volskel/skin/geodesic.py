@@ -270,7 +270,7 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
         u = follow_contacts(u, edges, near_through_owners(skel, u.argmax(axis=1), s.max_hops), s.contact_share,
                             pieces)
     if s.surface_ratio[1] > 0:
-        u = surface_cut(u, upos, edges, s.surface_ratio, s.surface_core, pieces)
+        u = surface_cut(u, upos, edges, s.surface_ratio, s.surface_core, pieces, processes)
     if s.ease_iterations > 0:
         u = ease_levers(u, upos, edges, skel, near.astype(bool), s.ease_iterations)
     if s.rigid_share > 0:
@@ -458,7 +458,7 @@ def follow_contacts(u: np.ndarray, edges: np.ndarray, near: np.ndarray, max_shar
 
 
 def surface_cut(u: np.ndarray, positions: np.ndarray, edges: np.ndarray, ratio: tuple[float, float],
-                core_weight: float, pieces: np.ndarray | None = None) -> np.ndarray:
+                core_weight: float, pieces: np.ndarray | None = None, processes: int | None = None) -> np.ndarray:
     """(U,J) weights on unique positions (rows summing to 1) where each joint's weight on a vertex
     it does not carry most fades as the shortest path over the surface from the joint's core (the
     vertices it carries ``core_weight`` of) grows from ``ratio[0]`` to ``ratio[1]`` times the
@@ -466,7 +466,8 @@ def surface_cut(u: np.ndarray, positions: np.ndarray, edges: np.ndarray, ratio: 
     the chest or a hand on the thigh joins the parts; over the surface the flank under the arm is
     reached only round the armpit. A vertex on a piece of the mesh that holds none of the joint's
     core keeps its weight (pieces are bound through the volume). (U,3) ``positions``, (E,2)
-    ``edges`` (:func:`_vertex_adjacency`'s), (U,) their :func:`mesh_pieces` when the caller has them."""
+    ``edges`` (:func:`_vertex_adjacency`'s), (U,) their :func:`mesh_pieces` when the caller has them.
+    ``processes``: how many share the marches (default :func:`volskel.parallel.cpu_budget`)."""
     from scipy.sparse.csgraph import dijkstra
     from scipy.spatial import cKDTree
 
@@ -479,16 +480,25 @@ def surface_cut(u: np.ndarray, positions: np.ndarray, edges: np.ndarray, ratio: 
     piece = mesh_pieces(edges, n) if pieces is None else pieces
     top = u.argmax(axis=1)
     lo, hi = ratio
-    out = u.copy()
-    for j in np.flatnonzero(u.any(axis=0)):  # one multi-source march over the surface per joint
+
+    def factor(j: int) -> np.ndarray:
+        """(U,) factors on joint j's weights: one multi-source march over the surface."""
+        out = np.ones(n)
         core = np.flatnonzero(u[:, j] >= core_weight)
         shared = np.flatnonzero((u[:, j] > 0) & (top != j))
         if not len(core) or not len(shared):
-            continue
+            return out
         straight = cKDTree(positions[core]).query(positions[shared])[0]
         along = dijkstra(graph, indices=core, min_only=True, limit=hi * straight.max() + 1e-12)[shared]
         fade = np.clip((hi - along / np.maximum(straight, 1e-12)) / max(hi - lo, 1e-12), 0.0, 1.0)
-        out[shared, j] *= np.where(np.isin(piece[shared], piece[core]), fade, 1.0)
+        out[shared] = np.where(np.isin(piece[shared], piece[core]), fade, 1.0)
+        return out
+
+    # scipy's Dijkstra holds the GIL: the joints' marches share the cores as processes
+    joints = np.flatnonzero(u.any(axis=0))
+    out = u.copy()
+    out[:, joints] *= forked_rows(lambda i: factor(joints[i]), len(joints), n,
+                                  cpu_budget() if processes is None else processes).T
     return normalized_rows(out)
 
 
