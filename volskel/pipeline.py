@@ -116,11 +116,12 @@ def add_detail(canon: Skeleton, feats: Features, plane: SymmetryPlane | None, de
         cube_settings = replace(settings, sigma=settings.sigma * feats.grid.size / detail.grid, symmetrize=symmetric,
                                 min_joints=0)  # a cube's hand may be one joint (a mitten)
     pos, par = canon.positions, canon.parents
+    shape = shape_query(feats)
     with timer("detail extraction"):
         for cube, jp, bp, i in zip(cubes, jps, bps, own):
             paired = twin[i] != i
             sub = extract_skeleton(jp, bp, cube.mask, cube.grid, plane if symmetric and not paired else None,
-                                   cube_settings, shape_query(feats), cube.surface)
+                                   cube_settings, shape, cube.surface)
             pos, par = graft(pos, par, cube.grid, sub.positions, sub.parents, coarse_voxel)
             if paired:  # the twin's cube, where the reflected tree goes
                 twin_grid = crop_grid(centers[twin[i]], side, detail.grid)
@@ -128,7 +129,6 @@ def add_detail(canon: Skeleton, feats: Features, plane: SymmetryPlane | None, de
     if len(pos) == len(canon) and np.array_equal(pos, canon.positions):
         return canon
     mirror = mirror_index(pos, plane, 0.5 * cubes[0].grid.voxel_size) if symmetric else None
-    shape = shape_query(feats)
     names, par, pos = name_joints(pos, par, plane.side(pos) if plane is not None else pos[:, 0], mirror,
                                   side_tolerance=0.5 * coarse_voxel, scheme=settings.names,
                                   depth=shape.distance if shape is not None else None)

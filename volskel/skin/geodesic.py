@@ -920,7 +920,8 @@ def refine_hands(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, W: sp.
     # two hands bind at once, a process each (most of a hand's binding is not its marches, which
     # are all that one binding shares among processes); the weights do not depend on it
     apart = len(jobs) > 1 and cpu_budget() > 1
-    later = [Forked(lambda job=job: job[3](p=1), (len(job[2]), len(job[0]))) for job in jobs[1:]] if apart else []
+    later = [Forked(lambda bind=bind: bind(p=1), (len(verts), len(members)))
+             for members, _, verts, bind in jobs[1:]] if apart else []
     for i, (members, share, verts, bind) in enumerate(jobs):
         try:
             mine = later[i - 1].result() if i and apart else bind(p=1 if apart else None)
