@@ -587,6 +587,23 @@ def test_ease_levers_spreads_a_step_far_from_its_joint_and_keeps_one_at_it():
     np.testing.assert_array_equal(ease_levers(u, pos, edges, skel, np.eye(2, dtype=bool), 10), u)
 
 
+def test_the_easing_tail_spreads_a_step_that_still_tears_and_tests_only_the_last_pass_edges(monkeypatch):
+    import volskel.skin.geodesic as geodesic
+
+    near = np.ones((2, 2), bool)
+    pos, edges, u, skel = _strip(2.5, 0.02)
+    ten = geodesic.ease_levers(u, pos, edges, skel, near, 10)
+    tailed = geodesic.ease_levers(u, pos, edges, skel, near, 10, tail=30)
+    np.testing.assert_allclose(tailed.sum(axis=1), 1.0)
+    assert _worst_stretch(pos, edges, tailed) < 0.75 * _worst_stretch(pos, edges, ten)  # 2.14 against 3.12
+    assert np.abs(tailed - u)[np.abs(pos[:, 0] - 2.5) > 1.0].max() < 1e-9  # still only around the step
+    # the tail tests the edges beside the last pass's changes alone: the same weights as a second
+    # easing of every edge at the tail's lever and rate
+    monkeypatch.setattr(geodesic, "EASE_RATE", geodesic.EASE_TAIL_RATE)
+    again = geodesic.ease_levers(ten, pos, edges, skel, near, 30, lever=geodesic.EASE_TAIL_LEVER)
+    np.testing.assert_array_equal(tailed, again)
+
+
 def _bent_arm(forearm_turn_degrees: float):
     """A shoulder block with an upper arm along +x (0.5 long) and a forearm (0.5) turned by the
     given angle towards +z at the elbow, two overlapping capsules; and a rig whose forearm joint is a leaf at the

@@ -142,10 +142,11 @@ def test_volskel_weights_are_sharp_and_close_to_the_generators(humanoid):
     assert r["bleed"] < 0.02 and r["hand_leg"] == 0 and r["torso_arm"] < 0.05
     assert r["deform_mean"] < 0.01
     # every step of the binding is continuous, so slivers keep equal weights at both ends, and
-    # the steps a turn would tear are eased: 0.25% of the edges stretch > 2x (0.31% without the
+    # the steps a turn would tear are eased: 0.26% of the edges stretch > 2x (0.31% without the
     # easing, sharp hard cuts 0.94%), the generator's own soft weights 0.27%
     assert r["stretch"] < r["stretch_ref"]
-    loose = skin_scores(geodesic_weights(V, F, bare, SkinSettings(ease_iterations=0)), S.weights, bare, V, F)
+    loose = skin_scores(geodesic_weights(V, F, bare, SkinSettings(ease_iterations=0, ease_tail=0)), S.weights, bare,
+                        V, F)
     assert loose["stretch"] > 1.1 * r["stretch"]
 
 

@@ -63,7 +63,8 @@ class SkinSettings:
     carries surface_core of) is this many times longer than the straight line, from the first to
     the second ((0, 0): never; :func:`surface_cut`); ease_iterations: passes of
     :func:`ease_levers` over the edges whose weight step would stretch them under a turn of every
-    joint (0: never)."""
+    joint (0: never); ease_tail: passes after those over the edges that still tear
+    (:data:`EASE_TAIL_LEVER`)."""
 
     falloff: float = 6.0
     reach: float = 2.0
@@ -85,6 +86,7 @@ class SkinSettings:
     surface_ratio: tuple[float, float] = (2.0, 4.0)
     surface_core: float = 0.5
     ease_iterations: int = 10
+    ease_tail: int = 30
 
 
 def skin_available() -> bool:
@@ -271,8 +273,8 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
                             pieces)
     if s.surface_ratio[1] > 0:
         u = surface_cut(u, upos, edges, s.surface_ratio, s.surface_core, pieces, processes)
-    if s.ease_iterations > 0:
-        u = ease_levers(u, upos, edges, skel, near.astype(bool), s.ease_iterations)
+    if s.ease_iterations + s.ease_tail > 0:
+        u = ease_levers(u, upos, edges, skel, near.astype(bool), s.ease_iterations, tail=s.ease_tail)
     if s.rigid_share > 0:
         u = rigid_pieces(u, P, f, v, edges, skel.positions, s.rigid_share, s.rigid_blend, pieces)
     w = limit_influences(P @ u, s.max_influences, s.min_weight)
@@ -510,10 +512,16 @@ EASE_TURN = 0.5
 EASE_LEVER = 1.0
 #: Share of the way to its neighbours' weights a vertex moves each pass.
 EASE_RATE = 0.5
+#: The tail of passes after those (``SkinSettings.ease_tail``): only the edges that would still
+#: part by this many times their length, each vertex moved this share of the way (over-relaxed:
+#: the step spreads over many edges, and at half the way it took twice the passes for the same
+#: stretch, 60 against 30 on the synthetic val).
+EASE_TAIL_LEVER = 1.6
+EASE_TAIL_RATE = 1.0
 
 
 def ease_levers(u: np.ndarray, positions: np.ndarray, edges: np.ndarray, skel: Skeleton, near: np.ndarray,
-                iterations: int, turn: float = EASE_TURN, lever: float = EASE_LEVER) -> np.ndarray:
+                iterations: int, turn: float = EASE_TURN, lever: float = EASE_LEVER, tail: int = 0) -> np.ndarray:
     """(U,J) weights on unique positions (rows summing to 1), eased across the (E,2) ``edges``
     that a turn of the joints would stretch. Under linear blend skinning the ends of an edge part
     by about Σ_j |Δw_j| · turn · r_j, where r_j sums the distances from the edge to the joints
@@ -524,10 +532,14 @@ def ease_levers(u: np.ndarray, positions: np.ndarray, edges: np.ndarray, skel: S
     toward the other in proportion to the excess and the inverse edge length, damped by all its
     edges, so the two ends of a sliver meet first), ``iterations`` passes. Only joints within
     ``near`` (J,J bool) of both ends' strongest joints flow: the step across a contact between far
-    parts (an arm on the flank) stays, as in artists' weights, rather than bleed."""
+    parts (an arm on the flank) stays, as in artists' weights, rather than bleed. Then ``tail``
+    passes at :data:`EASE_TAIL_LEVER` and :data:`EASE_TAIL_RATE`: the steps that still tear
+    spread further (the passes above leave a step over a few edges, the tail over more), on the
+    edges of the last pass alone (an edge that parted by less than ``lever`` parts by less than the
+    tail's higher lever while its ends keep their weights)."""
     from scipy.spatial.distance import cdist
 
-    if not len(edges) or iterations <= 0:
+    if not len(edges) or iterations + tail <= 0:
         return u
     a, b = edges[:, 0], edges[:, 1]
     E, n = len(edges), len(u)
@@ -539,38 +551,44 @@ def ease_levers(u: np.ndarray, positions: np.ndarray, edges: np.ndarray, skel: S
     for j in np.argsort(anc.sum(axis=1), kind="stable"):
         if skel.parents[j] >= 0:
             above[:, j] += above[:, skel.parents[j]]
+    above = above.ravel(order="F")  # read at e + E * j: half the time of a 2-D gather
     damp = np.bincount(np.r_[a, b], weights=np.r_[1 / length, 1 / length], minlength=n)
     incident = sp.csr_matrix((np.ones(2 * E), (np.r_[a, b], np.r_[np.arange(E), np.arange(E)])), shape=(n, E))
     u = u.copy()
+    top = u.argmax(axis=1)  # kept up to date on the vertices that change
     active = np.arange(E)  # an edge none of whose ends changed keeps its parting: only these are tested
-    for _ in range(iterations):
+    for i in range(iterations + tail):
+        lever, rate = (lever, EASE_RATE) if i < iterations else (max(lever, EASE_TAIL_LEVER), EASE_TAIL_RATE)
         ea, eb = a[active], b[active]
-        top = u.argmax(axis=1)
         ta, tb = top[ea], top[eb]  # the edge's strongest joint: the stronger of its ends' strongest
         strongest = np.where(u[ea, ta] + u[eb, ta] >= u[ea, tb] + u[eb, tb], ta, tb)
-        # the parting on the few joints of each edge (most rows hold one or two joints)
-        diff = u[ea] - u[eb]
-        flat = np.flatnonzero(diff)  # (flat indices: a third cheaper than np.nonzero and its 2-D gather)
+        # the parting on the few joints of each edge (most rows hold one or two joints); rows by
+        # take (twice as fast as fancy indexing), the nonzeros by flat index of a bool array (a
+        # third of np.nonzero's 2-D gather, a sixth of the float array's flatnonzero)
+        diff = u.take(ea, axis=0) - u.take(eb, axis=0)
+        flat = np.flatnonzero(diff != 0)
         row, col = np.divmod(flat, diff.shape[1])
         e, c = active[row], strongest[row]
-        arm = above[e, col] + above[e, c] - 2 * above[e, lca[col, c]]
+        arm = above[e + E * col] + above[e + E * c] - 2 * above[e + E * lca[col, c]]
         parting = turn * np.bincount(row, np.abs(diff.ravel()[flat]) * arm, minlength=len(active)) / length[active]
         hot = parting > lever
         if not hot.any():
             break
         ah, bh, H = ea[hot], eb[hot], int(hot.sum())
         free = near[top[ah]] & near[top[bh]]
-        flow = (u[bh] - u[ah]) * free
+        ua, ub = u.take(ah, axis=0), u.take(bh, axis=0)
+        flow = (ub - ua) * free
         # a joint not free to flow keeps its step; what the free ones carry across sums to zero
         # (taken back in proportion to their weight), so the free ones' share stays as it is
-        held = free * (u[ah] + u[bh])
+        held = free * (ua + ub)
         flow -= held * (flow.sum(axis=1) / np.maximum(held.sum(axis=1), 1e-300))[:, None]
         flow *= ((1 - lever / parting[hot]) / length[active[hot]])[:, None]
         changed, side = referenced(np.r_[ah, bh], n, return_inverse=True)
         gather = sp.csr_matrix((np.r_[np.ones(H), -np.ones(H)], (side, np.r_[np.arange(H), np.arange(H)])),
                                shape=(len(changed), H))
         pull = (gather @ flow) / np.maximum(damp[changed], 1e-300)[:, None]
-        u[changed] = normalized_rows(np.maximum(u[changed] + EASE_RATE * pull, 0.0))
+        u[changed] = normalized_rows(np.maximum(u[changed] + rate * pull, 0.0))
+        top[changed] = u[changed].argmax(axis=1)
         active = referenced(incident[changed].indices, E)
     return u
 
