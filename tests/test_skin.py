@@ -587,6 +587,21 @@ def test_ease_levers_spreads_a_step_far_from_its_joint_and_keeps_one_at_it():
     np.testing.assert_array_equal(ease_levers(u, pos, edges, skel, np.eye(2, dtype=bool), 10), u)
 
 
+def test_a_joint_far_in_the_tree_from_a_vertexs_weight_keeps_little_of_it():
+    from volskel.skin.geodesic import near_weights
+
+    # head, neck, clavicle: the neck is near both, the head and the clavicle are not near each other
+    near = np.array([[1, 1, 0], [1, 1, 1], [0, 1, 1]], float)
+    chin = np.array([[0.5, 0.2, 0.3]])  # a chin bowed onto the clavicle
+    # the clavicle's near joints hold 0.5 of the chin's weight, the head's 0.7, the neck's all of it
+    np.testing.assert_allclose(near_weights(chin, near, 1.0), [[0.35, 0.2, 0.15]] / np.float64(0.7))
+    cubed = np.array([0.5 * 0.7**3, 0.2, 0.3 * 0.5**3])
+    np.testing.assert_allclose(near_weights(chin, near), [cubed / cubed.sum()])  # the clavicle 0.21 -> 0.09
+    # a vertex between two joints near each other keeps its weights, at any power
+    elbow = np.array([[0.0, 0.6, 0.4], [0.0, 0.0, 0.0]])
+    np.testing.assert_allclose(near_weights(elbow, near), elbow)
+
+
 def test_the_easing_tail_spreads_a_step_that_still_tears_and_tests_only_the_last_pass_edges(monkeypatch):
     import volskel.skin.geodesic as geodesic
 

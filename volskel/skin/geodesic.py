@@ -47,7 +47,8 @@ class SkinSettings:
     times as far as the nearest one gets no weight; max_influences: joints per vertex;
     smooth_iterations and smooth_amount: Laplacian smoothing over the surface; max_hops: a vertex's
     joints lie at most this many bones from its strongest ones (touching parts, crossed hands, do
-    not share it); outside_speed: travel speed through empty space (1/penalty); min_weight: the
+    not share it), each keeping the share of the vertex's weight on joints that near it to the
+    power near_power; outside_speed: travel speed through empty space (1/penalty); min_weight: the
     weight a vertex's joints lose (then renormalized), so smaller ones vanish; grid: the voxel grid;
     contact_share: a piece that touches a far part of the tree follows that part when it holds at
     most this share of its connected mesh (0: never); probe, probe_floor: a joint whose bone
@@ -87,6 +88,7 @@ class SkinSettings:
     surface_core: float = 0.5
     ease_iterations: int = 10
     ease_tail: int = 30
+    near_power: float = 3.0
 
 
 def skin_available() -> bool:
@@ -255,9 +257,7 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
         w = w * outside_first(v, w, probe_targets(skel, grid, seeds_of), grid, unit_winding, s.probe,
                               s.probe_floor, s.max_influences)
     near = (tree_hops(skel) <= s.max_hops).astype(np.float64)  # (J,J): joints that may share a vertex
-    # each joint keeps the share of the vertex's weight that lies on joints near it in the tree
-    # (a continuous form of "only joints near the strongest one")
-    natural = normalized_rows(w * (normalized_rows(w) @ near))
+    natural = near_weights(w, near, s.near_power)
     w = limit_influences(natural, s.max_influences, s.min_weight)
     A, P, edges, upos = _vertex_adjacency(v, f)
     # smooth on unique positions (so seams and soups move together), then back to vertices
@@ -279,6 +279,17 @@ def geodesic_weights(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, se
         u = rigid_pieces(u, P, f, v, edges, skel.positions, s.rigid_share, s.rigid_blend, pieces)
     w = limit_influences(P @ u, s.max_influences, s.min_weight)
     return sp.csr_matrix(revive(w, natural, owners, s.max_influences))
+
+
+def near_weights(w: np.ndarray, near: np.ndarray, power: float = 3.0) -> np.ndarray:
+    """(V,J) weights (rows summing to 1, or zero) where each joint keeps its weight times the share
+    of the vertex's weight on the joints ``near`` it in the tree ((J,J) 0/1), to the ``power``: a
+    continuous form of "only joints near the strongest one". Where parts touch in a pose (a chin
+    bowed onto the clavicle, whose near joints hold half the chin's weight) the far joint keeps an
+    eighth of it at the cube, not a half; on a joint's boundary every joint is near all the weight
+    and keeps it. The cube, not the plain share (2026-12-25): posed humans' stretch 0.176 ->
+    0.142%, 0 A.D. val's bleed 5.4 -> 4.2% (docs/evaluation.md)."""
+    return normalized_rows(w * (normalized_rows(w) @ near) ** power)
 
 
 #: A joint left with no weight takes its own share back where it pulls hardest, ramped from this
