@@ -47,8 +47,8 @@ class SkinSettings:
     times as far as the nearest one gets no weight; max_influences: joints per vertex;
     smooth_iterations and smooth_amount: Laplacian smoothing over the surface; max_hops: a vertex's
     joints lie at most this many bones from its strongest ones (touching parts, crossed hands, do
-    not share it), each keeping the share of the vertex's weight on joints that near it to the
-    power near_power; outside_speed: travel speed through empty space (1/penalty); min_weight: the
+    not share it), each keeping its weight times the share of the vertex's weight on joints near
+    it to the power near_power (:func:`near_weights`); outside_speed: travel speed through empty space (1/penalty); min_weight: the
     weight a vertex's joints lose (then renormalized), so smaller ones vanish; grid: the voxel grid;
     contact_share: a piece that touches a far part of the tree follows that part when it holds at
     most this share of its connected mesh (0: never); probe, probe_floor: a joint whose bone
