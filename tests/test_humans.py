@@ -243,6 +243,25 @@ def test_repose_is_rigid_grounded_deterministic_and_shared_by_levels(humans_set)
     assert cos > 0.999
 
 
+def test_a_bone_through_another_part_is_seen_and_its_pose_rejected(humans_set):
+    from volskel.data.posing import MAX_FAR_BONES, bones_in_far_parts
+
+    data = RigDataset(humans_set[0])
+    mesh, skel = data.load("human_5_00001_cmu_mb")
+    V, F = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    assert bones_in_far_parts(V, skel) == 0.0  # at rest every bone lies in its own part
+    # the left forearm and hand moved into the head (an arm through the head, as a posed copy of
+    # an open game mesh had it): the forearm's samples lie nearest the head's vertices
+    roles = profile_joints(skel.names, skel.parents)
+    p = skel.positions.copy()
+    head = p[roles["Head"]]
+    p[roles["LeftLowerArm"]], p[roles["LeftHand"]] = head + [0.05, -0.02, 0.0], head + [-0.05, 0.02, 0.0]
+    through = bones_in_far_parts(V, Skeleton(skel.names, p, skel.parents, skel.weights))
+    assert through > MAX_FAR_BONES, through
+    v, s, info = repose(V, F, skel, [0, 7, 0])  # a pose it keeps says how far its bones stray
+    assert info["bones_in_far_parts"] <= MAX_FAR_BONES
+
+
 def _unit_dot(a, b):
     return float(a @ b / np.linalg.norm(a) / np.linalg.norm(b))
 

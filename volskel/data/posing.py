@@ -13,7 +13,9 @@ front, the character's left at +x), so those are the axes.
 
 A pose is rejected when the posed surface passes through itself much more than at rest
 (:data:`MAX_SELF_INTERSECTION`), the bones leave the body much more than at rest
-(:data:`MAX_BONES_OUTSIDE`) or the skin tears (:data:`MAX_STRETCH`: a skirt weighted to both legs
+(:data:`MAX_BONES_OUTSIDE`), a bone runs through another part much more than at rest
+(:data:`MAX_FAR_BONES`: an arm through the head of an open, layered game mesh, whose surface
+test misses it) or the skin tears (:data:`MAX_STRETCH`: a skirt weighted to both legs
 in a wide stride); up to ``tries`` poses are drawn.
 """
 
@@ -46,6 +48,11 @@ MAX_SELF_INTERSECTION = 0.04
 MAX_BONES_OUTSIDE = 0.05
 #: ... or that stretches more than this share of the mesh's edges beyond 2× their rest length.
 MAX_STRETCH = 0.01
+#: ... or whose bones run through other parts this much more (share of bone samples) than at rest
+#: (:func:`bones_in_far_parts`: samples a bone, and how many bones away a part counts as another).
+MAX_FAR_BONES = 0.03
+FAR_PART_SAMPLES = 8
+FAR_PART_HOPS = 3
 ARM_STATES = ("rest", "down", "a_pose", "forward", "raised")
 LEG_STATES = ("stand", "stride", "crouch", "knee_up")
 
@@ -272,6 +279,30 @@ def bones_outside(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton) -> fl
     return float(np.mean(wn < 0.5))
 
 
+def bones_in_far_parts(vertices: np.ndarray, skel: Skeleton) -> float:
+    """Share of points sampled inside the bones (:data:`FAR_PART_SAMPLES` a bone, its ends left
+    out, where parts meet) whose nearest vertex the rig's weights (``skel.weights``, (V,J)) give
+    mostly to a joint :data:`FAR_PART_HOPS` or more bones from both of the bone's joints: a bone
+    through another part (an upper arm through the head, a forearm in the pelvis), which a
+    layered, open game mesh's self-intersection does not show."""
+    from scipy.spatial import cKDTree
+
+    from ..eval.metrics import tree_hops
+
+    child = np.flatnonzero(skel.parents >= 0)
+    if not len(child) or skel.weights is None:
+        return 0.0
+    parent = skel.parents[child]
+    t = np.linspace(0.1, 0.9, FAR_PART_SAMPLES)
+    p = skel.positions
+    pts = (p[parent][:, None] + t[None, :, None] * (p[child] - p[parent])[:, None]).reshape(-1, 3)
+    owner = np.asarray(skel.weights[: len(vertices)].argmax(axis=1)).ravel()
+    nearest = owner[cKDTree(vertices).query(pts)[1]]
+    hops = tree_hops(skel)
+    c, q = np.repeat(child, FAR_PART_SAMPLES), np.repeat(parent, FAR_PART_SAMPLES)
+    return float(np.mean(np.minimum(hops[c, nearest], hops[q, nearest]) >= FAR_PART_HOPS))
+
+
 def repose(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, seed, tries: int = 4
            ) -> tuple[np.ndarray, Skeleton, dict] | None:
     """A plausible pose of the character (see the module), on the ground as at rest: (posed (V,3)
@@ -283,6 +314,7 @@ def repose(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, seed, tries:
     humanoid = names_a_humanoid(roles)
     rest_inter = self_intersection(vertices, faces)
     rest_out = bones_outside(vertices, faces, skel)
+    rest_far = bones_in_far_parts(vertices, skel)
     edges = rest_edges(vertices, faces)
     for attempt in range(tries):
         rng = np.random.default_rng([*seed, attempt, 0])
@@ -296,12 +328,13 @@ def repose(vertices: np.ndarray, faces: np.ndarray, skel: Skeleton, seed, tries:
         drop = v[:, 1].min() - vertices[:, 1].min()  # back onto the ground (a crouch sinks)
         v[:, 1] -= drop
         s = s.with_positions(s.positions - [0.0, drop, 0.0])
-        inter, out = self_intersection(v, faces), bones_outside(v, faces, s)
+        inter, out, far = self_intersection(v, faces), bones_outside(v, faces, s), bones_in_far_parts(v, s)
         stretch = edge_stretch(vertices, faces, v[None], edges=edges)
-        if inter <= rest_inter + MAX_SELF_INTERSECTION and out <= rest_out + MAX_BONES_OUTSIDE and stretch <= MAX_STRETCH:
+        if (inter <= rest_inter + MAX_SELF_INTERSECTION and out <= rest_out + MAX_BONES_OUTSIDE
+                and far <= rest_far + MAX_FAR_BONES and stretch <= MAX_STRETCH):
             return v, s, {"kind": "humanoid" if humanoid else "chains", "tries": attempt + 1,
                           "self_intersection": round(inter, 4), "bones_outside": round(out, 4),
-                          "stretch": round(stretch, 5)} | info
+                          "bones_in_far_parts": round(far, 4), "stretch": round(stretch, 5)} | info
     return None
 
 
