@@ -28,10 +28,11 @@ from pathlib import Path
 
 import igl
 import numpy as np
+from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from ..arrays import unit_vectors
-from ..eval.metrics import edge_stretch, rest_edges, sample_bones
+from ..eval.metrics import edge_stretch, rest_edges, sample_bones, tree_hops
 from ..io.mesh import format_obj
 from ..io.rignet import format_rignet
 from ..motion.retarget import smallest_rotation
@@ -285,10 +286,6 @@ def bones_in_far_parts(vertices: np.ndarray, skel: Skeleton) -> float:
     mostly to a joint :data:`FAR_PART_HOPS` or more bones from both of the bone's joints: a bone
     through another part (an upper arm through the head, a forearm in the pelvis), which a
     layered, open game mesh's self-intersection does not show."""
-    from scipy.spatial import cKDTree
-
-    from ..eval.metrics import tree_hops
-
     child = np.flatnonzero(skel.parents >= 0)
     if not len(child) or skel.weights is None:
         return 0.0
