@@ -43,29 +43,28 @@ MAX_GRID = 64
 
 @dataclass
 class SkinSettings:
-    """falloff: exponent of the distance ratio to the nearest joint; reach: a joint this many
-    times as far as the nearest one gets no weight; max_influences: joints per vertex;
-    smooth_iterations and smooth_amount: Laplacian smoothing over the surface; max_hops: a vertex's
-    joints lie at most this many bones from its strongest ones (touching parts, crossed hands, do
-    not share it), each keeping its weight times the share of the vertex's weight on joints near
-    it to the power near_power (:func:`near_weights`); outside_speed: travel speed through empty space (1/penalty); min_weight: the
-    weight a vertex's joints lose (then renormalized), so smaller ones vanish; grid: the voxel grid;
-    contact_share: a piece that touches a far part of the tree follows that part when it holds at
-    most this share of its connected mesh (0: never); probe, probe_floor: a joint whose bone
-    lies outside the surface first, seen from the vertex (the arm beside a flank it touches),
-    keeps down to probe_floor of its weight, tested this many voxels off the vertex (0: never);
-    hands, hand_grid: a hand with fingers is bound again on a grid of its own, of this many voxels
-    across (:func:`refine_hands`); rigid_share, rigid_blend: a separate piece that holds no joint
-    moves with the one joint that carries this share of its weight or more (0: never), and where
-    none does, with its mean weights (rigid_blend; :func:`rigid_pieces`); limb_pieces: a soup's
-    limb that is a piece of its own slides in the torso piece its joint sits in
-    (:func:`limb_pieces`); surface_ratio,
-    surface_core: a joint's weight fades where the surface path from its core (the vertices it
-    carries surface_core of) is this many times longer than the straight line, from the first to
-    the second ((0, 0): never; :func:`surface_cut`); ease_iterations: passes of
-    :func:`ease_levers` over the edges whose weight step would stretch them under a turn of every
-    joint (0: never); ease_tail: passes after those over the edges that still tear
-    (:data:`EASE_TAIL_LEVER`)."""
+    """falloff: exponent of the distance ratio to the nearest joint; reach: a joint this many times as far
+    as the nearest one gets no weight; max_influences: joints per vertex; smooth_iterations and
+    smooth_amount: Laplacian smoothing over the surface; max_hops: a vertex's joints lie at most
+    this many bones from its strongest ones (touching parts, crossed hands, do not share it), each
+    keeping its weight times the share of the vertex's weight on joints near it to the power
+    near_power (:func:`near_weights`); outside_speed: travel speed through empty space (1/penalty);
+    min_weight: the weight a vertex's joints lose (then renormalized), so smaller ones vanish; grid:
+    the voxel grid; contact_share: a piece that touches a far part of the tree follows that part
+    when it holds at most this share of its connected mesh (0: never); probe, probe_floor: a joint
+    whose bone lies outside the surface first, seen from the vertex (the arm beside a flank it
+    touches), keeps down to probe_floor of its weight, tested this many voxels off the vertex (0:
+    never); hands, hand_grid: a hand with fingers is bound again on a grid of its own, of this many
+    voxels across (:func:`refine_hands`); rigid_share, rigid_blend: a separate piece that holds no
+    joint moves with the one joint that carries this share of its weight or more (0: never), and
+    where none does, with its mean weights (rigid_blend; :func:`rigid_pieces`); limb_pieces: a
+    soup's limb that is a piece of its own slides in the torso piece its joint sits in
+    (:func:`limb_pieces`); surface_ratio, surface_core: a joint's weight fades where the surface
+    path from its core (the vertices it carries surface_core of) is this many times longer than the
+    straight line, from the first to the second ((0, 0): never; :func:`surface_cut`);
+    ease_iterations: passes of :func:`ease_levers` over the edges whose weight step would stretch
+    them under a turn of every joint (0: never); ease_tail: passes after those over the edges that
+    still tear (:data:`EASE_TAIL_LEVER`)."""
 
     falloff: float = 6.0
     reach: float = 2.0
